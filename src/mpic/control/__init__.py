@@ -1,0 +1,1 @@
+"""InteractionMPC: measurement -> OCP -> solver -> q_d command stream, with safety fallbacks."""

@@ -1,0 +1,1 @@
+"""Serial-chain kinematics: forward kinematics, geometric Jacobian, derivative products; Panda data."""

@@ -1,0 +1,1 @@
+"""The paper's scenarios: configs, closed-loop runner, metrics, plots, report."""

@@ -1,0 +1,1 @@
+"""Gradient-based augmented Lagrangian MPC solver (GRAMPC's algorithm), compiled with numba."""
