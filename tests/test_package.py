@@ -13,8 +13,16 @@ def test_version_and_cli_help(capsys):
 
 def test_panda_tables_are_consistent():
     n = panda.N_JOINTS
-    for table in (panda.DH_A, panda.DH_D, panda.DH_ALPHA, panda.Q_MIN, panda.Q_MAX,
-                  panda.DQ_MAX, panda.TAU_MAX, panda.LINK_MASS):
+    for table in (
+        panda.DH_A,
+        panda.DH_D,
+        panda.DH_ALPHA,
+        panda.Q_MIN,
+        panda.Q_MAX,
+        panda.DQ_MAX,
+        panda.TAU_MAX,
+        panda.LINK_MASS,
+    ):
         assert table.shape == (n,)
     assert np.all(panda.Q_MIN < panda.Q_MAX)
     assert np.all((panda.Q_READY > panda.Q_MIN) & (panda.Q_READY < panda.Q_MAX))

@@ -1,1 +1,1 @@
-"""Serial-chain kinematics: forward kinematics, geometric Jacobian, derivative products; Panda data."""
+"""Serial-chain kinematics: FK, geometric Jacobian, derivative products; Panda data."""

@@ -1,0 +1,357 @@
+"""Serial chains of revolute joints: the immutable description the kinematic kernels read.
+
+A chain is stored the way the kernels want it: for every joint i a constant homogeneous
+transform ``joint_transforms[i]`` from the previous joint's frame (the base frame for i = 0) to
+joint i's frame *before* its rotation, then a rotation by q_i about that frame's local z axis.
+Both modified Denavit-Hartenberg tables and URDF-style joint origins/axes reduce to this form
+(:meth:`SerialChain.from_modified_dh`, :meth:`SerialChain.from_joint_origins`). The tool frame is
+``flange_transform @ tool.transform`` after the last joint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mpic.robot import panda as _panda
+
+
+def _as_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: expected finite values, got {arr!r}")
+    return arr
+
+
+def _frozen(arr: np.ndarray) -> np.ndarray:
+    arr = np.ascontiguousarray(arr, dtype=np.float64).copy()
+    arr.setflags(write=False)
+    return arr
+
+
+def _check_rotation(name: str, R: np.ndarray, tol: float = 1e-9) -> None:
+    if np.max(np.abs(R.T @ R - np.eye(3))) > tol or np.linalg.det(R) < 0:
+        raise ValueError(f"{name}: expected a rotation matrix (orthonormal, det +1), got {R!r}")
+
+
+def rot_x(angle: float) -> np.ndarray:
+    """Rotation matrix about x by ``angle`` [rad]."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_z(angle: float) -> np.ndarray:
+    """Rotation matrix about z by ``angle`` [rad]."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rpy_to_matrix(rpy) -> np.ndarray:
+    """URDF roll-pitch-yaw [rad] to a rotation matrix: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    r, p, y = np.asarray(rpy, dtype=float)
+    cp, sp = np.cos(p), np.sin(p)
+    Ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    return rot_z(y) @ Ry @ rot_x(r)
+
+
+def homogeneous(R=None, t=None) -> np.ndarray:
+    """4x4 homogeneous transform from a rotation (3,3) and a translation (3,) [m]."""
+    T = np.eye(4)
+    if R is not None:
+        T[:3, :3] = R
+    if t is not None:
+        T[:3, 3] = t
+    return T
+
+
+@dataclass(frozen=True)
+class Tool:
+    """A rigid tool on the flange: its frame (the point controlled and in contact) and inertia.
+
+    Parameters
+    ----------
+    name : str
+        Label, e.g. ``"pushing_tip"``.
+    translation : (3,) array
+        Tool-frame origin in the flange frame [m].
+    rotation : (3, 3) array
+        Orientation of the tool frame in the flange frame.
+    mass : float
+        Tool mass [kg] (0 for none).
+    com : (3,) array
+        Tool centre of mass in the flange frame [m].
+    tip_radius : float
+        Radius of the spherical contact tip [m]; the tool frame sits on the sphere's surface,
+        at its far end along the tool z axis (0 for no collision tip).
+    """
+
+    name: str
+    translation: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+    mass: float = 0.0
+    com: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    tip_radius: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(
+            self, "translation", _frozen(_as_array("translation", self.translation, (3,)))
+        )
+        R = _as_array("rotation", self.rotation, (3, 3))
+        _check_rotation("rotation", R)
+        object.__setattr__(self, "rotation", _frozen(R))
+        object.__setattr__(self, "com", _frozen(_as_array("com", self.com, (3,))))
+        if not (np.isfinite(self.mass) and self.mass >= 0):
+            raise ValueError(f"mass: expected a finite value >= 0 kg, got {self.mass!r}")
+        if not (np.isfinite(self.tip_radius) and self.tip_radius >= 0):
+            raise ValueError(f"tip_radius: expected a finite value >= 0 m, got {self.tip_radius!r}")
+
+    @property
+    def transform(self) -> np.ndarray:
+        """Flange -> tool homogeneous transform (4, 4)."""
+        return homogeneous(self.rotation, self.translation)
+
+    @classmethod
+    def flange(cls) -> Tool:
+        """No tool: the tool frame is the flange frame."""
+        return cls("flange")
+
+    @classmethod
+    def pushing_tip(cls, length: float = 0.10, tip_radius: float = 0.01, mass: float = 0.1) -> Tool:
+        """A rod along the flange z axis ending in a sphere: the force scenarios' tool.
+
+        ``length`` [m] is flange to the outermost point of the tip sphere (the tool frame).
+        """
+        return cls(
+            "pushing_tip",
+            translation=[0.0, 0.0, length],
+            mass=mass,
+            com=[0.0, 0.0, length / 2],
+            tip_radius=tip_radius,
+        )
+
+    @classmethod
+    def chalk(cls, length: float = 0.12, tip_radius: float = 0.005, mass: float = 0.15) -> Tool:
+        """A chalk holder along the flange z axis: the chalk scenario's tool."""
+        return cls(
+            "chalk",
+            translation=[0.0, 0.0, length],
+            mass=mass,
+            com=[0.0, 0.0, length / 2],
+            tip_radius=tip_radius,
+        )
+
+
+@dataclass(frozen=True)
+class SerialChain:
+    """An n-joint revolute serial chain with limits and a tool.
+
+    Parameters
+    ----------
+    name : str
+        Label.
+    joint_transforms : (n, 4, 4) array
+        Constant transform from frame i-1 (base for i = 0) to joint i's frame before its
+        rotation about the local z axis by q_i.
+    flange_transform : (4, 4) array
+        Constant transform from the last joint's frame to the flange.
+    tool : Tool
+        The tool on the flange.
+    q_min, q_max : (n,) arrays
+        Joint position limits [rad], q_min < q_max.
+    dq_max : (n,) array
+        Joint velocity limits [rad/s], > 0.
+    tau_max : (n,) array
+        Joint torque limits [N*m], > 0.
+    base_transform : (4, 4) array
+        World -> chain base transform (identity by default).
+    """
+
+    name: str
+    joint_transforms: np.ndarray
+    flange_transform: np.ndarray
+    tool: Tool
+    q_min: np.ndarray
+    q_max: np.ndarray
+    dq_max: np.ndarray
+    tau_max: np.ndarray
+    base_transform: np.ndarray = field(default_factory=lambda: np.eye(4))
+
+    def __post_init__(self):
+        Tj = np.asarray(self.joint_transforms, dtype=float)
+        if Tj.ndim != 3 or Tj.shape[1:] != (4, 4) or Tj.shape[0] < 1:
+            raise ValueError(
+                f"joint_transforms: expected shape (n, 4, 4) with n >= 1, got {Tj.shape}"
+            )
+        n = Tj.shape[0]
+        _as_array("joint_transforms", Tj, (n, 4, 4))
+        for i in range(n):
+            _check_rotation(f"joint_transforms[{i}][:3, :3]", Tj[i, :3, :3])
+        object.__setattr__(self, "joint_transforms", _frozen(Tj))
+        for name in ("flange_transform", "base_transform"):
+            T = _as_array(name, getattr(self, name), (4, 4))
+            _check_rotation(f"{name}[:3, :3]", T[:3, :3])
+            object.__setattr__(self, name, _frozen(T))
+        if not isinstance(self.tool, Tool):
+            raise ValueError(f"tool: expected a Tool, got {type(self.tool).__name__}")
+        for name in ("q_min", "q_max", "dq_max", "tau_max"):
+            object.__setattr__(self, name, _frozen(_as_array(name, getattr(self, name), (n,))))
+        if np.any(self.q_min >= self.q_max):
+            raise ValueError(
+                f"q_min, q_max: expected q_min < q_max, got {self.q_min} and {self.q_max}"
+            )
+        for name in ("dq_max", "tau_max"):
+            if np.any(getattr(self, name) <= 0):
+                raise ValueError(f"{name}: expected values > 0, got {getattr(self, name)}")
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.joint_transforms.shape[0]
+
+    @property
+    def tool_transform(self) -> np.ndarray:
+        """Last joint frame -> tool frame (4, 4): flange transform then the tool's."""
+        return self.flange_transform @ self.tool.transform
+
+    def with_tool(self, tool: Tool) -> SerialChain:
+        """The same chain with another tool."""
+        return SerialChain(
+            self.name,
+            self.joint_transforms,
+            self.flange_transform,
+            tool,
+            self.q_min,
+            self.q_max,
+            self.dq_max,
+            self.tau_max,
+            self.base_transform,
+        )
+
+    def check_q(self, q, name: str = "q", limits: bool = True) -> np.ndarray:
+        """Validate a joint vector: shape (n,), finite, inside [q_min, q_max] if ``limits``."""
+        arr = _as_array(name, q, (self.n,))
+        if limits:
+            bad = np.flatnonzero((arr < self.q_min) | (arr > self.q_max))
+            if bad.size:
+                i = int(bad[0])
+                raise ValueError(
+                    f"{name}[{i}] = {arr[i]:.6g} rad is outside the joint limits "
+                    f"[{self.q_min[i]:.6g}, {self.q_max[i]:.6g}] rad"
+                )
+        return arr
+
+    @classmethod
+    def from_modified_dh(
+        cls,
+        name,
+        a,
+        d,
+        alpha,
+        theta_offset,
+        *,
+        flange_transform,
+        tool,
+        q_min,
+        q_max,
+        dq_max,
+        tau_max,
+        base_transform=None,
+    ) -> SerialChain:
+        """Build from a modified DH table (Craig): T_i = RotX(alpha_{i-1}) TransX(a_{i-1})
+        RotZ(theta_i) TransZ(d_i), theta_i = q_i + theta_offset_i. Lengths in m, angles in rad."""
+        a, d, alpha, off = (np.asarray(v, dtype=float) for v in (a, d, alpha, theta_offset))
+        n = a.shape[0]
+        for nm, v in (("a", a), ("d", d), ("alpha", alpha), ("theta_offset", off)):
+            _as_array(nm, v, (n,))
+        Tj = np.empty((n, 4, 4))
+        for i in range(n):
+            # RotZ(q) commutes with TransZ(d) and RotZ(offset): fold both into the constant part.
+            Tj[i] = homogeneous(rot_x(alpha[i]), [a[i], 0.0, 0.0]) @ homogeneous(
+                rot_z(off[i]), [0.0, 0.0, d[i]]
+            )
+        return cls(
+            name,
+            Tj,
+            flange_transform,
+            tool,
+            q_min,
+            q_max,
+            dq_max,
+            tau_max,
+            np.eye(4) if base_transform is None else base_transform,
+        )
+
+    @classmethod
+    def from_joint_origins(
+        cls,
+        name,
+        xyz,
+        rpy,
+        axis,
+        *,
+        flange_transform,
+        tool,
+        q_min,
+        q_max,
+        dq_max,
+        tau_max,
+        base_transform=None,
+    ) -> SerialChain:
+        """Build from URDF-style joints: origin ``xyz`` [m] and ``rpy`` [rad] in the parent
+        link frame, rotation ``axis`` (unit, in the joint frame). The axis is aligned with z by a
+        constant rotation that is undone in the next joint's constant transform."""
+        xyz, rpy, axis = (np.asarray(v, dtype=float) for v in (xyz, rpy, axis))
+        n = xyz.shape[0]
+        _as_array("xyz", xyz, (n, 3))
+        _as_array("rpy", rpy, (n, 3))
+        _as_array("axis", axis, (n, 3))
+        Tj = np.empty((n, 4, 4))
+        undo = np.eye(4)
+        for i in range(n):
+            k = axis[i] / np.linalg.norm(axis[i])
+            A = _align_z_to(k)
+            Tj[i] = undo @ homogeneous(rpy_to_matrix(rpy[i]), xyz[i]) @ homogeneous(A)
+            undo = homogeneous(A.T)
+        return cls(
+            name,
+            Tj,
+            undo @ np.asarray(flange_transform, dtype=float),
+            tool,
+            q_min,
+            q_max,
+            dq_max,
+            tau_max,
+            np.eye(4) if base_transform is None else base_transform,
+        )
+
+
+def _align_z_to(k: np.ndarray) -> np.ndarray:
+    """A rotation A with A @ e_z = k (unit vector k)."""
+    z = np.array([0.0, 0.0, 1.0])
+    v = np.cross(z, k)
+    s, c = np.linalg.norm(v), float(z @ k)
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else rot_x(np.pi)
+    vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + vx + vx @ vx * ((1 - c) / s**2)
+
+
+def panda(tool: Tool | None = None) -> SerialChain:
+    """The Franka Emika Panda (parameters in :mod:`mpic.robot.panda`) with ``tool`` on its flange
+    (default: :meth:`Tool.pushing_tip`)."""
+    return SerialChain.from_modified_dh(
+        "panda",
+        _panda.DH_A,
+        _panda.DH_D,
+        _panda.DH_ALPHA,
+        _panda.DH_THETA_OFFSET,
+        flange_transform=homogeneous(t=[0.0, 0.0, _panda.FLANGE_D]),
+        tool=Tool.pushing_tip() if tool is None else tool,
+        q_min=_panda.Q_MIN,
+        q_max=_panda.Q_MAX,
+        dq_max=_panda.DQ_MAX,
+        tau_max=_panda.TAU_MAX,
+    )
