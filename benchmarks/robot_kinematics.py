@@ -1,0 +1,160 @@
+"""Per-call time of the robot-layer kernels (FK + Jacobian and the derivative products).
+
+Two measurements per kernel:
+
+* **njit loop**: the kernel is called ``inner`` times inside one compiled loop, timed with
+  ``time.perf_counter``; the median time of the same compiled function with 0 iterations (the
+  dispatch overhead) is subtracted and the rest divided by ``inner``. ``repeats`` such loops give
+  the per-call samples (Python overhead excluded); median and worst are reported. With
+  ``inner = 10`` a "worst" sample is the mean of 10 consecutive calls, the finest resolution
+  ``perf_counter`` allows for sub-microsecond kernels.
+* **Python API**: single calls of the shape-checked Python functions / ``KinematicsData``
+  methods, timed one by one (median and worst over ``calls`` calls).
+
+Run: ``python benchmarks/robot_kinematics.py [--calls 20000]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from numba import njit
+
+from mpic.robot import kinematics as kin
+from mpic.robot.chain import panda
+from mpic.robot.panda import Q_READY
+
+
+@njit(cache=True)
+def _loop_fk_jac(inner, T, J, F, jT, tT, bT, qs):
+    acc = 0.0
+    for k in range(inner):
+        kin.fk_jacobian_kernel(T, J, F, jT, tT, bT, qs[k % qs.shape[0]])
+        acc += J[0, 0]
+    return acc
+
+
+@njit(cache=True)
+def _loop_fk(inner, T, jT, tT, bT, qs):
+    acc = 0.0
+    for k in range(inner):
+        kin.fk_kernel(T, jT, tT, bT, qs[k % qs.shape[0]])
+        acc += T[0, 3]
+    return acc
+
+
+@njit(cache=True)
+def _loop_jv(inner, out, J, F, p, vs):
+    acc = 0.0
+    for k in range(inner):
+        kin.jv_dq_kernel(out, J, F, p, vs[k % vs.shape[0]])
+        acc += out[0, 0]
+    return acc
+
+
+@njit(cache=True)
+def _loop_jtw(inner, out, J, F, p, ws):
+    acc = 0.0
+    for k in range(inner):
+        kin.jtw_dq_kernel(out, J, F, p, ws[k % ws.shape[0]])
+        acc += out[0, 0]
+    return acc
+
+
+@njit(cache=True)
+def _loop_grad(inner, out, J, F, p, vs, ws):
+    acc = 0.0
+    for k in range(inner):
+        kin.grad_wjv_kernel(out, J, F, p, vs[k % vs.shape[0]], ws[k % ws.shape[0]])
+        acc += out[0]
+    return acc
+
+
+def _stats(samples_s: np.ndarray) -> str:
+    us = samples_s * 1e6
+    return (
+        f"median {np.median(us):8.3f} us   p99 {np.percentile(us, 99):8.3f} us   "
+        f"worst {np.max(us):8.3f} us   (n={us.size})"
+    )
+
+
+def _time_njit(fn, args, inner: int, repeats: int) -> np.ndarray:
+    """Per-call samples: (loop time - median empty-loop time) / inner."""
+    fn(inner, *args)  # compile / load from cache
+    base = np.empty(repeats)
+    out = np.empty(repeats)
+    for r in range(repeats):
+        t0 = time.perf_counter()
+        fn(0, *args)
+        t1 = time.perf_counter()
+        fn(inner, *args)
+        t2 = time.perf_counter()
+        base[r] = t1 - t0
+        out[r] = t2 - t1
+    return np.maximum(out - np.median(base), 0.0) / inner
+
+
+def _time_python(call, calls: int) -> np.ndarray:
+    for _ in range(100):
+        call()
+    out = np.empty(calls)
+    for k in range(calls):
+        t0 = time.perf_counter()
+        call()
+        out[k] = time.perf_counter() - t0
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--calls", type=int, default=20000, help="Python API calls per function")
+    ap.add_argument("--inner", type=int, default=10, help="kernel calls per njit loop")
+    ap.add_argument("--repeats", type=int, default=20000, help="njit loops per kernel")
+    a = ap.parse_args(argv)
+
+    chain = panda()
+    kd = kin.KinematicsData(chain)
+    rng = np.random.default_rng(0)
+    qs = rng.uniform(chain.q_min, chain.q_max, size=(64, 7))
+    vs = rng.standard_normal((64, 7))
+    ws = rng.standard_normal((64, 6))
+    kd.update(Q_READY)
+    J, F, p = kd.J, kd.frames, kd.tool_pos
+    dJv, dJtw, g = np.empty((6, 7)), np.empty((7, 7)), np.empty(7)
+    T = np.empty((4, 4))
+    Jw, Fw = np.empty((6, 7)), np.empty((7, 4, 4))
+
+    print(f"njit loop: {a.repeats} loops x {a.inner} calls = {a.repeats * a.inner} calls each")
+    rows = [
+        ("fk_kernel", _loop_fk, (T, kd.joint_T, kd.tool_T, kd.base_T, qs)),
+        ("fk_jacobian_kernel", _loop_fk_jac, (T, Jw, Fw, kd.joint_T, kd.tool_T, kd.base_T, qs)),
+        ("jv_dq_kernel", _loop_jv, (dJv, J, F, p, vs)),
+        ("jtw_dq_kernel", _loop_jtw, (dJtw, J, F, p, ws)),
+        ("grad_wjv_kernel", _loop_grad, (g, J, F, p, vs, ws)),
+    ]
+    for name, fn, args in rows:
+        print(f"  {name:28s} {_stats(_time_njit(fn, args, a.inner, a.repeats))}")
+
+    print(f"Python API: {a.calls} single calls each")
+    q, v, w = Q_READY.copy(), vs[0].copy(), ws[0].copy()
+    py_rows = [
+        ("forward_kinematics", lambda: kin.forward_kinematics(chain, q)),
+        ("jacobian", lambda: kin.jacobian(chain, q)),
+        ("grad_wjv", lambda: kin.grad_wjv(chain, q, v, w)),
+        ("KinematicsData.update", lambda: kd.update(q)),
+        ("KinematicsData.jacobian_vector_derivative", lambda: kd.jacobian_vector_derivative(v)),
+        (
+            "KinematicsData.jacobian_transpose_derivative",
+            lambda: kd.jacobian_transpose_derivative(w),
+        ),  # fmt: skip
+        ("KinematicsData.grad_wjv", lambda: kd.grad_wjv(v, w)),
+    ]
+    for name, call in py_rows:
+        print(f"  {name:46s} {_stats(_time_python(call, a.calls))}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
