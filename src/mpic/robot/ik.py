@@ -1,0 +1,75 @@
+"""Inverse kinematics: the joint configuration that puts the tool at a given pose.
+
+Damped least squares (Levenberg-Marquardt) on the 6-D pose error ``[t_ref - t,
+log(R_ref R^T)]`` (world frame, the rotation-vector representation of
+:mod:`mpic.robot.kinematics`), with the redundancy resolved towards ``q_init`` and the
+joint limits enforced by clipping each iterate. Used to place a scenario's robot; not on the
+real-time path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mpic.robot.chain import SerialChain
+from mpic.robot.kinematics import KinematicsData, orientation_error
+
+
+class IKError(ValueError):
+    """Raised when no configuration inside the joint limits reaches the pose."""
+
+
+def inverse_kinematics(chain: SerialChain, position, rotation, q_init, *, tol: float = 1e-10,
+                       max_iter: int = 500, damping: float = 1e-3,
+                       nullspace_gain: float = 0.1) -> np.ndarray:
+    """Joint positions [rad] that place the tool at ``position`` (3,) [m], ``rotation`` (3, 3).
+
+    Parameters
+    ----------
+    chain : SerialChain
+    position : (3,) array
+        Tool position, world frame [m].
+    rotation : (3, 3) array
+        Tool orientation, world frame.
+    q_init : (n,) array
+        Start of the iteration and the configuration the redundancy is pulled towards [rad].
+    tol : float
+        Convergence threshold on the pose error norm [m, rad].
+    max_iter : int
+        Iteration budget.
+    damping : float
+        Levenberg-Marquardt damping λ (J^T (J J^T + λ² I)^-1).
+    nullspace_gain : float
+        Gain of the null-space pull towards ``q_init`` per iteration (0..1).
+
+    Raises
+    ------
+    IKError
+        If the pose error is still above ``tol`` after ``max_iter`` iterations.
+    """
+    t_ref = np.asarray(position, dtype=float)
+    R_ref = np.asarray(rotation, dtype=float)
+    if t_ref.shape != (3,) or not np.all(np.isfinite(t_ref)):
+        raise ValueError(f"position: expected a finite (3,) array [m], got {position!r}")
+    if R_ref.shape != (3, 3) or np.max(np.abs(R_ref.T @ R_ref - np.eye(3))) > 1e-6:
+        raise ValueError(f"rotation: expected a rotation matrix (3, 3), got {rotation!r}")
+    q0 = chain.check_q(q_init, "q_init")
+    data = KinematicsData(chain)
+    q = q0.copy()
+    n = chain.n
+    err = np.inf
+    for _ in range(max_iter):
+        data.update(q)
+        e = np.concatenate([t_ref - data.position, orientation_error(R_ref, data.rotation)])
+        err = float(np.linalg.norm(e))
+        if err < tol:
+            return q
+        J = data.J
+        A = J @ J.T + damping**2 * np.eye(6)
+        J_pinv = J.T @ np.linalg.solve(A, np.eye(6))
+        N = np.eye(n) - np.linalg.pinv(J) @ J  # exact null space: the pull moves no pose
+        q = np.clip(q + J_pinv @ e + nullspace_gain * N @ (q0 - q), chain.q_min, chain.q_max)
+    raise IKError(
+        f"inverse_kinematics: pose error {err:.3g} (m, rad) > tol {tol:.3g} after {max_iter} "
+        f"iterations for position {t_ref.tolist()} m; the pose may be out of reach"
+    )
