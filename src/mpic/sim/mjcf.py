@@ -1,0 +1,230 @@
+"""MJCF generation: a MuJoCo model of any :class:`~mpic.robot.chain.SerialChain`.
+
+The body tree follows the chain exactly: body ``link{i+1}`` sits at ``joint_transforms[i]``
+relative to its parent, with a hinge about its local z axis, so the MJCF's kinematics equal the
+robot layer's (tested to 1e-9). The flange/tool body ``tool`` sits at ``flange_transform`` in the
+last link and carries the tool's inertia, a visual rod, a spherical collision tip and two sites:
+``tool`` (the tool frame, ``chain.tool_transform`` from the last joint) and ``ft`` (the wrist,
+where the optional F/T sensor measures). Link geometry is simple capsules between joint origins,
+visual only: the only contacts are explicit pairs of the tool tip with the environments' geoms
+(:mod:`mpic.sim.environments`).
+
+Inertias come from a :class:`LinkInertia` table in the link (= joint-after-rotation) frames; for
+the Panda these are Gaz et al. 2019 in the modified-DH frames (:func:`panda_inertia`).
+Torques are applied by one motor actuator per joint with ``ctrlrange = +-tau_max``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mpic.robot.chain import SerialChain
+from mpic.robot.panda import LINK_COM, LINK_INERTIA, LINK_MASS
+from mpic.sim.environments import _fmt, _quat
+
+
+@dataclass(frozen=True)
+class LinkInertia:
+    """Rigid-body inertia of the n moving links, each in its own link frame.
+
+    Parameters
+    ----------
+    mass : (n,) array
+        Link masses [kg], > 0.
+    com : (n, 3) array
+        Centres of mass in the link frames [m].
+    inertia : (n, 6) array
+        Inertia tensors about the centre of mass, link frame, as (Ixx, Iyy, Izz, Ixy, Ixz, Iyz)
+        [kg*m^2].
+    """
+
+    mass: np.ndarray
+    com: np.ndarray
+    inertia: np.ndarray
+
+    def __post_init__(self):
+        m = np.asarray(self.mass, dtype=float)
+        if m.ndim != 1 or m.size < 1 or not np.all(np.isfinite(m)) or np.any(m <= 0):
+            raise ValueError(f"mass: expected shape (n,) of finite values > 0 kg, got {m!r}")
+        n = m.size
+        c = np.asarray(self.com, dtype=float)
+        if c.shape != (n, 3) or not np.all(np.isfinite(c)):
+            raise ValueError(f"com: expected finite shape {(n, 3)}, got {c.shape}")
+        inertia = np.asarray(self.inertia, dtype=float)
+        if inertia.shape != (n, 6) or not np.all(np.isfinite(inertia)):
+            raise ValueError(f"inertia: expected finite shape {(n, 6)}, got {inertia.shape}")
+        for i in range(n):
+            I = _tensor(inertia[i])
+            if np.min(np.linalg.eigvalsh(I)) <= 0:
+                raise ValueError(f"inertia[{i}]: expected a positive-definite tensor, got {I!r}")
+        for name, v in (("mass", m), ("com", c), ("inertia", inertia)):
+            v = v.copy()
+            v.setflags(write=False)
+            object.__setattr__(self, name, v)
+
+    @property
+    def n(self) -> int:
+        """Number of links."""
+        return self.mass.size
+
+
+def _tensor(i6: np.ndarray) -> np.ndarray:
+    ixx, iyy, izz, ixy, ixz, iyz = i6
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
+def panda_inertia() -> LinkInertia:
+    """The Panda's link inertias (Gaz et al. 2019, :mod:`mpic.robot.panda`)."""
+    return LinkInertia(LINK_MASS, LINK_COM, LINK_INERTIA)
+
+
+def _link_geom(name: str, p_end: np.ndarray, radius: float) -> str:
+    vis = 'contype="0" conaffinity="0" group="1" rgba="0.92 0.92 0.95 1"'
+    if np.linalg.norm(p_end) < 1e-6:
+        return f'<geom name="{name}" type="sphere" size="{radius:.17g}" {vis}/>'
+    return (
+        f'<geom name="{name}" type="capsule" fromto="0 0 0 {_fmt(p_end)}" '
+        f'size="{radius:.17g}" {vis}/>'
+    )
+
+
+def build_mjcf(
+    chain: SerialChain,
+    inertia: LinkInertia,
+    *,
+    environments=(),
+    armature=None,
+    joint_damping=None,
+    physics_dt: float = 1e-3,
+    link_radius: float = 0.045,
+    ft_sensor: bool = False,
+) -> str:
+    """MJCF text of the robot ``chain`` with ``inertia`` in a world with ``environments``.
+
+    Parameters
+    ----------
+    chain : SerialChain
+        Kinematics, limits and tool.
+    inertia : LinkInertia
+        Inertia of the chain's n links.
+    environments : sequence of FoamBlock | RigidSurface
+        Objects placed in the world.
+    armature : (n,) array or None
+        Reflected rotor inertia per joint [kg*m^2] (default 0).
+    joint_damping : (n,) array or None
+        Viscous joint damping [N*m*s/rad] (default 0).
+    physics_dt : float
+        MuJoCo time step [s].
+    link_radius : float
+        Radius of the visual capsules [m].
+    ft_sensor : bool
+        Add MuJoCo force and torque sensors ``ft_force``, ``ft_torque`` at the ``ft`` site.
+
+    Returns
+    -------
+    str
+        The MJCF document.
+    """
+    n = chain.n
+    if inertia.n != n:
+        raise ValueError(f"inertia: expected {n} links to match the chain, got {inertia.n}")
+    arm = np.zeros(n) if armature is None else np.asarray(armature, dtype=float)
+    damp = np.zeros(n) if joint_damping is None else np.asarray(joint_damping, dtype=float)
+    for nm, v in (("armature", arm), ("joint_damping", damp)):
+        if v.shape != (n,) or not np.all(np.isfinite(v)) or np.any(v < 0):
+            raise ValueError(f"{nm}: expected shape ({n},) of finite values >= 0, got {v!r}")
+    Tj = chain.joint_transforms
+    Tb = chain.base_transform
+    tool = chain.tool
+
+    # Robot tree.
+    lines = [
+        f'    <body name="link0" pos="{_fmt(Tb[:3, 3])}" quat="{_fmt(_quat(Tb[:3, :3]))}">',
+        "      " + _link_geom("link0_geom", Tj[0, :3, 3], link_radius),
+    ]
+    indent = "      "
+    for i in range(n):
+        T = Tj[i]
+        p_next = Tj[i + 1, :3, 3] if i + 1 < n else chain.flange_transform[:3, 3]
+        I = inertia.inertia[i]
+        full = (I[0], I[1], I[2], I[3], I[4], I[5])
+        lines += [
+            f'{indent}<body name="link{i + 1}" pos="{_fmt(T[:3, 3])}" '
+            f'quat="{_fmt(_quat(T[:3, :3]))}">',
+            f'{indent}  <joint name="joint{i + 1}" type="hinge" axis="0 0 1" '
+            f'range="{chain.q_min[i]:.17g} {chain.q_max[i]:.17g}" limited="true" '
+            f'armature="{arm[i]:.17g}" damping="{damp[i]:.17g}"/>',
+            f'{indent}  <inertial pos="{_fmt(inertia.com[i])}" mass="{inertia.mass[i]:.17g}" '
+            f'fullinertia="{_fmt(full)}"/>',
+            f"{indent}  " + _link_geom(f"link{i + 1}_geom", p_next, link_radius * (0.9**i)),
+        ]
+        indent += "  "
+    # Tool body at the flange.
+    F = chain.flange_transform
+    Tt = tool.transform
+    tip_r = tool.tip_radius
+    z_tool = Tt[:3, 2]
+    tip_center = Tt[:3, 3] - tip_r * z_tool
+    tool_lines = [
+        f'{indent}<body name="tool" pos="{_fmt(F[:3, 3])}" quat="{_fmt(_quat(F[:3, :3]))}">',
+    ]
+    if tool.mass > 0:
+        r_g = max(np.linalg.norm(Tt[:3, 3]), 0.01) / 2
+        i_g = tool.mass * r_g**2 / 3
+        tool_lines.append(
+            f'{indent}  <inertial pos="{_fmt(tool.com)}" mass="{tool.mass:.17g}" '
+            f'diaginertia="{i_g:.17g} {i_g:.17g} {tool.mass * 1e-4:.17g}"/>'
+        )
+    if np.linalg.norm(tip_center) > 1e-6:
+        tool_lines.append(
+            f'{indent}  <geom name="tool_rod" type="capsule" fromto="0 0 0 {_fmt(tip_center)}" '
+            f'size="{max(tip_r * 0.8, 0.004):.17g}" contype="0" conaffinity="0" group="1" '
+            'rgba="0.2 0.2 0.2 1"/>'
+        )
+    if tip_r > 0:
+        tool_lines.append(
+            f'{indent}  <geom name="tool_tip" type="sphere" pos="{_fmt(tip_center)}" '
+            f'size="{tip_r:.17g}" contype="0" conaffinity="0" rgba="0.95 0.95 0.95 1"/>'
+        )
+    tool_lines += [
+        f'{indent}  <site name="tool" pos="{_fmt(Tt[:3, 3])}" quat="{_fmt(_quat(Tt[:3, :3]))}" '
+        'size="0.004" rgba="1 0 0 1"/>',
+        f'{indent}  <site name="ft" pos="0 0 0" size="0.004" rgba="0 1 0 1"/>',
+        f"{indent}</body>",
+    ]
+    lines += tool_lines
+    for i in range(n, -1, -1):
+        lines.append("    " + "  " * i + "</body>")
+
+    env_xml = "".join(e.mjcf() for e in environments)
+    pairs = "".join(e.contact_pairs() for e in environments) if tip_r > 0 else ""
+    contact = f"  <contact>\n{pairs}  </contact>\n" if pairs else ""
+    actuators = "\n".join(
+        f'    <motor name="motor{i + 1}" joint="joint{i + 1}" gear="1" ctrllimited="true" '
+        f'ctrlrange="{-chain.tau_max[i]:.17g} {chain.tau_max[i]:.17g}"/>'
+        for i in range(n)
+    )
+    sensors = ""
+    if ft_sensor:
+        sensors = (
+            '  <sensor>\n    <force name="ft_force" site="ft"/>\n'
+            '    <torque name="ft_torque" site="ft"/>\n  </sensor>\n'
+        )
+    return f"""<mujoco model="{chain.name}">
+  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
+  <option timestep="{physics_dt:.17g}" integrator="Euler" cone="elliptic" gravity="0 0 -9.81"/>
+  <visual><global offwidth="1280" offheight="960"/></visual>
+  <worldbody>
+    <light pos="0 0 3" dir="0 0 -1" directional="true"/>
+    <geom name="floor" type="plane" size="2 2 0.01" pos="0 0 -0.2" contype="0" conaffinity="0"
+          rgba="0.3 0.35 0.4 1"/>
+{chr(10).join(lines)}
+{env_xml}
+  </worldbody>
+  <actuator>
+{actuators}
+  </actuator>
+{contact}{sensors}</mujoco>
+"""

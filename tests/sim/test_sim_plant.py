@@ -1,0 +1,259 @@
+"""Plant: PD law, interpolation, holding, step response, determinism, input checks, warnings."""
+
+import importlib
+import os
+import subprocess
+import sys
+
+import mujoco
+import numpy as np
+import pytest
+from sim_helpers import ik  # noqa: E402
+
+from mpic.robot.chain import panda
+from mpic.sim import (
+    PANDA_KD,
+    PANDA_KP,
+    FoamBlock,
+    ObserverConfig,
+    Plant,
+    PlantConfig,
+    RigidSurface,
+    SimulationError,
+)
+
+P = importlib.import_module("mpic.robot.panda")  # the parameter module, not chain.panda()
+
+
+def _full_M(plant):
+    M = np.zeros((plant.model.nv, plant.model.nv))
+    mujoco.mj_fullM(plant.model, plant.data, M)
+    return M[: plant.n, : plant.n]
+
+
+def test_default_gains_are_well_damped_at_the_ready_pose():
+    plant = Plant(PlantConfig())
+    M = np.diag(_full_M(plant))
+    ratio = PANDA_KD**2 / (4 * PANDA_KP * M)
+    assert np.all(ratio > 3.0)  # D^2 >> 4 K_P M, the premise of model (7)
+    assert np.all(PANDA_KD * 1e-3 / M < 0.2)  # explicit 1 kHz damping far from unstable
+
+
+def test_gravity_compensation_equals_mujoco_bias_at_rest():
+    plant = Plant(PlantConfig())
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = rng.uniform(P.Q_MIN, P.Q_MAX)
+        d = mujoco.MjData(plant.model)
+        d.qpos[:7] = q
+        mujoco.mj_forward(plant.model, d)
+        assert np.allclose(plant.gravity_torque(q), d.qfrc_bias[:7], atol=1e-12)
+
+
+def test_free_space_hold_drifts_less_than_1e_4_rad_in_5_s():
+    plant = Plant(PlantConfig())
+    q0 = plant.config.q0
+    for _ in range(500):
+        m = plant.step(q0)
+    assert m.t == pytest.approx(5.0)
+    assert np.max(np.abs(m.q - q0)) < 1e-4
+    assert np.max(np.abs(m.F_ext_true)) == 0.0
+
+
+@pytest.mark.parametrize("joint", [1, 3, 5])
+def test_step_response_matches_second_order_and_first_order_models(joint):
+    plant = Plant(PlantConfig(control_dt=1e-3))
+    q0 = plant.config.q0.copy()
+    step = 0.05
+    q_d = q0.copy()
+    q_d[joint] += step
+    m_jj = _full_M(plant)[joint, joint]
+    k, d = plant.config.kp[joint], plant.config.kd[joint]
+    t, q = [], []
+    for _ in range(1500):
+        m = plant.step(q_d)
+        t.append(m.t)
+        q.append(m.q[joint] - q0[joint])
+    t, q = np.array(t), np.array(q)
+    s1, s2 = np.roots([m_jj, d, k])
+    second = step * (1 + (s2 * np.exp(s1 * t) - s1 * np.exp(s2 * t)) / (s1 - s2))
+    first = step * (1 - np.exp(-k / d * t))  # model (7)
+    err2 = np.max(np.abs(q - second)) / step
+    err1 = np.max(np.abs(q - first)) / step
+    print(f"joint {joint + 1}: max mismatch 2nd-order {err2:.4f}, first-order (7) {err1:.4f}")
+    assert err2 < 0.03  # coupling to the other joints and the 1 ms command ramp
+    assert err1 < 0.06
+    assert q[-1] == pytest.approx(step, rel=5e-3)
+
+
+def test_inverse_dynamics_law_decouples_the_joints():
+    kp, kd = np.full(7, 100.0), np.full(7, 25.0)
+    plant = Plant(PlantConfig(control_law="inverse_dynamics", kp=kp, kd=kd, control_dt=1e-3))
+    q0 = plant.config.q0.copy()
+    q_d = q0 + np.array([0.05, -0.04, 0.03, 0.05, -0.05, 0.05, 0.1])
+    t, q = [], []
+    for _ in range(800):
+        m = plant.step(q_d)
+        t.append(m.t)
+        q.append(m.q - q0)
+    t, q = np.array(t), np.array(q)
+    s1, s2 = np.roots([1.0, 25.0, 100.0])
+    shape = 1 + (s2 * np.exp(s1 * t) - s1 * np.exp(s2 * t)) / (s1 - s2)
+    ref = shape[:, None] * (q_d - q0)[None, :]
+    assert np.max(np.abs(q - ref)) < 0.01 * np.max(np.abs(q_d - q0))
+
+
+def test_command_is_interpolated_linearly_over_the_period():
+    """One 5 ms period ramping q0 -> q1 equals five 1 ms periods with the ramp's points."""
+    plant = Plant(PlantConfig(control_dt=5e-3))
+    q0 = plant.config.q0
+    q1 = q0 + 0.01
+    m = plant.step(q1)
+    assert np.allclose(m.q_d, q1)  # the ramp ends on the new command
+    by_hand = Plant(PlantConfig(control_dt=1e-3))
+    for k in range(5):
+        m_hand = by_hand.step(q0 + (k + 1) / 5 * (q1 - q0))
+    assert np.array_equal(m_hand.q, m.q)
+    held = Plant(PlantConfig(control_dt=1e-3))
+    for _ in range(5):
+        m_step = held.step(q1)  # a step instead of a ramp: a different motion
+    assert not np.allclose(m_step.q, m.q, atol=1e-9)
+
+
+def test_torque_saturates_at_the_limits():
+    plant = Plant(PlantConfig())
+    q0 = plant.config.q0
+    q_d = np.clip(q0 + np.array([1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0]), P.Q_MIN, P.Q_MAX)
+    m = plant.step(q_d)
+    assert np.all(np.abs(m.tau_measured) <= P.TAU_MAX + 1e-12)
+    assert np.any(np.isclose(np.abs(m.tau_measured), P.TAU_MAX))
+
+
+def test_same_seed_same_trajectory_and_other_seed_differs():
+    obs = ObserverConfig(force_noise_std=0.2, torque_noise_std=0.05)
+    env = FoamBlock(surface_point=(0.31, 0.0, 0.47))
+
+    def run(seed):
+        plant = Plant(PlantConfig(environment=env, observer=obs, seed=seed))
+        q_d = plant.config.q0 + np.array([0.0, 0.05, 0.0, -0.05, 0.0, 0.05, 0.0])
+        out = [np.concatenate([m.q, m.F_ext, m.F_ext_true]) for m in
+               (plant.step(q_d) for _ in range(60))]
+        return np.array(out)
+
+    a, b, c = run(3), run(3), run(4)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a[:, 7:13], c[:, 7:13])
+
+
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (np.full(7, np.nan), "finite"),
+        (np.array([0.0, 0.0, 0.0, -1.0, 0.0, np.inf, 0.0]), "finite"),
+        (np.zeros(6), "shape"),
+        (np.zeros((7, 1)), "shape"),
+        (np.array([0.0, 0.0, 0.0, 0.5, 0.0, 1.0, 0.0]), "joint limits"),
+    ],
+)
+def test_bad_commands_are_rejected_before_mujoco(bad, match):
+    plant = Plant(PlantConfig())
+    state = plant.data.qpos.copy()
+    with pytest.raises(ValueError, match=match):
+        plant.step(bad)
+    assert plant.time == 0.0
+    assert np.array_equal(plant.data.qpos, state)
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="integer multiple"):
+        PlantConfig(control_dt=2.5e-3)
+    with pytest.raises(ValueError, match="kp"):
+        PlantConfig(kp=np.ones(6))
+    with pytest.raises(ValueError, match="kd"):
+        PlantConfig(kd=-np.ones(7))
+    with pytest.raises(ValueError, match="control_law"):
+        PlantConfig(control_law="pid")
+    with pytest.raises(ValueError, match="environment"):
+        PlantConfig(environment=("table",))
+    with pytest.raises(ValueError, match="gain"):
+        PlantConfig(observer=ObserverConfig(gain=2000.0))
+    with pytest.raises(ValueError, match="q0"):
+        PlantConfig(q0=np.zeros(7))  # joint 4 must be negative
+    with pytest.raises(ValueError, match="force_bias"):
+        ObserverConfig(force_bias=np.zeros(3))
+    assert PlantConfig(control_dt=0.01).substeps == 10
+
+
+def test_mujoco_warnings_become_errors():
+    plant = Plant(PlantConfig())
+    plant.data.qvel[0] = 1e12  # MuJoCo flags this as a bad velocity
+    with pytest.raises(SimulationError, match="BADQVEL"):
+        plant.step(plant.config.q0)
+
+
+def test_reset_restores_time_and_state():
+    plant = Plant(PlantConfig())
+    q0 = plant.config.q0
+    a = [plant.step(q0 + 0.02).q for _ in range(10)]
+    plant.reset()
+    assert plant.time == 0.0
+    assert np.array_equal(plant.measure().q, q0)
+    b = [plant.step(q0 + 0.02).q for _ in range(10)]
+    assert np.array_equal(np.array(a), np.array(b))
+
+
+def test_ft_sensor_reads_the_contact_wrench_at_static_contact():
+    table = RigidSurface.table(height=0.47, center=(0.31, 0.0))
+    plant = Plant(PlantConfig(environment=table, ft_sensor=True))
+    q0 = plant.config.q0
+    q_d = ik(plant, [0.31, 0.0, 0.46], q0)
+    for _ in range(150):
+        m = plant.step(q_d)
+    assert m.F_ext_true[2] < -2.0
+    assert np.allclose(m.F_ft, m.F_ext_true, atol=1e-3 * np.linalg.norm(m.F_ext_true))
+
+
+def test_render_gives_an_rgb_frame():
+    code = (
+        "import numpy as np\n"
+        "from mpic.sim import Plant, PlantConfig, RigidSurface\n"
+        "img = Plant(PlantConfig(environment=RigidSurface.table(height=0.3))).render(160, 120)\n"
+        "print(img.shape, img.dtype, float(img.std()))\n"
+    )
+    env = dict(os.environ, MUJOCO_GL="egl")
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=120)
+    if res.returncode != 0:
+        pytest.skip(f"offscreen rendering unavailable: {res.stderr.strip()[-200:]}")
+    shape, dtype, std = res.stdout.strip().rsplit(" ", 1)[0], None, float(res.stdout.split()[-1])
+    assert "(120, 160, 3) uint8" in res.stdout, (shape, dtype)
+    assert std > 5  # not a blank frame
+
+
+def test_non_panda_chain_runs():
+    from mpic.robot.chain import SerialChain, Tool, homogeneous
+    from mpic.sim import LinkInertia
+
+    chain = SerialChain.from_joint_origins(
+        "two", xyz=[[0, 0, 0.3], [0.3, 0, 0]], rpy=[[0, 0, 0], [0, 0, 0]],
+        axis=[[0, 0, 1], [0, 1, 0]], flange_transform=homogeneous(t=[0.3, 0, 0]),
+        tool=Tool.pushing_tip(), q_min=[-2, -2], q_max=[2, 2], dq_max=[1, 1], tau_max=[50, 50],
+    )
+    inertia = LinkInertia(
+        [2.0, 1.0], [[0.1, 0, 0], [0.15, 0, 0]], [[0.01, 0.02, 0.02, 0, 0, 0]] * 2
+    )
+    plant = Plant(PlantConfig(chain=chain, inertia=inertia, kp=[100, 50], kd=[30, 15],
+                              q0=[0.0, 0.3]))
+    for _ in range(500):
+        m = plant.step([0.2, 0.5])
+    assert np.allclose(m.q, [0.2, 0.5], atol=1e-4)
+    assert panda().n == 7
+
+
+def test_measure_is_repeatable_within_a_period():
+    plant = Plant(PlantConfig(observer=ObserverConfig(force_noise_std=0.5)))
+    a = plant.step(plant.config.q0)
+    b = plant.measure()
+    assert np.array_equal(a.F_ext, b.F_ext) and np.array_equal(a.q, b.q)
+    c = plant.step(plant.config.q0)
+    assert not np.array_equal(a.F_ext, c.F_ext)
