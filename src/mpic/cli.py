@@ -1,31 +1,313 @@
-"""The ``mpic`` command line."""
+"""The ``mpic`` command line.
+
+::
+
+    mpic list                                   the registered scenarios
+    mpic run NAME [--out DIR] [--config FILE] [--set KEY=VALUE]... [--show-config] [--quiet]
+    mpic reproduce [--out DIR] [--steps N] [--quiet]   all scenarios, the benchmark, report.md
+    mpic bench [--json FILE] [--steps N]        MPC computation time
+
+Errors the user can fix (an unknown scenario or key, a bad value, an unreadable config file)
+print one line to stderr and exit with status 2, without a traceback. ``reproduce`` exits
+non-zero only when a run fails, never because a bound is not met (report.md says which are).
+"""
 
 from __future__ import annotations
 
 import argparse
+import difflib
+import importlib
+import json
 import sys
+import time
+from pathlib import Path
 
 from mpic import __version__
 
+__all__ = ["main", "build_parser", "ProgressBar", "UserError", "MissingComponent"]
+
+
+class UserError(Exception):
+    """An error the user can fix; printed as one line, exit status 2."""
+
+
+class MissingComponent(Exception):
+    """A lower-layer module the command needs is not installed; one line, exit status 1."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage dump
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
+class ProgressBar:
+    """A plain-text progress bar on stderr for runs longer than a few seconds.
+
+    The runner calls it as ``progress(t, duration)`` with the simulated time done and the total
+    [s]. Nothing is drawn during the first ``delay`` seconds of wall time (short runs stay
+    quiet), then at most every ``interval`` seconds, on one line rewritten with ``\\r``.
+    :meth:`close` ends the line.
+
+    Parameters
+    ----------
+    label : str
+        Text before the bar (the scenario's name).
+    stream : file, optional
+        Where to draw (default ``sys.stderr``).
+    delay, interval : float
+        Wall time before the first draw and between draws [s].
+    width : int
+        Bar width in characters.
+    """
+
+    def __init__(self, label: str, stream=None, delay: float = 2.0, interval: float = 0.1,
+                 width: int = 30):
+        self.label = label
+        self.stream = sys.stderr if stream is None else stream
+        self.delay, self.interval, self.width = delay, interval, width
+        self._start = time.monotonic()
+        self._last = -1.0
+        self._drawn = False
+        self._state = (0.0, 0.0)
+
+    def __call__(self, done: float, total: float) -> None:
+        self._state = (float(done), float(total))
+        now = time.monotonic()
+        if now - self._start < self.delay or now - self._last < self.interval:
+            return
+        self._last = now
+        self._draw(now)
+
+    def _draw(self, now: float) -> None:
+        done, total = self._state
+        frac = min(max(done / total, 0.0), 1.0) if total > 0 else 0.0
+        n = int(round(frac * self.width))
+        elapsed = now - self._start
+        eta = elapsed * (1.0 - frac) / frac if frac > 0 else float("nan")
+        eta_txt = f"{eta:4.0f} s" if eta == eta else "   ? s"
+        self.stream.write(
+            f"\r{self.label} [{'#' * n}{'.' * (self.width - n)}] {100 * frac:3.0f}%  "
+            f"t = {done:.2f}/{total:.2f} s  elapsed {elapsed:4.0f} s  eta {eta_txt}"
+        )
+        self.stream.flush()
+        self._drawn = True
+
+    def close(self) -> None:
+        """Draw the final state (if anything was drawn) and end the line."""
+        if self._drawn:
+            self._draw(time.monotonic())
+            self.stream.write("\n")
+            self.stream.flush()
+            self._drawn = False
+
+
+def _progress(label: str, quiet: bool) -> ProgressBar | None:
+    isatty = getattr(sys.stderr, "isatty", None)
+    if quiet or not (isatty and isatty()):
+        return None
+    return ProgressBar(label)
+
+
+def _module(name: str):
+    """Import a module of the lower layers, turning its absence into a clear error."""
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as e:
+        if e.name is not None and name.startswith(e.name):
+            raise MissingComponent(f"{name} is not available in this installation") from None
+        raise
+
+
+def _scenarios() -> dict:
+    return dict(_module("mpic.scenarios.registry").SCENARIOS)
+
+
+def _factory(name: str):
+    scenarios = _scenarios()
+    if name not in scenarios:
+        close = difflib.get_close_matches(name, list(scenarios), n=3, cutoff=0.5)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise UserError(
+            f"unknown scenario {name!r}{hint} (known: {', '.join(scenarios) or 'none'})"
+        )
+    return scenarios[name]
+
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    """The argument parser of ``mpic`` and its subcommands."""
+    parser = _Parser(
         prog="mpic",
         description="Model predictive interaction control of robot arms (MPC for joint, pose "
         "and contact-force tracking).",
+        epilog="examples:\n"
+        "  mpic list\n"
+        "  mpic run force-foam --set environment.stiffness=1e3 --set model.stiffness=1e3\n"
+        "  mpic run force-sine --set mpc.F_min[2]=-8 --show-config\n"
+        "  mpic reproduce --out mpic-out\n"
+        "  mpic bench --json bench.json",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"mpic {__version__}")
-    parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    sub.add_parser("list", help="list the registered scenarios")
+
+    p = sub.add_parser("run", help="run one scenario; write log, config, metrics and plots")
+    p.add_argument("name", metavar="NAME", help="scenario name (see `mpic list`)")
+    p.add_argument("--out", metavar="DIR", type=Path,
+                   help="output folder (default: mpic-out/NAME)")
+    p.add_argument("--config", metavar="FILE", type=Path,
+                   help="start from this TOML config instead of NAME's registered one")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
+                   help="override a config value by its dotted key, value as a TOML literal "
+                   "(e.g. environment.stiffness=1e3, mpc.F_min=[0,0,-8,-inf,-inf,-inf]); "
+                   "repeatable")
+    p.add_argument("--show-config", action="store_true",
+                   help="print the resolved config as TOML and exit without running")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("reproduce",
+                       help="run every scenario and the benchmark; write report.md")
+    p.add_argument("--out", metavar="DIR", type=Path, default=Path("mpic-out"),
+                   help="output folder, one sub-folder per scenario (default: mpic-out)")
+    p.add_argument("--steps", metavar="N", type=int, default=1000,
+                   help="benchmark steps (default 1000)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("bench", help="time the MPC step (Table I settings)")
+    p.add_argument("--json", metavar="FILE", type=Path, help="also write the results as JSON")
+    p.add_argument("--steps", metavar="N", type=int, default=1000,
+                   help="number of MPC steps timed (default 1000)")
     return parser
 
 
+def _cmd_list(args) -> int:
+    scenarios = _scenarios()
+    width = max((len(n) for n in scenarios), default=0)
+    for name, factory in scenarios.items():
+        cfg = factory()
+        print(f"{name.ljust(width)}  {cfg.description}")
+    return 0
+
+
+def _resolve_config(args):
+    from mpic.scenarios import config
+
+    factory = _factory(args.name)
+    try:
+        cfg = config.load(args.config) if args.config is not None else factory()
+        cfg = config.apply_overrides(cfg, args.overrides)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    if args.config is not None and cfg.name != args.name:
+        print(f"mpic: note: {args.config} is scenario {cfg.name!r}, run as given",
+              file=sys.stderr)
+    return cfg
+
+
+def _print_metrics(metrics: dict) -> None:
+    from mpic.scenarios.report import format_value
+
+    keys = [k for k in metrics if k not in ("scenario", "notes")]
+    width = max((len(k) for k in keys), default=0)
+    for k in keys:
+        print(f"{k.ljust(width)}  {format_value(metrics[k])}")
+    for note in metrics.get("notes", []):
+        print(f"note: {note}")
+
+
+def _cmd_run(args) -> int:
+    cfg = _resolve_config(args)
+    if args.show_config:
+        from mpic.scenarios.config import to_toml
+
+        sys.stdout.write(to_toml(cfg))
+        return 0
+    runner = _module("mpic.scenarios.runner")
+    out_dir = args.out if args.out is not None else Path("mpic-out") / cfg.name
+    bar = _progress(cfg.name, args.quiet)
+    try:
+        _log, metrics = runner.run(cfg, out_dir, progress=bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    _print_metrics(metrics)
+    print(f"outputs in {out_dir}")
+    return 0
+
+
+def _cmd_reproduce(args) -> int:
+    from mpic.scenarios.report import format_table, metrics_rows, write_report
+
+    if args.steps < 1:
+        raise UserError(f"--steps: expected an integer >= 1, got {args.steps}")
+    runner = _module("mpic.scenarios.runner")
+    base: Path = args.out
+    base.mkdir(parents=True, exist_ok=True)
+    results, errors = {}, {}
+    for name, factory in _scenarios().items():
+        out_dir = base / name
+        bar = _progress(name, args.quiet)
+        try:
+            cfg = factory()
+            _log, metrics = runner.run(cfg, out_dir, progress=bar)
+        except Exception as e:  # report and go on with the others
+            errors[name] = f"{type(e).__name__}: {e}"
+            print(f"mpic: error: scenario {name} failed: {errors[name]}", file=sys.stderr)
+            continue
+        finally:
+            if bar is not None:
+                bar.close()
+        figs = {p.stem: p for p in sorted(out_dir.glob("*.png"))}
+        results[name] = (metrics, cfg, figs)
+    bench = None
+    try:
+        bench = _module("mpic.control.bench").run_bench(args.steps, base / "bench.json")
+    except Exception as e:
+        errors["bench"] = f"{type(e).__name__}: {e}"
+        print(f"mpic: error: benchmark failed: {errors['bench']}", file=sys.stderr)
+    report = base / "report.md"
+    brs = write_report(results, bench, report, errors=errors)
+    print(format_table(["scenario", "metric", "measured", "paper", "bound", "status"],
+                       metrics_rows(results, brs)))
+    met = sum(br.status == "met" for br in brs)
+    not_met = sum(br.status == "not met" for br in brs)
+    print(f"\nbounds: {met} met, {not_met} not met; report: {report}")
+    return 1 if errors else 0
+
+
+def _cmd_bench(args) -> int:
+    if args.steps < 1:
+        raise UserError(f"--steps: expected an integer >= 1, got {args.steps}")
+    result = _module("mpic.control.bench").run_bench(args.steps, args.json)
+    if isinstance(result, dict):
+        from mpic.scenarios.report import jsonable
+
+        print(json.dumps(jsonable(result), indent=2))
+    elif result is not None:
+        print(result)
+    return 0
+
+
+_COMMANDS = {"list": _cmd_list, "run": _cmd_run, "reproduce": _cmd_reproduce,
+             "bench": _cmd_bench}
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line with ``argv`` (default ``sys.argv[1:]``); return the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 0
-    return 0
+    try:
+        return _COMMANDS[args.command](args)
+    except UserError as e:
+        print(f"mpic: error: {e}", file=sys.stderr)
+        return 2
+    except MissingComponent as e:
+        print(f"mpic: error: {e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

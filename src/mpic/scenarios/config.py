@@ -1,0 +1,889 @@
+"""Declarative scenario configs: frozen dataclasses that round-trip exactly through TOML.
+
+A :class:`ScenarioConfig` holds everything that defines one closed-loop run: the robot and its
+PD gains, the environment the simulator builds, the sensing, what the MPC assumes about the
+contact, the MPC's weights, constraints and options, the reference, the metrics' settings, the
+duration and the seed. Every value is a plain scalar, string, bool or tuple, so a config is
+hashable, printable and writes to TOML (:func:`to_toml`) and back (:func:`from_toml`) without
+loss, ``inf`` included.
+
+Every field is addressable by a dotted key -- ``environment.stiffness``, ``model.stiffness``,
+``reference.force``, ``sensor.force_noise_std``, ``duration``, ``seed``, ... -- and can be
+overridden from the command line (:func:`apply_overrides`, values written as TOML literals).
+Each field carries its own spec (kind, length, range, unit) in its dataclass metadata; the
+``__post_init__`` of every section checks and normalises its fields against it, so a config
+that exists is a valid one (:func:`validate` adds the cross-field checks).
+
+Units are SI throughout: m, rad, s, N, N/m, N*m, N*s/m.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import numbers
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "RobotConfig",
+    "EnvironmentConfig",
+    "SensorConfig",
+    "ModelConfig",
+    "MPCConfig",
+    "ReferenceConfig",
+    "MetricsConfig",
+    "ScenarioConfig",
+    "SECTIONS",
+    "to_toml",
+    "from_toml",
+    "from_dict",
+    "to_dict",
+    "load",
+    "save",
+    "apply_overrides",
+    "validate",
+    "config_keys",
+    "describe_key",
+]
+
+#: Tool-down orientation (flange z along world -z): rotation by pi about x, row-major (9,).
+TOOL_DOWN = (1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0)
+_INF = math.inf
+
+
+# --------------------------------------------------------------------------------------------
+# Field specs
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Spec:
+    """How one field is checked: its kind, length, range and unit (for messages)."""
+
+    kind: str  # "float" | "int" | "bool" | "str" | "vec"
+    unit: str = ""
+    lo: float | None = None  # lower bound
+    hi: float | None = None  # upper bound
+    lo_open: bool = False  # lo itself excluded
+    hi_open: bool = False
+    allow_inf: bool = False  # +-inf accepted (within the bounds)
+    length: int | None = None  # for "vec"
+    optional: bool = False  # None accepted (written to TOML by omitting the key)
+    choices: tuple[str, ...] | None = None  # for "str"
+
+    def expected(self) -> str:
+        """Human-readable description of the accepted values."""
+        if self.kind == "bool":
+            text = "a bool (true or false)"
+        elif self.kind == "str":
+            text = (
+                "one of " + ", ".join(repr(c) for c in self.choices)
+                if self.choices
+                else "a string"
+            )
+        else:
+            rng = []
+            if self.lo is not None:
+                rng.append(f"{'>' if self.lo_open else '>='} {self.lo:g}")
+            if self.hi is not None:
+                rng.append(f"{'<' if self.hi_open else '<='} {self.hi:g}")
+            what = "an integer" if self.kind == "int" else "a number"
+            if rng:
+                what += " " + " and ".join(rng)
+            if self.unit:
+                what += f" [{self.unit}]"
+            if self.kind != "int":
+                what += " (inf allowed)" if self.allow_inf else " (finite)"
+            text = f"a list of {self.length} values, each {what}" if self.kind == "vec" else what
+        if self.optional:
+            text += ", or none"
+        return text
+
+
+def _fld(default, kind: str, unit: str = "", doc: str = "", **kw):
+    """A dataclass field with its :class:`_Spec` (and a one-line doc) in the metadata."""
+    return field(default=default, metadata={"spec": _Spec(kind, unit, **kw), "doc": doc})
+
+
+def _bad(name: str, spec: _Spec, value) -> ValueError:
+    return ValueError(f"{name}: expected {spec.expected()}, got {value!r}")
+
+
+def _check_number(name: str, spec: _Spec, value, integer: bool) -> float | int:
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise _bad(name, spec, value)
+    given = value
+    if integer:
+        if not isinstance(value, numbers.Integral):
+            fv = float(value)
+            if not (math.isfinite(fv) and fv == int(fv)):
+                raise _bad(name, spec, value)
+        value = int(value)
+    else:
+        value = float(value)
+        if math.isnan(value) or (math.isinf(value) and not spec.allow_inf):
+            raise _bad(name, spec, value)
+    if spec.lo is not None and (value < spec.lo or (spec.lo_open and value == spec.lo)):
+        raise _bad(name, spec, given)
+    if spec.hi is not None and (value > spec.hi or (spec.hi_open and value == spec.hi)):
+        raise _bad(name, spec, given)
+    return value
+
+
+def _check_value(name: str, spec: _Spec, value):
+    """Check ``value`` against ``spec``; return it normalised (floats, tuples)."""
+    if value is None:
+        if spec.optional:
+            return None
+        raise _bad(name, spec, value)
+    if spec.kind == "float":
+        return _check_number(name, spec, value, integer=False)
+    if spec.kind == "int":
+        return _check_number(name, spec, value, integer=True)
+    if spec.kind == "bool":
+        if not isinstance(value, bool | np.bool_):
+            raise _bad(name, spec, value)
+        return bool(value)
+    if spec.kind == "str":
+        if not isinstance(value, str) or (spec.choices and value not in spec.choices):
+            raise _bad(name, spec, value)
+        return value
+    if spec.kind == "vec":
+        if isinstance(value, str | bytes) or not hasattr(value, "__len__"):
+            raise _bad(name, spec, value)
+        items = list(value)
+        if len(items) != spec.length:
+            raise ValueError(
+                f"{name}: expected {spec.expected()}, got {len(items)} values: {value!r}"
+            )
+        out = []
+        elem = dataclasses.replace(spec, kind="float", optional=False)
+        for i, v in enumerate(items):
+            try:
+                out.append(_check_number(f"{name}[{i}]", elem, v, integer=False))
+            except ValueError:
+                raise ValueError(
+                    f"{name}[{i}]: expected {elem.expected()}, got {v!r} (in {list(items)!r})"
+                ) from None
+        return tuple(out)
+    raise AssertionError(f"unknown spec kind {spec.kind!r}")  # pragma: no cover
+
+
+class _Section:
+    """Mixin: check and normalise every field against its spec after construction."""
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            spec = f.metadata.get("spec")
+            if spec is None:
+                continue
+            object.__setattr__(self, f.name, _check_value(f.name, spec, getattr(self, f.name)))
+        self._check()
+
+    def _check(self) -> None:
+        """Cross-field checks of the section (override)."""
+
+
+def _vec_norm(v) -> float:
+    return math.sqrt(sum(x * x for x in v))
+
+
+# --------------------------------------------------------------------------------------------
+# Sections
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RobotConfig(_Section):
+    """The robot, its tool, its joint PD gains (eq. (5)) and where it starts.
+
+    Parameters
+    ----------
+    tool : {"pushing_tip", "chalk"}
+        Tool on the flange (:class:`mpic.robot.chain.Tool` factories).
+    tool_length : float
+        Flange to the tool's contact point along the flange z axis [m], > 0.
+    kp : (7,) tuple
+        Joint stiffness K_P [N*m/rad], > 0.
+    kd : (7,) tuple
+        Joint damping D [N*m*s/rad], >= 0.
+    q0 : (7,) tuple or None
+        Initial joint configuration [rad]; None: solve the inverse kinematics for
+        ``start_position`` / ``start_rotation``.
+    start_position : (3,) tuple
+        Initial tool position, world frame [m] (used when ``q0`` is None).
+    start_rotation : (9,) tuple
+        Initial tool orientation R_world_tool, row-major; a rotation matrix (default: tool down).
+    """
+
+    tool: str = _fld("pushing_tip", "str", doc="tool on the flange",
+                     choices=("pushing_tip", "chalk"))
+    tool_length: float = _fld(0.10, "float", "m", "flange to contact point", lo=0.0, lo_open=True)
+    kp: tuple = _fld((300.0, 300.0, 300.0, 300.0, 50.0, 50.0, 50.0), "vec", "N*m/rad",
+                     "joint stiffness K_P", length=7, lo=0.0, lo_open=True)
+    kd: tuple = _fld((80.0, 80.0, 80.0, 80.0, 10.0, 10.0, 10.0), "vec", "N*m*s/rad",
+                     "joint damping D", length=7, lo=0.0)
+    q0: tuple | None = _fld(None, "vec", "rad", "initial joints (none: IK of start pose)",
+                            length=7, optional=True)
+    start_position: tuple = _fld((0.5, 0.0, 0.3), "vec", "m", "initial tool position",
+                                 length=3)
+    start_rotation: tuple = _fld(TOOL_DOWN, "vec", "", "initial tool rotation, row-major",
+                                 length=9)
+
+    def _check(self):
+        R = self.start_rotation
+        rows = [R[0:3], R[3:6], R[6:9]]
+        for i in range(3):
+            for j in range(3):
+                dot = sum(rows[i][k] * rows[j][k] for k in range(3))
+                if abs(dot - (1.0 if i == j else 0.0)) > 1e-6:
+                    raise ValueError(
+                        f"start_rotation: expected a row-major rotation matrix (orthonormal, "
+                        f"det +1), got {R!r}"
+                    )
+        det = (
+            R[0] * (R[4] * R[8] - R[5] * R[7])
+            - R[1] * (R[3] * R[8] - R[5] * R[6])
+            + R[2] * (R[3] * R[7] - R[4] * R[6])
+        )
+        if det < 0:
+            raise ValueError(f"start_rotation: expected det +1 (a rotation), got det {det:.3g}")
+
+
+@dataclass(frozen=True)
+class EnvironmentConfig(_Section):
+    """What the simulator builds: a foam block, a rigid table, board or plane, or nothing.
+
+    Parameters
+    ----------
+    kind : {"foam", "table", "board", "plane", "none"}
+        ``foam``: spring-loaded lid of stiffness ``stiffness``; ``table`` / ``board`` /
+        ``plane``: rigid flat surfaces; ``none``: free space.
+    point : (3,) tuple
+        Centre of the (uncompressed) surface, world frame [m].
+    normal : (3,) tuple
+        Outward surface normal, world frame (non-zero; normalised by the builder).
+    stiffness : float
+        Foam spring stiffness along the normal [N/m], >= 0 (ignored for rigid kinds).
+    damping : float
+        Foam damping along the normal [N*s/m], >= 0.
+    friction : float
+        Coulomb friction coefficient of the surface, >= 0.
+    size : (2,) tuple
+        Half extents of the surface along the task-frame x and y axes [m], > 0.
+    """
+
+    kind: str = _fld("foam", "str", doc="environment type",
+                     choices=("foam", "table", "board", "plane", "none"))
+    point: tuple = _fld((0.5, 0.0, 0.1), "vec", "m", "surface centre", length=3)
+    normal: tuple = _fld((0.0, 0.0, 1.0), "vec", "", "outward surface normal", length=3)
+    stiffness: float = _fld(500.0, "float", "N/m", "foam stiffness", lo=0.0, allow_inf=True)
+    damping: float = _fld(2.0, "float", "N*s/m", "foam damping", lo=0.0)
+    friction: float = _fld(0.4, "float", "", "Coulomb friction coefficient", lo=0.0)
+    size: tuple = _fld((0.1, 0.1), "vec", "m", "surface half extents", length=2, lo=0.0,
+                       lo_open=True)
+
+    def _check(self):
+        if _vec_norm(self.normal) < 1e-9:
+            raise ValueError(f"normal: expected a non-zero vector, got {self.normal!r}")
+
+
+@dataclass(frozen=True)
+class SensorConfig(_Section):
+    """How the external wrench is measured: momentum observer (or F/T sensor), noise, bias.
+
+    Parameters
+    ----------
+    observer_gain : float
+        Momentum-observer gain K_O [1/s], > 0 (time constant 1 / K_O).
+    force_noise_std : float
+        White noise on each wrench-estimate component [N], >= 0.
+    torque_noise_std : float
+        White noise on each measured joint torque [N*m], >= 0.
+    force_bias : (6,) tuple
+        Constant bias added to the wrench estimate [N, N*m].
+    use_ft_sensor : bool
+        Feed the MPC from a wrist force/torque sensor instead of the observer.
+    """
+
+    observer_gain: float = _fld(100.0, "float", "1/s", "momentum observer gain", lo=0.0,
+                                lo_open=True)
+    force_noise_std: float = _fld(0.0, "float", "N", "wrench noise std", lo=0.0)
+    torque_noise_std: float = _fld(0.0, "float", "N*m", "joint torque noise std", lo=0.0)
+    force_bias: tuple = _fld((0.0,) * 6, "vec", "N", "wrench estimate bias", length=6)
+    use_ft_sensor: bool = _fld(False, "bool", doc="use a wrist F/T sensor")
+
+
+@dataclass(frozen=True)
+class ModelConfig(_Section):
+    """What the MPC's prediction assumes about the contact (eqs. (12), (16), (17)).
+
+    Parameters
+    ----------
+    contact : {"geometric", "threshold", "none"}
+        Contact model: geometric plane model (17), force threshold (16) or free motion.
+    stiffness : float
+        Environment stiffness the MPC assumes along the surface normal [N/m], >= 0;
+        ``inf`` = rigid (K̄ = K_P,cart).
+    margin : float
+        Geometric model: distance to the surface within which contact is full [m], >= 0.
+    band : float
+        Geometric model: decay distance of the contact indicator outside ``margin`` [m], > 0.
+    epsilon : float
+        Threshold model: force magnitude that switches contact on [N], > 0.
+    """
+
+    contact: str = _fld("geometric", "str", doc="MPC contact model",
+                        choices=("geometric", "threshold", "none"))
+    stiffness: float = _fld(500.0, "float", "N/m", "assumed environment stiffness", lo=0.0,
+                            allow_inf=True)
+    margin: float = _fld(1e-3, "float", "m", "geometric contact margin", lo=0.0)
+    band: float = _fld(0.02, "float", "m", "geometric contact band", lo=0.0, lo_open=True)
+    epsilon: float = _fld(0.5, "float", "N", "threshold model switch force", lo=0.0,
+                          lo_open=True)
+
+
+_POS_INF6 = (_INF,) * 6
+_NEG_INF6 = (-_INF,) * 6
+
+
+@dataclass(frozen=True)
+class MPCConfig(_Section):
+    """MPC options (Table I), cost weights (20) and constraints (21)-(22).
+
+    Parameters
+    ----------
+    horizon : float
+        Prediction horizon T [s], > 0.
+    n_hor : int
+        Number of sampling points on the horizon N_hor, >= 2.
+    max_grad_iter, max_mult_iter : int
+        Gradient and multiplier iterations per MPC step, >= 1.
+    dt : float
+        MPC sampling time [s], > 0 (an integer multiple of ``ScenarioConfig.physics_dt``).
+    w_q : (7,) tuple
+        Joint position weights Q_q [1/rad^2], >= 0.
+    w_p : (6,) tuple
+        Pose weights Q_p (position [1/m^2], orientation [1/rad^2]), >= 0.
+    w_F : (6,) tuple
+        Wrench weights Q_F [1/N^2, 1/(N*m)^2], >= 0.
+    w_u : (7,) tuple
+        Control weights R on u = dq_d/dt [s^2/rad^2], >= 0.
+    w_q_T, w_p_T, w_F_T : tuples (7,), (6,), (6,)
+        Terminal weights, >= 0.
+    F_min, F_max : (6,) tuples
+        Wrench box (22b) [N, N*m]; +-inf = no bound.
+    p_min, p_max : (6,) tuples
+        Workspace box (22a) [m, rad]; +-inf = no bound.
+    joint_limits : bool
+        Enforce the joint limits (21a) in the prediction.
+    u_scale : float
+        Input box as a fraction of the joint velocity limits, in (0, 1].
+    """
+
+    horizon: float = _fld(0.3, "float", "s", "prediction horizon T", lo=0.0, lo_open=True)
+    n_hor: int = _fld(30, "int", "", "sampling points on the horizon", lo=2)
+    max_grad_iter: int = _fld(4, "int", "", "gradient iterations", lo=1)
+    max_mult_iter: int = _fld(1, "int", "", "multiplier iterations", lo=1)
+    dt: float = _fld(0.01, "float", "s", "MPC sampling time", lo=0.0, lo_open=True)
+    w_q: tuple = _fld((0.0,) * 7, "vec", "1/rad^2", "joint weights", length=7, lo=0.0)
+    w_p: tuple = _fld((0.0,) * 6, "vec", "1/m^2", "pose weights", length=6, lo=0.0)
+    w_F: tuple = _fld((0.0, 0.0, 1.0, 0.0, 0.0, 0.0), "vec", "1/N^2", "wrench weights",
+                      length=6, lo=0.0)
+    w_u: tuple = _fld((0.1,) * 7, "vec", "s^2/rad^2", "control weights", length=7, lo=0.0)
+    w_q_T: tuple = _fld((0.0,) * 7, "vec", "1/rad^2", "terminal joint weights", length=7,
+                        lo=0.0)
+    w_p_T: tuple = _fld((0.0,) * 6, "vec", "1/m^2", "terminal pose weights", length=6, lo=0.0)
+    w_F_T: tuple = _fld((0.0,) * 6, "vec", "1/N^2", "terminal wrench weights", length=6,
+                        lo=0.0)
+    F_min: tuple = _fld(_NEG_INF6, "vec", "N", "wrench lower bound", length=6, allow_inf=True)
+    F_max: tuple = _fld(_POS_INF6, "vec", "N", "wrench upper bound", length=6, allow_inf=True)
+    p_min: tuple = _fld(_NEG_INF6, "vec", "m", "workspace lower bound", length=6,
+                        allow_inf=True)
+    p_max: tuple = _fld(_POS_INF6, "vec", "m", "workspace upper bound", length=6,
+                        allow_inf=True)
+    joint_limits: bool = _fld(True, "bool", doc="enforce joint limits (21a)")
+    u_scale: float = _fld(0.5, "float", "", "input box fraction of velocity limits", lo=0.0,
+                          hi=1.0, lo_open=True)
+
+    def _check(self):
+        for lo, hi in (("F_min", "F_max"), ("p_min", "p_max")):
+            a, b = getattr(self, lo), getattr(self, hi)
+            for i in range(6):
+                if a[i] > b[i]:
+                    raise ValueError(
+                        f"{lo}, {hi}: expected {lo}[{i}] <= {hi}[{i}], got {a[i]!r} > {b[i]!r}"
+                    )
+
+
+@dataclass(frozen=True)
+class ReferenceConfig(_Section):
+    """The task's reference trajectories.
+
+    Parameters
+    ----------
+    kind : {"force", "force_sine", "lissajous"}
+        ``force``: constant force ``force`` along the contact axis; ``force_sine``:
+        F(t) = sine_amplitude * sin(sine_omega * t + sine_phase) + sine_offset (eq. (23));
+        ``lissajous``: the chalk path (eq. (24)) with ``board_force`` into the board.
+    force : float
+        Constant force target along the contact axis [N], finite; sign convention of the
+        wrench the robot exerts: -2 means pressing down onto a table.
+    sine_amplitude, sine_offset : float
+        Sine force reference amplitude and offset [N].
+    sine_omega : float
+        Sine angular frequency [rad/s], >= 0.
+    sine_phase : float
+        Sine phase [rad].
+    lissajous_amplitude : (2,) tuple
+        Amplitudes of the two in-plane coordinates (y, z for the board) [m].
+    lissajous_freq : (2,) tuple
+        Frequencies of the two coordinates [Hz], >= 0.
+    lissajous_center : (2,) tuple
+        Centre of the figure (y, z) [m].
+    board_force : float
+        Force into the board along the contact axis [N] (paper: 5).
+    """
+
+    kind: str = _fld("force", "str", doc="reference type",
+                     choices=("force", "force_sine", "lissajous"))
+    force: float = _fld(-2.0, "float", "N", "constant force target")
+    sine_amplitude: float = _fld(5.0, "float", "N", "sine amplitude")
+    sine_omega: float = _fld(math.pi, "float", "rad/s", "sine angular frequency", lo=0.0)
+    sine_phase: float = _fld(0.1, "float", "rad", "sine phase")
+    sine_offset: float = _fld(-7.0, "float", "N", "sine offset")
+    lissajous_amplitude: tuple = _fld((0.1, 0.1), "vec", "m", "Lissajous amplitudes",
+                                      length=2)
+    lissajous_freq: tuple = _fld((0.15, 0.075), "vec", "Hz", "Lissajous frequencies",
+                                 length=2, lo=0.0)
+    lissajous_center: tuple = _fld((0.0, 0.9), "vec", "m", "Lissajous centre", length=2)
+    board_force: float = _fld(5.0, "float", "N", "force into the board")
+
+    def force_at(self, t):
+        """The force reference along the contact axis at times ``t`` (array or float) [N]."""
+        t = np.asarray(t, dtype=float)
+        if self.kind == "force":
+            return np.full(t.shape, self.force)
+        if self.kind == "force_sine":
+            return self.sine_amplitude * np.sin(self.sine_omega * t + self.sine_phase) + (
+                self.sine_offset
+            )
+        return np.full(t.shape, self.board_force)
+
+    def path_at(self, t):
+        """The Lissajous path's two in-plane coordinates at times ``t`` (m,) -> (m, 2) [m]."""
+        t = np.asarray(t, dtype=float)
+        a, f, c = (np.asarray(v) for v in (self.lissajous_amplitude, self.lissajous_freq,
+                                           self.lissajous_center))
+        return c + a * np.sin(2.0 * np.pi * f * t[..., None])
+
+
+@dataclass(frozen=True)
+class MetricsConfig(_Section):
+    """Settings of the metrics (:mod:`mpic.scenarios.metrics`).
+
+    Parameters
+    ----------
+    settle_s : float
+        Chalk: position and force metrics are taken from this time on [s], >= 0 (after the
+        initial offset is corrected).
+    settle_band_pct : float
+        Force scenarios: settling band around the reference, in % of |reference|, in (0, 100).
+    contact_threshold_N : float
+        |F| along the contact axis above which the tool is in contact [N], > 0.
+    contact_lost_N : float
+        Chalk: |F| below which contact counts as lost after first contact [N], > 0.
+    steady_window_s : float
+        Force scenarios: the steady-state error is the mean |error| over the last
+        ``steady_window_s`` of the run [s], > 0.
+    """
+
+    settle_s: float = _fld(2.0, "float", "s", "chalk metrics start time", lo=0.0)
+    settle_band_pct: float = _fld(5.0, "float", "%", "settling band", lo=0.0, hi=100.0,
+                                  lo_open=True, hi_open=True)
+    contact_threshold_N: float = _fld(0.1, "float", "N", "contact detection threshold",
+                                      lo=0.0, lo_open=True)
+    contact_lost_N: float = _fld(0.5, "float", "N", "chalk contact-lost threshold", lo=0.0,
+                                 lo_open=True)
+    steady_window_s: float = _fld(1.0, "float", "s", "steady-state window", lo=0.0,
+                                  lo_open=True)
+
+
+#: Section name -> its dataclass, in TOML order.
+SECTIONS: dict[str, type] = {
+    "robot": RobotConfig,
+    "environment": EnvironmentConfig,
+    "sensor": SensorConfig,
+    "model": ModelConfig,
+    "mpc": MPCConfig,
+    "reference": ReferenceConfig,
+    "metrics": MetricsConfig,
+}
+
+
+@dataclass(frozen=True)
+class ScenarioConfig(_Section):
+    """One closed-loop scenario: every section plus duration, seed and physics step.
+
+    Parameters
+    ----------
+    name : str
+        Scenario id (e.g. ``"force-foam"``), non-empty.
+    description : str
+        One line for ``mpic list``.
+    robot, environment, sensor, model, mpc, reference, metrics
+        The sections (:class:`RobotConfig`, ...).
+    duration : float
+        Simulated time [s], > 0 and at least one MPC step.
+    seed : int
+        Seed of the sensor noise, >= 0.
+    physics_dt : float
+        Simulator step [s], > 0; ``mpc.dt`` must be an integer multiple of it.
+    """
+
+    name: str = _fld("scenario", "str", doc="scenario id")
+    description: str = _fld("", "str", doc="one-line description")
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    mpc: MPCConfig = field(default_factory=MPCConfig)
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    metrics: MetricsConfig = field(default_factory=MetricsConfig)
+    duration: float = _fld(2.0, "float", "s", "simulated time", lo=0.0, lo_open=True)
+    seed: int = _fld(0, "int", "", "noise seed", lo=0)
+    physics_dt: float = _fld(1e-3, "float", "s", "simulator step", lo=0.0, lo_open=True)
+
+    def _check(self):
+        if not self.name.strip():
+            raise ValueError(f"name: expected a non-empty string, got {self.name!r}")
+        for sec, cls in SECTIONS.items():
+            v = getattr(self, sec)
+            if not isinstance(v, cls):
+                raise ValueError(f"{sec}: expected a {cls.__name__}, got {type(v).__name__}")
+        validate(self)
+
+
+# --------------------------------------------------------------------------------------------
+# Validation
+# --------------------------------------------------------------------------------------------
+def validate(cfg: ScenarioConfig) -> ScenarioConfig:
+    """Cross-field checks of a whole config; return it unchanged or raise ValueError.
+
+    Per-field types and ranges are checked when each section is built; this adds: ``mpc.dt``
+    an integer multiple of ``physics_dt``; ``duration`` >= ``mpc.dt``; ``mpc.horizon`` >=
+    ``mpc.dt``; a ``foam`` environment needs a finite stiffness > 0 (use a rigid kind such as
+    ``table`` for K_e -> inf; rigid kinds ignore ``environment.stiffness``); a ``lissajous``
+    reference needs a surface (kind not ``none``).
+
+    Raises
+    ------
+    ValueError
+        Naming the dotted key(s), the expectation and the value found.
+    """
+    if not isinstance(cfg, ScenarioConfig):
+        raise ValueError(f"cfg: expected a ScenarioConfig, got {type(cfg).__name__}")
+    ratio = cfg.mpc.dt / cfg.physics_dt
+    if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+        raise ValueError(
+            f"mpc.dt: expected an integer multiple of physics_dt = {cfg.physics_dt!r} s, "
+            f"got {cfg.mpc.dt!r} s"
+        )
+    if cfg.duration < cfg.mpc.dt:
+        raise ValueError(
+            f"duration: expected at least one MPC step (>= mpc.dt = {cfg.mpc.dt!r} s), "
+            f"got {cfg.duration!r} s"
+        )
+    if cfg.mpc.horizon < cfg.mpc.dt:
+        raise ValueError(
+            f"mpc.horizon: expected >= mpc.dt = {cfg.mpc.dt!r} s, got {cfg.mpc.horizon!r} s"
+        )
+    k_e = cfg.environment.stiffness
+    if cfg.environment.kind == "foam" and not (0 < k_e < math.inf):
+        raise ValueError(
+            f"environment.stiffness: a 'foam' environment needs a finite stiffness > 0 N/m "
+            f"(for a rigid surface set environment.kind to 'table', 'board' or 'plane'), "
+            f"got {k_e!r}"
+        )
+    if cfg.reference.kind == "lissajous" and cfg.environment.kind == "none":
+        raise ValueError(
+            "environment.kind: a 'lissajous' (chalk) reference needs a surface to draw on, "
+            "got 'none'"
+        )
+    return cfg
+
+
+# --------------------------------------------------------------------------------------------
+# Dotted keys
+# --------------------------------------------------------------------------------------------
+def _specs(cls) -> dict[str, dataclasses.Field]:
+    return {f.name: f for f in dataclasses.fields(cls) if "spec" in f.metadata}
+
+
+def config_keys() -> list[str]:
+    """Every dotted key a config has, in TOML order (``name``, ..., ``robot.tool``, ...)."""
+    out = list(_specs(ScenarioConfig))
+    for sec, cls in SECTIONS.items():
+        out.extend(f"{sec}.{k}" for k in _specs(cls))
+    return out
+
+
+def _field_of(key: str) -> tuple[str | None, dataclasses.Field]:
+    parts = key.split(".")
+    if len(parts) == 1 and parts[0] in _specs(ScenarioConfig):
+        return None, _specs(ScenarioConfig)[parts[0]]
+    if len(parts) == 2 and parts[0] in SECTIONS and parts[1] in _specs(SECTIONS[parts[0]]):
+        return parts[0], _specs(SECTIONS[parts[0]])[parts[1]]
+    raise ValueError(_unknown_key_message(key))
+
+
+def _unknown_key_message(key: str) -> str:
+    """'unknown config key ...; did you mean ...?' with the closest known dotted keys: close as
+    whole keys, or with the same or a similar last component (``stiffness`` ->
+    ``environment.stiffness``, ``model.stiffness``)."""
+    last = key.split(".")[-1]
+
+    def score(k: str) -> float:
+        whole = difflib.SequenceMatcher(None, key, k).ratio()
+        tail = difflib.SequenceMatcher(None, last, k.split(".")[-1]).ratio()
+        return max(whole, 0.98 * tail)
+
+    scored = sorted(((score(k), k) for k in config_keys()), key=lambda x: -x[0])
+    close = [k for sc, k in scored if sc >= 0.6][:5]
+    hint = (f"; did you mean {', '.join(close)}?" if close
+            else "; `mpic run NAME --show-config` lists every key")
+    return f"unknown config key {key!r}{hint}"
+
+
+def describe_key(key: str) -> str:
+    """One line on a dotted key: its meaning, expected values and unit."""
+    _, f = _field_of(key)
+    return f"{key}: {f.metadata['doc']}; expected {f.metadata['spec'].expected()}"
+
+
+# --------------------------------------------------------------------------------------------
+# TOML
+# --------------------------------------------------------------------------------------------
+def _toml_str(s: str) -> str:
+    out = ['"']
+    esc = {'"': '\\"', "\\": "\\\\", "\n": "\\n", "\t": "\\t", "\r": "\\r", "\b": "\\b",
+           "\f": "\\f"}
+    for ch in s:
+        if ch in esc:
+            out.append(esc[ch])
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(ch)
+    out.append('"')
+    return "".join(out)
+
+
+def _toml_float(x: float) -> str:
+    if math.isnan(x):
+        return "nan"
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    r = repr(float(x))  # shortest round-trip form: "0.1", "1e-05", "500.0", "1e+16"
+    if "e" not in r and "." not in r:  # pragma: no cover - repr always has one of them
+        r += ".0"
+    return r
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return _toml_float(v)
+    if isinstance(v, str):
+        return _toml_str(v)
+    if isinstance(v, tuple | list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise ValueError(f"cannot write {v!r} ({type(v).__name__}) to TOML")  # pragma: no cover
+
+
+def to_dict(cfg: ScenarioConfig) -> dict[str, Any]:
+    """The config as nested plain dicts (None fields left out, as in TOML)."""
+    out: dict[str, Any] = {}
+    for k in _specs(ScenarioConfig):
+        out[k] = getattr(cfg, k)
+    for sec in SECTIONS:
+        obj = getattr(cfg, sec)
+        out[sec] = {k: getattr(obj, k) for k in _specs(type(obj)) if getattr(obj, k) is not None}
+    return out
+
+
+def to_toml(cfg: ScenarioConfig) -> str:
+    """Write ``cfg`` as TOML text; :func:`from_toml` reads it back to an equal config.
+
+    Floats use Python's shortest round-trip repr; ``inf``/``-inf`` are TOML's; a None field
+    (``robot.q0``) is written as a comment and read back as None.
+    """
+    validate(cfg)
+    lines = ["# mpic scenario config (SI units: m, rad, s, N, N/m)"]
+    for k, f in _specs(ScenarioConfig).items():
+        lines.append(f"{k} = {_toml_value(getattr(cfg, k))}  # {f.metadata['doc']}"
+                     + (f" [{f.metadata['spec'].unit}]" if f.metadata["spec"].unit else ""))
+    for sec in SECTIONS:
+        obj = getattr(cfg, sec)
+        lines.append("")
+        lines.append(f"[{sec}]")
+        for k, f in _specs(type(obj)).items():
+            v = getattr(obj, k)
+            unit = f.metadata["spec"].unit
+            note = f"  # {f.metadata['doc']}" + (f" [{unit}]" if unit else "")
+            if v is None:
+                lines.append(f"# {k} = none{note}")
+            else:
+                lines.append(f"{k} = {_toml_value(v)}{note}")
+    return "\n".join(lines) + "\n"
+
+
+def _build(cls, data: dict, prefix: str):
+    specs = _specs(cls)
+    kwargs = {}
+    for k, v in data.items():
+        if k not in specs:
+            raise ValueError(_unknown_key_message(f"{prefix}{k}"))
+        kwargs[k] = v
+    try:
+        return cls(**kwargs)
+    except ValueError as e:
+        raise ValueError(f"{prefix}{e}") from None
+
+
+def from_dict(data: dict[str, Any]) -> ScenarioConfig:
+    """Build a config from nested dicts (missing keys take their defaults; unknown keys and bad
+    values raise ValueError naming the dotted key)."""
+    if not isinstance(data, dict):
+        raise ValueError(f"config: expected a table, got {type(data).__name__}")
+    top = _specs(ScenarioConfig)
+    kwargs: dict[str, Any] = {}
+    for k, v in data.items():
+        if k in SECTIONS:
+            if not isinstance(v, dict):
+                raise ValueError(f"{k}: expected a table [{k}], got {v!r}")
+            kwargs[k] = _build(SECTIONS[k], v, f"{k}.")
+        elif k in top:
+            kwargs[k] = v
+        else:
+            raise ValueError(_unknown_key_message(k))
+    try:
+        return ScenarioConfig(**kwargs)
+    except ValueError as e:
+        raise ValueError(str(e)) from None
+
+
+def from_toml(text: str) -> ScenarioConfig:
+    """Read a config from TOML text (the inverse of :func:`to_toml`).
+
+    Raises
+    ------
+    ValueError
+        On a TOML syntax error, an unknown key (with close matches) or a bad value.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"config TOML: {e}") from None
+    return from_dict(data)
+
+
+def load(path: str | Path) -> ScenarioConfig:
+    """Read a config from a TOML file (errors name the file)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ValueError(f"config file {str(path)!r}: {e.strerror or e}") from None
+    try:
+        return from_toml(text)
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
+
+
+def save(cfg: ScenarioConfig, path: str | Path) -> Path:
+    """Write ``cfg`` to ``path`` as TOML; return the path."""
+    path = Path(path)
+    path.write_text(to_toml(cfg), encoding="utf-8")
+    return path
+
+
+# --------------------------------------------------------------------------------------------
+# Overrides
+# --------------------------------------------------------------------------------------------
+def _parse_literal(key: str, text: str, spec: _Spec):
+    text = text.strip()
+    if spec.optional and text.lower() in ("none", "null"):
+        return None
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        if spec.kind == "str" and text and "\n" not in text:
+            return text  # bare word: robot.tool=chalk
+        raise ValueError(
+            f"{key}: cannot parse {text!r} as a TOML value (numbers like 1e3 or inf, lists like "
+            f"[0, 0, 1], true/false, quoted strings); expected {spec.expected()}"
+        ) from None
+
+
+_INDEXED = re.compile(r"^(.+)\[(\d+)\]$")
+
+
+def apply_overrides(cfg: ScenarioConfig, overrides) -> ScenarioConfig:
+    """Return a copy of ``cfg`` with ``"dotted.key=value"`` overrides applied in order.
+
+    Values are TOML literals (``1e3``, ``inf``, ``[0, 0, 1]``, ``true``, ``"chalk"``; a bare word
+    is accepted for string fields, ``none`` for optional ones) and are type- and range-checked
+    like the config itself, e.g. ``environment.stiffness=-1`` or ``robot.kp=[1, 2]`` fail. One
+    element of a list is set with an index: ``mpc.F_min[2]=-8``.
+
+    Raises
+    ------
+    ValueError
+        One line naming the key, the expected type/range and what was given; for an unknown key
+        it lists the closest known keys.
+    """
+    if isinstance(overrides, str):
+        overrides = [overrides]
+    for item in overrides:
+        if not isinstance(item, str) or "=" not in item:
+            raise ValueError(f"override {item!r}: expected KEY=VALUE, e.g. duration=3.0")
+        key, _, text = item.partition("=")
+        key = key.strip()
+        if not key:
+            raise ValueError(f"override {item!r}: expected KEY=VALUE with a non-empty key")
+        m = _INDEXED.match(key)
+        if m:  # one element of a vector: mpc.F_min[2]=-8
+            key, index = m.group(1), int(m.group(2))
+        sec, f = _field_of(key)
+        spec = f.metadata["spec"]
+        if m:
+            if spec.kind != "vec":
+                raise ValueError(f"{key}: not a list, cannot index it with [{index}]")
+            if index >= spec.length:
+                raise ValueError(f"{key}[{index}]: index out of range, {key} has "
+                                 f"{spec.length} values (0..{spec.length - 1})")
+            current = getattr(cfg if sec is None else getattr(cfg, sec), f.name)
+            if current is None:
+                raise ValueError(f"{key}: is none, set the whole list first")
+            elem = _parse_literal(f"{key}[{index}]", text, dataclasses.replace(
+                spec, optional=False))
+            value = list(current)
+            value[index] = elem
+        else:
+            value = _parse_literal(key, text, spec)
+        if sec is None:
+            cfg = dataclasses.replace(cfg, **{f.name: value})
+            continue
+        try:
+            new_sec = dataclasses.replace(getattr(cfg, sec), **{f.name: value})
+        except ValueError as e:
+            raise ValueError(f"{sec}.{e}") from None
+        cfg = dataclasses.replace(cfg, **{sec: new_sec})
+    return cfg

@@ -1,0 +1,380 @@
+"""Metrics of a closed-loop run, computed from its log (the keys of ``metrics.json``).
+
+The run log (:data:`LOG_KEYS`) has one row per MPC step: ``t`` (K,) [s]; ``q``, ``q_d`` (K, 7)
+[rad]; ``F_true``, ``F_est``, ``F_ref`` (K, 6) [N, N*m] (world frame, wrench the robot exerts on
+the environment); ``F_min``, ``F_max`` (6,) [N, N*m]; ``tool_pos``, ``pos_ref`` (K, 3) [m];
+``solve_ms``, ``step_ms`` (K,) [ms]; ``fallback``, ``clamped`` (K,) bool; ``contact_axis`` (int,
+0-2: the world axis along which the force is controlled).
+
+Every force metric uses the TRUE contact force along the contact axis, ``F = F_true[:, a]``,
+and its reference ``r = F_ref[:, a]``. Contact is ``|F| > cfg.metrics.contact_threshold_N``
+(0.1 N by default). A metric that cannot be computed (never in contact, never settled) is None
+(``null`` in JSON) and a sentence saying why is appended to ``metrics["notes"]``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mpic.scenarios.config import ScenarioConfig
+
+__all__ = [
+    "LOG_KEYS",
+    "check_log",
+    "make_log",
+    "force_metrics",
+    "chalk_metrics",
+    "common_metrics",
+    "compute_metrics",
+    "FORCE_KEYS",
+    "CHALK_KEYS",
+    "COMMON_KEYS",
+]
+
+#: Log entry -> expected shape ("K" = number of MPC steps, () = scalar).
+LOG_KEYS: dict[str, tuple] = {
+    "t": ("K",),
+    "q": ("K", 7),
+    "q_d": ("K", 7),
+    "F_true": ("K", 6),
+    "F_est": ("K", 6),
+    "F_ref": ("K", 6),
+    "F_min": (6,),
+    "F_max": (6,),
+    "tool_pos": ("K", 3),
+    "pos_ref": ("K", 3),
+    "solve_ms": ("K",),
+    "step_ms": ("K",),
+    "fallback": ("K",),
+    "clamped": ("K",),
+    "contact_axis": (),
+}
+
+#: metrics.json keys of a force scenario, of the chalk scenario, and of every scenario.
+FORCE_KEYS = (
+    "contact_time_s",
+    "settling_time_after_contact_s",
+    "overshoot_pct",
+    "steady_state_error_N",
+    "force_min_N",
+    "force_max_N",
+    "constraint_violation_N",
+    "rms_force_error_N",
+)
+CHALK_KEYS = (
+    "contact_time_s",
+    "position_rms_mm",
+    "position_max_mm",
+    "force_mean_N",
+    "force_rms_error_N",
+    "contact_lost_s",
+)
+COMMON_KEYS = (
+    "solve_ms_median",
+    "solve_ms_p99",
+    "solve_ms_max",
+    "step_ms_median",
+    "step_ms_max",
+    "fallbacks",
+    "clamped",
+    "duration_s",
+)
+
+
+def check_log(log, keys=None) -> int:
+    """Check that ``log`` has the entries ``keys`` (default all of :data:`LOG_KEYS`) with the
+    right shapes; return K, the number of rows.
+
+    Raises
+    ------
+    ValueError
+        Naming the missing entry or the entry with the wrong shape.
+    """
+    keys = LOG_KEYS if keys is None else {k: LOG_KEYS[k] for k in keys}
+    if "t" not in log:
+        raise ValueError("log: missing entry 't' (K,) [s]")
+    t = np.asarray(log["t"])
+    if t.ndim != 1 or t.shape[0] < 1:
+        raise ValueError(f"log['t']: expected shape (K,) with K >= 1, got {t.shape}")
+    K = t.shape[0]
+    for k, shape in keys.items():
+        if k not in log:
+            raise ValueError(f"log: missing entry {k!r}, expected shape {shape}")
+        want = tuple(K if s == "K" else s for s in shape)
+        got = np.shape(log[k])
+        if got != want:
+            raise ValueError(f"log[{k!r}]: expected shape {want}, got {got}")
+    if "contact_axis" in keys and int(log["contact_axis"]) not in (0, 1, 2):
+        raise ValueError(f"log['contact_axis']: expected 0, 1 or 2, got {log['contact_axis']!r}")
+    return K
+
+
+def make_log(t, contact_axis: int, **entries) -> dict:
+    """A complete run log from ``t`` (K,) [s] and any subset of the other entries.
+
+    Missing entries get neutral values: zeros for the (K, .) arrays, an unbounded force box
+    (``F_min = -inf``, ``F_max = +inf``), zero solve and step times, no fallback or clamp. Useful
+    for metrics and plots of logs from elsewhere (a real robot, another simulator) and in tests.
+
+    Raises
+    ------
+    ValueError
+        If an entry is unknown or has the wrong shape (:func:`check_log`).
+    """
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.shape[0] < 1:
+        raise ValueError(f"t: expected shape (K,) with K >= 1, got {t.shape}")
+    unknown = set(entries) - set(LOG_KEYS)
+    if unknown:
+        raise ValueError(f"entries: unknown log entries {sorted(unknown)}; known: {list(LOG_KEYS)}")
+    K = t.shape[0]
+    log: dict = {"t": t, "contact_axis": int(contact_axis)}
+    for k, shape in LOG_KEYS.items():
+        if k in ("t", "contact_axis"):
+            continue
+        if k in entries:
+            dtype = bool if k in ("fallback", "clamped") else float
+            log[k] = np.asarray(entries[k], dtype=dtype)
+        elif k == "F_min":
+            log[k] = np.full(6, -np.inf)
+        elif k == "F_max":
+            log[k] = np.full(6, np.inf)
+        else:
+            want = tuple(K if d == "K" else d for d in shape)
+            log[k] = np.zeros(want, dtype=bool if k in ("fallback", "clamped") else float)
+    check_log(log)
+    return log
+
+
+def _num(x) -> float | None:
+    """A JSON-friendly float (None for NaN / missing)."""
+    if x is None:
+        return None
+    x = float(x)
+    return None if math.isnan(x) else x
+
+
+def _sample_dt(t: np.ndarray) -> float:
+    return float(np.median(np.diff(t))) if t.shape[0] > 1 else 0.01
+
+
+def _contact_index(F_axis: np.ndarray, threshold: float) -> int | None:
+    idx = np.flatnonzero(np.abs(F_axis) > threshold)
+    return int(idx[0]) if idx.size else None
+
+
+def force_metrics(log, cfg: ScenarioConfig) -> dict:
+    """Metrics of a force scenario (constant or sine force reference).
+
+    With ``F``, ``r`` the true force and its reference along the contact axis, ``c`` the first
+    row in contact and ``t_c = t[c]``:
+
+    * ``contact_time_s`` -- ``t_c``: the first time ``|F| > contact_threshold_N`` (0.1 N) [s].
+    * ``settling_time_after_contact_s`` -- ``t_s - t_c`` where ``t_s`` is the first time from
+      which ``|F - r| <= settle_band_pct/100 * |r|`` (5 %) holds for every later row until the
+      end of the run; None if the last row is outside the band [s].
+    * ``overshoot_pct`` -- ``100 * max(0, max_{i >= c} sign(r_i) (F_i - r_i)) / max_{i >= c}|r_i|``:
+      the largest excess beyond the reference in the reference's direction after contact, in %
+      of |reference| (0 if the force never passes the reference).
+    * ``steady_state_error_N`` -- mean ``|F - r|`` over the last ``steady_window_s`` (1 s) [N].
+    * ``force_min_N``, ``force_max_N`` -- extremes of ``F`` over the run [N].
+    * ``constraint_violation_N`` -- ``max(0, max_{i,j} F_true[i,j] - F_max[j],
+      F_min[j] - F_true[i,j])`` over all rows and the six components with a finite bound: the
+      largest excess of the true wrench beyond the force box [N] (0 if none).
+    * ``rms_force_error_N`` -- rms of ``F - r`` over the rows from contact on where the
+      reference lies inside the box, ``F_min[a] <= r <= F_max[a]`` [N].
+
+    Parameters
+    ----------
+    log : mapping
+        The run log (:data:`LOG_KEYS`).
+    cfg : ScenarioConfig
+        The run's config (its ``metrics`` section sets the thresholds).
+
+    Returns
+    -------
+    dict
+        The keys :data:`FORCE_KEYS` (float or None) and ``notes`` (list of str).
+    """
+    K = check_log(log, ("t", "F_true", "F_ref", "F_min", "F_max", "contact_axis"))
+    mc = cfg.metrics
+    a = int(log["contact_axis"])
+    t = np.asarray(log["t"], dtype=float)
+    F_all = np.asarray(log["F_true"], dtype=float)
+    F = F_all[:, a]
+    r = np.asarray(log["F_ref"], dtype=float)[:, a]
+    F_min = np.asarray(log["F_min"], dtype=float)
+    F_max = np.asarray(log["F_max"], dtype=float)
+    notes: list[str] = []
+    out: dict = dict.fromkeys(FORCE_KEYS)
+
+    out["force_min_N"] = _num(np.min(F))
+    out["force_max_N"] = _num(np.max(F))
+    with np.errstate(invalid="ignore"):
+        excess = np.maximum(F_all - F_max[None, :], F_min[None, :] - F_all)
+    excess = excess[:, np.isfinite(F_min) | np.isfinite(F_max)]
+    out["constraint_violation_N"] = float(max(0.0, np.max(excess))) if excess.size else 0.0
+
+    window = t > t[-1] - mc.steady_window_s + 0.5 * _sample_dt(t)  # the last window/dt rows
+    if t[-1] - t[0] < mc.steady_window_s:
+        notes.append(
+            f"steady_state_error_N: run shorter than steady_window_s = {mc.steady_window_s} s; "
+            "averaged over the whole run"
+        )
+    out["steady_state_error_N"] = _num(np.mean(np.abs(F[window] - r[window])))
+
+    c = _contact_index(F, mc.contact_threshold_N)
+    if c is None:
+        notes.append(
+            f"never in contact: |F_true[:, {a}]| never exceeded "
+            f"contact_threshold_N = {mc.contact_threshold_N} N; contact, settling, overshoot "
+            "and rms metrics are undefined"
+        )
+        out["notes"] = notes
+        return out
+    out["contact_time_s"] = float(t[c])
+
+    # settling: first row from which |F - r| stays within the band to the end
+    band = mc.settle_band_pct / 100.0 * np.abs(r)
+    outside = np.flatnonzero(np.abs(F[c:] - r[c:]) > band[c:])
+    if outside.size == 0:
+        out["settling_time_after_contact_s"] = 0.0
+    elif outside[-1] == K - 1 - c:
+        notes.append(
+            f"never settled: the force is outside +-{mc.settle_band_pct} % of the reference at "
+            "the end of the run"
+        )
+    else:
+        out["settling_time_after_contact_s"] = float(t[c + outside[-1] + 1] - t[c])
+
+    ref_mag = float(np.max(np.abs(r[c:])))
+    if ref_mag > 0:
+        over = np.max(np.sign(r[c:]) * (F[c:] - r[c:]))
+        out["overshoot_pct"] = float(100.0 * max(0.0, over) / ref_mag)
+    else:
+        notes.append("overshoot_pct: the reference is zero after contact")
+
+    inside = (r >= F_min[a]) & (r <= F_max[a])
+    inside[:c] = False
+    if np.any(inside):
+        out["rms_force_error_N"] = float(np.sqrt(np.mean((F[inside] - r[inside]) ** 2)))
+    else:
+        notes.append("rms_force_error_N: the reference never lies inside the force box")
+    out["notes"] = notes
+    return out
+
+
+def chalk_metrics(log, cfg: ScenarioConfig) -> dict:
+    """Metrics of the chalk (hybrid force/motion) scenario.
+
+    The path lies in the plane of the two world axes other than the contact axis ``a`` (y, z
+    for the board, ``a = 0``). Position and force metrics are taken over the rows with
+    ``t >= cfg.metrics.settle_s`` (2 s: after the initial offset is corrected):
+
+    * ``contact_time_s`` -- first time ``|F| > contact_threshold_N`` [s].
+    * ``position_rms_mm`` -- ``1000 * sqrt(mean ||e||^2)``, ``e`` the in-plane error
+      ``tool_pos - pos_ref`` [mm]; ``position_max_mm`` -- ``1000 * max ||e||`` [mm].
+    * ``force_mean_N`` -- mean of ``F`` [N]; ``force_rms_error_N`` -- rms of ``F - r`` [N].
+    * ``contact_lost_s`` -- time with ``|F| < contact_lost_N`` (0.5 N) after the first contact,
+      the number of such rows times the sample period [s].
+
+    Returns
+    -------
+    dict
+        The keys :data:`CHALK_KEYS` (float or None) and ``notes`` (list of str).
+    """
+    check_log(log, ("t", "F_true", "F_ref", "tool_pos", "pos_ref", "contact_axis"))
+    mc = cfg.metrics
+    a = int(log["contact_axis"])
+    plane = [i for i in range(3) if i != a]
+    t = np.asarray(log["t"], dtype=float)
+    F = np.asarray(log["F_true"], dtype=float)[:, a]
+    r = np.asarray(log["F_ref"], dtype=float)[:, a]
+    e = (np.asarray(log["tool_pos"], dtype=float) - np.asarray(log["pos_ref"], dtype=float))[
+        :, plane
+    ]
+    notes: list[str] = []
+    out: dict = dict.fromkeys(CHALK_KEYS)
+
+    after = t >= mc.settle_s - 1e-12
+    if not np.any(after):
+        notes.append(
+            f"run ends before metrics.settle_s = {mc.settle_s} s: position and force metrics "
+            "are undefined"
+        )
+    else:
+        dist = np.linalg.norm(e[after], axis=1)
+        out["position_rms_mm"] = float(1000.0 * np.sqrt(np.mean(dist**2)))
+        out["position_max_mm"] = float(1000.0 * np.max(dist))
+        out["force_mean_N"] = float(np.mean(F[after]))
+        out["force_rms_error_N"] = float(np.sqrt(np.mean((F[after] - r[after]) ** 2)))
+
+    c = _contact_index(F, mc.contact_threshold_N)
+    if c is None:
+        notes.append(
+            f"never in contact: |F_true[:, {a}]| never exceeded "
+            f"contact_threshold_N = {mc.contact_threshold_N} N; contact_lost_s is undefined"
+        )
+    else:
+        out["contact_time_s"] = float(t[c])
+        lost = int(np.count_nonzero(np.abs(F[c:]) < mc.contact_lost_N))
+        out["contact_lost_s"] = float(lost * _sample_dt(t))
+    out["notes"] = notes
+    return out
+
+
+def common_metrics(log) -> dict:
+    """Timing and safety metrics of any run.
+
+    * ``solve_ms_median``, ``solve_ms_p99``, ``solve_ms_max`` -- median, 99th percentile
+      (linear interpolation) and maximum of the MPC solve time per step [ms], NaN rows (steps
+      without a solve) ignored; ``step_ms_median``, ``step_ms_max`` -- the same for the whole
+      controller step [ms].
+    * ``fallbacks`` -- number of steps whose command came from a fallback; ``clamped`` --
+      number of steps whose command was rate- or limit-clamped.
+    * ``duration_s`` -- simulated time covered, K rows times the sample period [s].
+    """
+    K = check_log(log, ("t", "solve_ms", "step_ms", "fallback", "clamped"))
+    t = np.asarray(log["t"], dtype=float)
+    out: dict = {}
+    for name in ("solve_ms", "step_ms"):
+        x = np.asarray(log[name], dtype=float)
+        x = x[np.isfinite(x)]
+        if x.size == 0:
+            out.update({f"{name}_median": None, f"{name}_max": None})
+            if name == "solve_ms":
+                out["solve_ms_p99"] = None
+            continue
+        out[f"{name}_median"] = float(np.median(x))
+        if name == "solve_ms":
+            out["solve_ms_p99"] = float(np.percentile(x, 99))
+        out[f"{name}_max"] = float(np.max(x))
+    out["fallbacks"] = int(np.count_nonzero(np.asarray(log["fallback"], dtype=bool)))
+    out["clamped"] = int(np.count_nonzero(np.asarray(log["clamped"], dtype=bool)))
+    out["duration_s"] = float(K * _sample_dt(t))
+    return {k: out[k] for k in COMMON_KEYS}
+
+
+def compute_metrics(log, cfg: ScenarioConfig) -> dict:
+    """All metrics of a run: the scenario's own (by ``cfg.reference.kind``: ``force`` and
+    ``force_sine`` -> :func:`force_metrics`, ``lissajous`` -> :func:`chalk_metrics`) followed
+    by :func:`common_metrics`, plus ``scenario`` (the name) and ``notes``.
+
+    Returns
+    -------
+    dict
+        JSON-serialisable: floats, ints, None, str and a list of str.
+    """
+    if not isinstance(cfg, ScenarioConfig):
+        raise ValueError(f"cfg: expected a ScenarioConfig, got {type(cfg).__name__}")
+    check_log(log)
+    kind = cfg.reference.kind
+    own = chalk_metrics(log, cfg) if kind == "lissajous" else force_metrics(log, cfg)
+    notes = own.pop("notes")
+    out = {"scenario": cfg.name}
+    out.update(own)
+    out.update(common_metrics(log))
+    out["notes"] = notes
+    return out

@@ -1,0 +1,196 @@
+"""PNG figures of a run, in the style of the paper's Figs. 4-7 (matplotlib, Agg backend).
+
+Nothing here opens a window: every function draws into a new figure, saves it to ``path`` and
+closes it. The log is the runner's (:data:`mpic.scenarios.metrics.LOG_KEYS`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # noqa: E402 - before pyplot, never an interactive backend
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from mpic.scenarios.config import ScenarioConfig  # noqa: E402
+from mpic.scenarios.metrics import check_log  # noqa: E402
+
+__all__ = ["plot_force", "plot_chalk_path", "plot_chalk_series", "plot_solve_times",
+           "plot_run", "AXIS_NAMES"]
+
+AXIS_NAMES = ("x", "y", "z")
+_DPI = 120
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=_DPI)
+    plt.close(fig)
+    return path
+
+
+def _contact_time(t, F, threshold):
+    idx = np.flatnonzero(np.abs(F) > threshold)
+    return float(t[idx[0]]) if idx.size else None
+
+
+def plot_force(log, cfg: ScenarioConfig, path) -> Path:
+    """Force along the contact axis vs time (Figs. 4, 5): true contact force, the observer's
+    estimate, the reference, the force bounds (where finite) and the first-contact time.
+
+    Parameters
+    ----------
+    log : mapping
+        Run log with ``t``, ``F_true``, ``F_est``, ``F_ref``, ``F_min``, ``F_max``,
+        ``contact_axis``.
+    cfg : ScenarioConfig
+        The run's config (title, contact threshold).
+    path : str or Path
+        Output PNG.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    check_log(log, ("t", "F_true", "F_est", "F_ref", "F_min", "F_max", "contact_axis"))
+    a = int(log["contact_axis"])
+    t = np.asarray(log["t"], dtype=float)
+    F = np.asarray(log["F_true"], dtype=float)[:, a]
+    Fe = np.asarray(log["F_est"], dtype=float)[:, a]
+    r = np.asarray(log["F_ref"], dtype=float)[:, a]
+    lo, hi = float(np.asarray(log["F_min"])[a]), float(np.asarray(log["F_max"])[a])
+    ax_name = AXIS_NAMES[a]
+
+    fig, ax = plt.subplots(figsize=(7.0, 3.6), layout="constrained")
+    ax.plot(t, r, "k--", lw=1.2, label=rf"reference $F_{{{ax_name},des}}$")
+    ax.plot(t, Fe, color="tab:orange", lw=1.0, alpha=0.8, label="estimate (observer)")
+    ax.plot(t, F, color="tab:blue", lw=1.6, label=rf"true contact force $F_{{{ax_name}}}$")
+    finite = [b for b in (lo, hi) if np.isfinite(b)]
+    for k, b in enumerate(finite):
+        ax.axhline(b, color="tab:red", lw=1.2, ls=":", label="force bounds" if k == 0 else None)
+    tc = _contact_time(t, F, cfg.metrics.contact_threshold_N)
+    if tc is not None:
+        ax.axvline(tc, color="0.5", lw=1.0, ls="-.", label=f"contact at {tc:.2f} s")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(rf"force $F_{{{ax_name}}}$ [N]")
+    ax.set_xlim(t[0], t[-1])
+    ax.set_title(f"{cfg.name}: force along {ax_name}")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return _save(fig, path)
+
+
+def plot_chalk_path(log, cfg: ScenarioConfig, path) -> Path:
+    """The tool's path in the board plane (Fig. 6) against the Lissajous reference.
+
+    The plane is spanned by the two world axes other than ``contact_axis`` (y, z for the
+    board). The reference curve is drawn from the config's analytic Lissajous over the run's
+    duration; equal aspect, axes in m.
+    """
+    check_log(log, ("t", "tool_pos", "pos_ref", "contact_axis"))
+    a = int(log["contact_axis"])
+    i, j = (k for k in range(3) if k != a)
+    t = np.asarray(log["t"], dtype=float)
+    p = np.asarray(log["tool_pos"], dtype=float)
+    tt = np.linspace(t[0], t[-1], max(2000, 4 * t.shape[0]))
+    ref = cfg.reference.path_at(tt)
+
+    fig, ax = plt.subplots(figsize=(5.6, 5.6), layout="constrained")
+    ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1.2, label="reference (Lissajous)")
+    ax.plot(p[:, i], p[:, j], color="tab:blue", lw=1.4, label="tool path")
+    ax.plot(p[0, i], p[0, j], "o", color="tab:green", label="start")
+    ax.set_xlabel(f"{AXIS_NAMES[i]} [m]")
+    ax.set_ylabel(f"{AXIS_NAMES[j]} [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(f"{cfg.name}: path in the {AXIS_NAMES[i]}-{AXIS_NAMES[j]} plane")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return _save(fig, path)
+
+
+def plot_chalk_series(log, cfg: ScenarioConfig, path) -> Path:
+    """In-plane positions and the force into the board vs time (Fig. 7): the two path
+    coordinates against their references [m], and the true and estimated force along the
+    contact axis against its reference [N]; the ``settle_s`` time marked."""
+    check_log(log, ("t", "tool_pos", "pos_ref", "F_true", "F_est", "F_ref", "contact_axis"))
+    a = int(log["contact_axis"])
+    plane = [k for k in range(3) if k != a]
+    t = np.asarray(log["t"], dtype=float)
+    p = np.asarray(log["tool_pos"], dtype=float)
+    pr = np.asarray(log["pos_ref"], dtype=float)
+
+    fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.0), sharex=True, layout="constrained")
+    for ax, k in zip(axes[:2], plane):
+        ax.plot(t, pr[:, k], "k--", lw=1.2, label="reference")
+        ax.plot(t, p[:, k], color="tab:blue", lw=1.4, label="tool")
+        ax.set_ylabel(f"{AXIS_NAMES[k]} [m]")
+    ax = axes[2]
+    ax.plot(t, np.asarray(log["F_ref"])[:, a], "k--", lw=1.2, label="reference")
+    ax.plot(t, np.asarray(log["F_est"])[:, a], color="tab:orange", lw=1.0, alpha=0.8,
+            label="estimate (observer)")
+    ax.plot(t, np.asarray(log["F_true"])[:, a], color="tab:blue", lw=1.4,
+            label="true contact force")
+    ax.set_ylabel(f"force $F_{{{AXIS_NAMES[a]}}}$ [N]")
+    ax.set_xlabel("time t [s]")
+    for k, ax in enumerate(axes):
+        if t[0] <= cfg.metrics.settle_s <= t[-1]:
+            ax.axvline(cfg.metrics.settle_s, color="0.5", lw=1.0, ls="-.")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right" if k < 2 else "best", fontsize=8)
+    axes[0].set_xlim(t[0], t[-1])
+    axes[0].set_title(f"{cfg.name}: positions and force (metrics from t = "
+                      f"{cfg.metrics.settle_s:g} s, dash-dot)")
+    return _save(fig, path)
+
+
+def plot_solve_times(log, path) -> Path:
+    """MPC solve time and whole controller step time per step [ms] vs time, with the median,
+    the 99th percentile, the fallback steps, and a histogram of the solve times."""
+    check_log(log, ("t", "solve_ms", "step_ms", "fallback"))
+    t = np.asarray(log["t"], dtype=float)
+    s = np.asarray(log["solve_ms"], dtype=float)
+    st = np.asarray(log["step_ms"], dtype=float)
+    fb = np.asarray(log["fallback"], dtype=bool)
+    ok = np.isfinite(s)
+
+    fig, (ax, axh) = plt.subplots(1, 2, figsize=(9.0, 3.4), width_ratios=(3, 1),
+                                  sharey=True, layout="constrained")
+    ax.plot(t, st, color="0.6", lw=0.8, label="controller step")
+    ax.plot(t, s, color="tab:blue", lw=0.9, label="MPC solve")
+    if np.any(ok):
+        med, p99 = np.median(s[ok]), np.percentile(s[ok], 99)
+        ax.axhline(med, color="tab:green", ls="--", lw=1.0, label=f"median {med:.3f} ms")
+        ax.axhline(p99, color="tab:red", ls=":", lw=1.0, label=f"p99 {p99:.3f} ms")
+        axh.hist(s[ok], bins=40, color="tab:blue", orientation="horizontal")
+    if np.any(fb):
+        y = np.where(np.isfinite(s[fb]), s[fb], 0.0)
+        ax.plot(t[fb], y, "x", color="tab:red", label=f"fallback ({int(fb.sum())})")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("time per step [ms]")
+    ax.set_title("computation time")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    axh.set_xlabel("steps")
+    axh.grid(True, alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_run(log, cfg: ScenarioConfig, out_dir) -> dict[str, Path]:
+    """Every figure for the run's kind into ``out_dir``; return figure name -> path.
+
+    Force scenarios: ``force.png``; chalk: ``chalk_path.png`` and ``chalk_series.png``; all:
+    ``solve_times.png``.
+    """
+    out_dir = Path(out_dir)
+    figs: dict[str, Path] = {}
+    if cfg.reference.kind == "lissajous":
+        figs["chalk_path"] = plot_chalk_path(log, cfg, out_dir / "chalk_path.png")
+        figs["chalk_series"] = plot_chalk_series(log, cfg, out_dir / "chalk_series.png")
+    else:
+        figs["force"] = plot_force(log, cfg, out_dir / "force.png")
+    figs["solve_times"] = plot_solve_times(log, out_dir / "solve_times.png")
+    return figs

@@ -1,0 +1,252 @@
+import dataclasses
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+from mpic.scenarios import config as C
+from mpic.scenarios.config import (
+    EnvironmentConfig,
+    MPCConfig,
+    ReferenceConfig,
+    RobotConfig,
+    ScenarioConfig,
+    apply_overrides,
+    from_toml,
+    to_toml,
+)
+
+
+def _sine_cfg():
+    return ScenarioConfig(
+        name="force-sine",
+        description='5 N sin(pi t + 0.1) - 7 N on "foam"\nline two \u00e9 \u2713',
+        environment=EnvironmentConfig(kind="foam", stiffness=500.0),
+        model=C.ModelConfig(stiffness=math.inf),
+        mpc=MPCConfig(F_min=(-math.inf, -math.inf, -8.0, -math.inf, -math.inf, -math.inf),
+                      F_max=(math.inf, math.inf, 8.0, math.inf, math.inf, math.inf)),
+        reference=ReferenceConfig(kind="force_sine"),
+        robot=RobotConfig(q0=(0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)),
+        duration=4.0,
+        seed=3,
+    )
+
+
+def test_default_config_round_trips_exactly():
+    cfg = ScenarioConfig()
+    text = to_toml(cfg)
+    assert from_toml(text) == cfg
+    assert tomllib.loads(text)["mpc"]["F_max"] == [math.inf] * 6
+
+
+def test_round_trip_with_inf_strings_and_q0():
+    cfg = _sine_cfg()
+    back = from_toml(to_toml(cfg))
+    assert back == cfg
+    assert back.mpc.F_min[2] == -8.0 and math.isinf(back.mpc.F_min[0])
+    assert math.isinf(back.model.stiffness)
+    assert back.description == cfg.description
+    assert back.robot.q0 == cfg.robot.q0
+    # q0 = None is written as a comment and read back as None
+    assert "# q0 = none" in to_toml(ScenarioConfig())
+    assert from_toml(to_toml(ScenarioConfig())).robot.q0 is None
+
+
+def test_round_trip_of_awkward_floats_in_every_float_field():
+    rng = np.random.default_rng(0)
+    cfg = ScenarioConfig(physics_dt=1e-4, mpc=MPCConfig(dt=0.01, horizon=1 / 3))
+    for sec, cls in C.SECTIONS.items():
+        changes = {}
+        for f in dataclasses.fields(cls):
+            spec = f.metadata["spec"]
+            if spec.kind == "float" and f.name not in ("dt",):
+                hi = spec.hi if spec.hi is not None else 10.0
+                lo = spec.lo if spec.lo is not None else -10.0
+                changes[f.name] = float(lo + (hi - lo) * rng.uniform(0.01, 0.99))
+        cfg = dataclasses.replace(cfg, **{sec: dataclasses.replace(getattr(cfg, sec),
+                                                                   **changes)})
+    cfg = dataclasses.replace(cfg, duration=12.345678901234567)
+    assert from_toml(to_toml(cfg)) == cfg
+
+
+def test_values_are_normalised_to_floats_and_tuples():
+    r = RobotConfig(kp=[1, 2, 3, 4, 5, 6, 7], tool_length=1)
+    assert r.kp == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0)
+    assert all(type(x) is float for x in r.kp) and type(r.tool_length) is float
+    assert hash(ScenarioConfig()) == hash(ScenarioConfig())
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ScenarioConfig().duration = 3.0
+
+
+def test_required_keys_exist_and_override():
+    for k in ("environment.stiffness", "environment.friction", "model.stiffness",
+              "reference.force", "sensor.force_noise_std", "duration", "seed",
+              "metrics.settle_s"):
+        assert k in C.config_keys()
+    cfg = apply_overrides(ScenarioConfig(), [
+        "environment.stiffness=1e3",
+        "environment.friction=0.25",
+        "model.stiffness=inf",
+        "reference.force=-3",
+        "sensor.force_noise_std = 0.05",
+        "duration=4",
+        "seed=7",
+        "robot.tool=chalk",
+        'environment.kind="board"',
+        "environment.normal=[-1, 0, 0]",
+        "mpc.joint_limits=false",
+        "robot.q0=[0, -0.7, 0, -2.3, 0, 1.5, 0.7]",
+    ])
+    assert cfg.environment.stiffness == 1000.0
+    assert cfg.environment.friction == 0.25
+    assert math.isinf(cfg.model.stiffness)
+    assert cfg.reference.force == -3.0
+    assert cfg.sensor.force_noise_std == 0.05
+    assert cfg.duration == 4.0 and isinstance(cfg.duration, float)
+    assert cfg.seed == 7 and isinstance(cfg.seed, int)
+    assert cfg.robot.tool == "chalk" and cfg.environment.kind == "board"
+    assert cfg.environment.normal == (-1.0, 0.0, 0.0)
+    assert cfg.mpc.joint_limits is False
+    assert apply_overrides(cfg, ["robot.q0=none"]).robot.q0 is None
+    # later overrides win; the input is not modified
+    assert apply_overrides(cfg, ["seed=1", "seed=2"]).seed == 2
+    assert ScenarioConfig().seed == 0
+
+
+@pytest.mark.parametrize(
+    "item, words",
+    [
+        ("environment.stiffness=-1", ["environment.stiffness", ">= 0", "N/m", "-1"]),
+        ("environment.friction=-0.1", ["environment.friction", ">= 0", "-0.1"]),
+        ("duration=0", ["duration", "> 0", "s"]),
+        ("duration=inf", ["duration", "finite"]),
+        ("seed=1.5", ["seed", "integer"]),
+        ("seed=-1", ["seed", ">= 0"]),
+        ("robot.kp=[1, 2]", ["robot.kp", "7 values", "got 2"]),
+        ("robot.kp=[1, 2, 3, 4, 5, 6, -7]", ["robot.kp[6]", "> 0"]),
+        ("sensor.use_ft_sensor=1", ["sensor.use_ft_sensor", "bool"]),
+        ("reference.force=true", ["reference.force", "number"]),
+        ('reference.force="big"', ["reference.force", "number"]),
+        ("reference.force=nan", ["reference.force"]),
+        ("robot.tool=hammer", ["robot.tool", "'pushing_tip'", "'chalk'"]),
+        ("environment.kind=sponge", ["environment.kind", "'foam'"]),
+        ("robot.kp=[1, 2", ["robot.kp", "cannot parse"]),
+        ("environment.stifness=3", ["unknown config key", "environment.stiffness"]),
+        ("stiffness=3", ["unknown", "environment.stiffness", "model.stiffness"]),
+        ("mpc.n_hor=1", ["mpc.n_hor", ">= 2"]),
+        ("mpc.u_scale=1.5", ["mpc.u_scale", "<= 1"]),
+        ("mpc.dt=0.0015", ["mpc.dt", "multiple of physics_dt"]),
+        ("environment.normal=[0, 0, 0]", ["environment.normal", "non-zero"]),
+        ("robot.start_rotation=[1, 0, 0, 0, 1, 0, 0, 0, 2]", ["robot.start_rotation",
+                                                             "rotation"]),
+        ("environment.stiffness=inf", ["environment.stiffness", "'foam'", "'table'"]),
+        ("environment.stiffness=0", ["environment.stiffness", "finite stiffness > 0"]),
+        ("mpc.F_min[6]=1", ["mpc.F_min[6]", "out of range", "0..5"]),
+        ("mpc.w_p[1]=-1", ["mpc.w_p[1]", "expected a number >= 0", "-1"]),
+        ("duration[0]=1", ["duration", "not a list"]),
+        ("robot.q0[0]=1", ["robot.q0", "none"]),
+        ("duration", ["KEY=VALUE"]),
+        ("=3", ["non-empty key"]),
+    ],
+)
+def test_bad_overrides_are_rejected_with_a_clear_message(item, words):
+    with pytest.raises(ValueError) as e:
+        apply_overrides(ScenarioConfig(), [item])
+    msg = str(e.value)
+    assert "\n" not in msg
+    for w in words:
+        assert w in msg, (w, msg)
+
+
+def test_cross_field_validation():
+    with pytest.raises(ValueError, match="duration: expected at least one MPC step"):
+        ScenarioConfig(duration=0.001)
+    with pytest.raises(ValueError, match="mpc.horizon"):
+        ScenarioConfig(mpc=MPCConfig(horizon=0.005))
+    with pytest.raises(ValueError, match="environment.kind"):
+        ScenarioConfig(reference=ReferenceConfig(kind="lissajous"),
+                       environment=EnvironmentConfig(kind="none"))
+    with pytest.raises(ValueError, match="robot: expected a RobotConfig"):
+        ScenarioConfig(robot=EnvironmentConfig())
+    with pytest.raises(ValueError, match="name"):
+        ScenarioConfig(name="  ")
+    with pytest.raises(ValueError, match="cfg: expected a ScenarioConfig"):
+        C.validate({"name": "x"})
+    assert C.validate(ScenarioConfig()) == ScenarioConfig()
+    boxed = apply_overrides(ScenarioConfig(), ["mpc.F_max=[8, 8, 8, 1, 1, 1]"])
+    with pytest.raises(ValueError, match=r"mpc.F_min, F_max: expected F_min\[2\] <= F_max\[2\]"):
+        apply_overrides(boxed, ["mpc.F_min=[0, 0, 9, 0, 0, 0]"])
+
+
+def test_from_toml_rejects_unknown_keys_and_bad_values_naming_them():
+    text = to_toml(ScenarioConfig())
+    with pytest.raises(ValueError, match="unknown config key 'environment.stifness'.*"
+                                         "environment.stiffness"):
+        from_toml(text.replace("stiffness = 500.0  # foam", "stifness = 500.0  # foam"))
+    with pytest.raises(ValueError, match="unknown config key 'durration'.*duration"):
+        from_toml("durration = 3.0\n")
+    with pytest.raises(ValueError, match="model.stiffness: expected a number >= 0"):
+        from_toml("[model]\nstiffness = -5.0\n")
+    with pytest.raises(ValueError, match="robot: expected a table"):
+        from_toml("robot = 3\n")
+    with pytest.raises(ValueError, match="config TOML"):
+        from_toml("[robot\n")
+    # missing keys take their defaults
+    cfg = from_toml('name = "x"\nduration = 5.0\n[environment]\nkind = "table"\n')
+    assert cfg.name == "x" and cfg.duration == 5.0 and cfg.environment.kind == "table"
+    assert cfg.mpc == MPCConfig()
+
+
+def test_load_and_save(tmp_path):
+    cfg = _sine_cfg()
+    path = C.save(cfg, tmp_path / "c.toml")
+    assert C.load(path) == cfg
+    with pytest.raises(ValueError, match="nope.toml"):
+        C.load(tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("seed = -3\n")
+    with pytest.raises(ValueError, match=r"bad.toml: seed: expected an integer >= 0"):
+        C.load(bad)
+
+
+def test_describe_key_and_references():
+    assert "N/m" in C.describe_key("environment.stiffness")
+    with pytest.raises(ValueError, match="unknown config key"):
+        C.describe_key("robot.nope")
+    ref = ReferenceConfig(kind="force_sine")
+    t = np.array([0.0, 0.5, 1.0])
+    np.testing.assert_allclose(ref.force_at(t), 5 * np.sin(np.pi * t + 0.1) - 7)
+    np.testing.assert_allclose(ReferenceConfig(force=-2).force_at(t), -2.0)
+    liss = ReferenceConfig(kind="lissajous")
+    p = liss.path_at(t)
+    assert p.shape == (3, 2)
+    np.testing.assert_allclose(p[:, 0], 0.1 * np.sin(0.15 * 2 * np.pi * t))
+    np.testing.assert_allclose(p[:, 1], 0.1 * np.sin(0.075 * 2 * np.pi * t) + 0.9)
+    np.testing.assert_allclose(liss.force_at(t), 5.0)
+
+
+def test_indexed_overrides_set_one_element():
+    cfg = apply_overrides(ScenarioConfig(), ["mpc.F_min[2]=-8", "mpc.F_max[2]=8",
+                                             "mpc.w_p[1]=1e4", "mpc.w_p[2] = 1e4"])
+    assert cfg.mpc.F_min == (-math.inf, -math.inf, -8.0, -math.inf, -math.inf, -math.inf)
+    assert cfg.mpc.F_max[2] == 8.0 and math.isinf(cfg.mpc.F_max[0])
+    assert cfg.mpc.w_p == (0.0, 1e4, 1e4, 0.0, 0.0, 0.0)
+    rigid = apply_overrides(ScenarioConfig(), ["environment.kind=table",
+                                               "environment.stiffness=inf"])
+    assert math.isinf(rigid.environment.stiffness)  # ignored by rigid kinds, but allowed
+
+
+def test_numpy_inputs_are_accepted_and_normalised():
+    cfg = ScenarioConfig(seed=np.int64(3), duration=np.float32(2.5),
+                         robot=RobotConfig(kp=np.arange(1, 8)),
+                         mpc=MPCConfig(joint_limits=np.bool_(False), n_hor=np.int32(20)))
+    assert type(cfg.seed) is int and type(cfg.mpc.n_hor) is int
+    assert type(cfg.duration) is float and cfg.duration == 2.5
+    assert cfg.robot.kp == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0)
+    assert cfg.mpc.joint_limits is False
+    assert from_toml(to_toml(cfg)) == cfg
+    with pytest.raises(ValueError, match="seed: expected an integer"):
+        ScenarioConfig(seed=np.float64(1.5))
+    with pytest.raises(ValueError, match="duration: expected a number"):
+        ScenarioConfig(duration=np.bool_(True))

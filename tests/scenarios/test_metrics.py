@@ -1,0 +1,270 @@
+import json
+import math
+
+import numpy as np
+import pytest
+
+from mpic.scenarios.config import (
+    EnvironmentConfig,
+    MetricsConfig,
+    MPCConfig,
+    ReferenceConfig,
+    ScenarioConfig,
+)
+from mpic.scenarios.metrics import (
+    CHALK_KEYS,
+    COMMON_KEYS,
+    FORCE_KEYS,
+    chalk_metrics,
+    check_log,
+    common_metrics,
+    compute_metrics,
+    force_metrics,
+    make_log,
+)
+
+FOAM = ScenarioConfig(name="force-foam", duration=3.0)
+DT = 1e-3  # fine sampling: sampled extremes match the analytic ones closely
+
+
+def _force_log(F_z, r_z, t, F_min=None, F_max=None):
+    K = t.shape[0]
+    F = np.zeros((K, 6))
+    F[:, 2] = F_z
+    R = np.zeros((K, 6))
+    R[:, 2] = r_z
+    kw = {}
+    if F_min is not None:
+        kw["F_min"] = F_min
+    if F_max is not None:
+        kw["F_max"] = F_max
+    return make_log(t, 2, F_true=F, F_est=F + 0.01, F_ref=R, **kw)
+
+
+def _first_order(t, tc, tau, r, offset=0.0):
+    s = np.clip(t - tc, 0.0, None)
+    return np.where(t >= tc, r * (1 - np.exp(-s / tau)) + offset * (1 - np.exp(-s / tau)), 0.0)
+
+
+def test_first_order_rise_contact_settling_no_overshoot():
+    t = np.arange(0.0, 3.0, DT)
+    tc, tau, r = 0.5, 0.1, -2.0
+    m = force_metrics(_force_log(_first_order(t, tc, tau, r), r, t), FOAM)
+    # |F| = 2 (1 - exp(-s / tau)) > 0.1 N  <=>  s > tau ln(1 / 0.95)
+    t_contact = tc + tau * math.log(1 / 0.95)
+    assert m["contact_time_s"] == pytest.approx(t_contact, abs=DT)
+    # |F - r| = 2 exp(-s / tau) <= 5 % of 2 N  <=>  s >= tau ln 20
+    assert m["settling_time_after_contact_s"] == pytest.approx(
+        tc + tau * math.log(20) - t_contact, abs=2 * DT
+    )
+    assert m["overshoot_pct"] == 0.0
+    assert m["steady_state_error_N"] < 1e-6
+    assert m["force_min_N"] == pytest.approx(r, abs=1e-6) and m["force_max_N"] == 0.0
+    assert m["constraint_violation_N"] == 0.0
+    assert m["notes"] == []
+
+
+def test_steady_state_error_is_mean_abs_error_over_last_second():
+    t = np.arange(0.0, 3.0, DT)
+    F = _first_order(t, 0.5, 0.05, -2.0, offset=-0.013)
+    m = force_metrics(_force_log(F, -2.0, t), FOAM)
+    assert m["steady_state_error_N"] == pytest.approx(0.013, rel=1e-6)
+    # an error only in the first two seconds does not count
+    F2 = F.copy()
+    F2[t > 2.0 - 1e-9] = -2.0  # the last 1000 rows
+    assert force_metrics(_force_log(F2, -2.0, t), FOAM)["steady_state_error_N"] < 1e-12
+
+
+@pytest.mark.parametrize("zeta", [0.3, 0.5, 0.7])
+def test_second_order_overshoot_matches_the_analytic_value(zeta):
+    t = np.arange(0.0, 4.0, DT)
+    tc, wn, r = 0.5, 20.0, -2.0
+    s = np.clip(t - tc, 0.0, None)
+    wd = wn * math.sqrt(1 - zeta**2)
+    step = 1 - np.exp(-zeta * wn * s) * (np.cos(wd * s) + zeta / math.sqrt(1 - zeta**2)
+                                         * np.sin(wd * s))
+    m = force_metrics(_force_log(r * step, r, t), FOAM)
+    expected = 100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
+    assert m["overshoot_pct"] == pytest.approx(expected, abs=0.05)
+    assert m["force_min_N"] == pytest.approx(r * (1 + expected / 100), abs=1e-3)
+
+
+def test_overshoot_sign_follows_the_reference():
+    t = np.arange(0.0, 2.0, 0.01)
+    F = np.where(t >= 0.5, 5.5, 0.0)  # positive reference, 10 % beyond it
+    F[-50:] = 5.0
+    m = force_metrics(_force_log(F, 5.0, t), FOAM)
+    assert m["overshoot_pct"] == pytest.approx(10.0)
+    # a force that stays short of the reference has no overshoot
+    m2 = force_metrics(_force_log(np.where(t >= 0.5, 4.0, 0.0), 5.0, t), FOAM)
+    assert m2["overshoot_pct"] == 0.0
+    assert m2["settling_time_after_contact_s"] is None
+    assert any("never settled" in n for n in m2["notes"])
+
+
+def test_settling_time_counts_the_last_exit_from_the_band():
+    t = np.arange(0.0, 3.0, 0.01)
+    F = np.where(t >= 0.5, -2.0, 0.0)
+    F[(t > 0.9) & (t < 1.2)] = -2.5  # leaves the +-5 % band and comes back at 1.2 s
+    m = force_metrics(_force_log(F, -2.0, t), FOAM)
+    assert m["contact_time_s"] == pytest.approx(0.5)
+    assert m["settling_time_after_contact_s"] == pytest.approx(1.2 - 0.5, abs=1e-9)
+    assert m["overshoot_pct"] == pytest.approx(25.0)
+    # a wider band ignores the excursion
+    wide = ScenarioConfig(metrics=MetricsConfig(settle_band_pct=30.0))
+    assert force_metrics(_force_log(F, -2.0, t), wide)["settling_time_after_contact_s"] == 0.0
+
+
+def test_never_in_contact_gives_none_and_a_note():
+    t = np.arange(0.0, 2.0, 0.01)
+    m = force_metrics(_force_log(np.zeros_like(t) - 0.05, -2.0, t), FOAM)
+    for k in ("contact_time_s", "settling_time_after_contact_s", "overshoot_pct",
+              "rms_force_error_N"):
+        assert m[k] is None
+    assert m["steady_state_error_N"] == pytest.approx(1.95)
+    assert any("never in contact" in n and "0.1 N" in n for n in m["notes"])
+    json.dumps(m, allow_nan=False)
+
+
+def test_sine_constraint_violation_and_rms_inside_the_box():
+    t = np.arange(0.0, 4.0, 0.01)
+    r = 5 * np.sin(np.pi * t + 0.1) - 7
+    lo = np.array([-np.inf, -np.inf, -8.0, -np.inf, -np.inf, -np.inf])
+    hi = np.full(6, np.inf)
+    wiggle = 0.2 * (-1.0) ** np.arange(t.shape[0])
+    F = np.maximum(r, -8.05) + wiggle
+    m = force_metrics(_force_log(F, r, t, F_min=lo, F_max=hi), FOAM)
+    assert m["contact_time_s"] == 0.0
+    clipped = r < -8.05
+    assert m["constraint_violation_N"] == pytest.approx(
+        np.max(-8.0 - (-8.05 + wiggle[clipped])), abs=1e-12)
+    assert m["constraint_violation_N"] == pytest.approx(0.25)
+    assert m["rms_force_error_N"] == pytest.approx(0.2)  # only where -8 <= r
+    assert m["force_min_N"] == pytest.approx(-8.25)
+    # held inside the box: no violation
+    m2 = force_metrics(_force_log(np.maximum(r, -7.9), r, t, F_min=lo, F_max=hi), FOAM)
+    assert m2["constraint_violation_N"] == 0.0
+    # the other components count too
+    F6 = np.zeros((t.shape[0], 6))
+    F6[:, 2] = np.maximum(r, -8.0)
+    F6[10, 0] = 3.0
+    log = make_log(t, 2, F_true=F6, F_ref=np.column_stack([np.zeros((t.size, 2)), r,
+                                                           np.zeros((t.size, 3))]),
+                   F_min=lo, F_max=np.array([1.0, np.inf, np.inf, np.inf, np.inf, np.inf]))
+    assert force_metrics(log, FOAM)["constraint_violation_N"] == pytest.approx(2.0)
+
+
+def _chalk_log(t, offset_mm=(3.0, 4.0), F=None, spike_mm=None):
+    cfg = CHALK
+    K = t.shape[0]
+    ref = np.zeros((K, 3))
+    ref[:, 0] = 0.5
+    ref[:, 1:] = cfg.reference.path_at(t)
+    pos = ref.copy()
+    pos[:, 1] += offset_mm[0] / 1000
+    pos[:, 2] += offset_mm[1] / 1000
+    pos[t < cfg.metrics.settle_s, 1] += 0.05  # initial offset: excluded
+    if spike_mm is not None:
+        pos[-1, 2] += spike_mm / 1000
+    Fx = np.full(K, 5.0) if F is None else F
+    F6 = np.zeros((K, 6))
+    F6[:, 0] = Fx
+    Fr = np.zeros((K, 6))
+    Fr[:, 0] = 5.0
+    return make_log(t, 0, F_true=F6, F_est=F6, F_ref=Fr, tool_pos=pos, pos_ref=ref)
+
+
+CHALK = ScenarioConfig(
+    name="chalk",
+    environment=EnvironmentConfig(kind="board", point=(0.5, 0.0, 0.9), normal=(-1, 0, 0)),
+    reference=ReferenceConfig(kind="lissajous"),
+    mpc=MPCConfig(w_p=(0, 1e4, 1e4, 10, 10, 10), w_F=(0.5, 0, 0, 0, 0, 0)),
+    duration=26.7,
+)
+
+
+def test_chalk_position_and_force_metrics():
+    t = np.arange(0.0, 10.0, 0.01)
+    m = chalk_metrics(_chalk_log(t), CHALK)
+    assert m["position_rms_mm"] == pytest.approx(5.0)  # |(3, 4)| mm after settle_s
+    assert m["position_max_mm"] == pytest.approx(5.0)
+    assert m["force_mean_N"] == pytest.approx(5.0)
+    assert m["force_rms_error_N"] == pytest.approx(0.0, abs=1e-12)
+    assert m["contact_lost_s"] == 0.0 and m["contact_time_s"] == 0.0
+    # one 10 mm spike (on top of the 4 mm in z: |(3, 14)| mm)
+    m2 = chalk_metrics(_chalk_log(t, spike_mm=10.0), CHALK)
+    n = np.count_nonzero(t >= 2.0)
+    assert m2["position_max_mm"] == pytest.approx(math.hypot(3, 14))
+    assert m2["position_rms_mm"] == pytest.approx(math.sqrt(((n - 1) * 25 + 205) / n))
+    # alternating +-0.3 N around 5 N: mean 5, rms error 0.3
+    F = 5.0 + 0.3 * (-1.0) ** np.arange(t.size)
+    m3 = chalk_metrics(_chalk_log(t, F=F), CHALK)
+    assert m3["force_mean_N"] == pytest.approx(5.0)
+    assert m3["force_rms_error_N"] == pytest.approx(0.3)
+
+
+def test_chalk_contact_lost_and_first_contact():
+    t = np.arange(0.0, 10.0, 0.01)
+    F = np.full(t.size, 5.0)
+    F[:30] = 0.0  # approaching: not yet in contact
+    F[400:437] = 0.2  # 37 samples below 0.5 N
+    m = chalk_metrics(_chalk_log(t, F=F), CHALK)
+    assert m["contact_time_s"] == pytest.approx(0.3)
+    assert m["contact_lost_s"] == pytest.approx(0.37)
+    m0 = chalk_metrics(_chalk_log(t, F=np.zeros(t.size)), CHALK)
+    assert m0["contact_lost_s"] is None and m0["contact_time_s"] is None
+    assert any("never in contact" in n for n in m0["notes"])
+    # a run shorter than settle_s
+    short = chalk_metrics(_chalk_log(np.arange(0.0, 1.0, 0.01)), CHALK)
+    assert short["position_rms_mm"] is None
+    assert any("settle_s" in n for n in short["notes"])
+
+
+def test_common_metrics_timing_and_counts():
+    t = np.arange(100) * 0.01
+    solve = np.arange(1, 101) / 100.0  # 0.01 .. 1.00 ms
+    fb = np.zeros(100, bool)
+    fb[[3, 50, 99]] = True
+    log = make_log(t, 2, solve_ms=solve, step_ms=solve + 0.5, fallback=fb,
+                   clamped=np.arange(100) < 7)
+    m = common_metrics(log)
+    assert list(m) == list(COMMON_KEYS)
+    assert m["solve_ms_median"] == pytest.approx(0.505)
+    assert m["solve_ms_p99"] == pytest.approx(0.99 + 0.01 * 0.01)  # linear interp. at rank 98.01
+    assert m["solve_ms_max"] == 1.0
+    assert m["step_ms_max"] == 1.5
+    assert m["fallbacks"] == 3 and m["clamped"] == 7
+    assert m["duration_s"] == pytest.approx(1.0)
+    # steps without a solve (NaN) are ignored
+    s2 = solve.copy()
+    s2[-1] = np.nan
+    assert common_metrics(dict(log, solve_ms=s2))["solve_ms_max"] == pytest.approx(0.99)
+
+
+def test_compute_metrics_dispatches_on_the_reference_kind():
+    t = np.arange(0.0, 3.0, 0.01)
+    mf = compute_metrics(_force_log(_first_order(t, 0.5, 0.1, -2.0), -2.0, t), FOAM)
+    assert set(FORCE_KEYS) | set(COMMON_KEYS) <= set(mf)
+    assert "position_rms_mm" not in mf and mf["scenario"] == "force-foam"
+    mc = compute_metrics(_chalk_log(t), CHALK)
+    assert set(CHALK_KEYS) | set(COMMON_KEYS) <= set(mc)
+    assert "overshoot_pct" not in mc
+    json.dumps(mf, allow_nan=False)
+    json.dumps(mc, allow_nan=False)
+
+
+def test_bad_logs_are_rejected_naming_the_entry():
+    t = np.arange(0.0, 1.0, 0.01)
+    log = _force_log(np.zeros_like(t), -2.0, t)
+    bad = dict(log)
+    del bad["F_true"]
+    with pytest.raises(ValueError, match="missing entry 'F_true'"):
+        compute_metrics(bad, FOAM)
+    with pytest.raises(ValueError, match=r"log\['F_ref'\]: expected shape \(100, 6\)"):
+        compute_metrics(dict(log, F_ref=np.zeros((100, 3))), FOAM)
+    with pytest.raises(ValueError, match="contact_axis"):
+        check_log(dict(log, contact_axis=5))
+    with pytest.raises(ValueError, match="cfg: expected a ScenarioConfig"):
+        compute_metrics(log, {"name": "x"})
+    with pytest.raises(ValueError, match="unknown log entries"):
+        make_log(t, 2, F_tru=np.zeros((100, 6)))
