@@ -1,0 +1,752 @@
+"""Compiled MPC step: template source, copied once per (problem, integrator) and loaded by
+:mod:`mpic.solver._build` (never imported directly).
+
+The problem's kernels and dimensions are module globals here, so numba links them into one
+compiled step (no function-pointer calls) and ``cache=True`` works across processes: the copy's
+file name is a hash of the problem's code, the integrator and this template, so stale caches
+cannot be picked up. All arrays are views on one flat workspace (see ``_layout``).
+"""
+
+import math
+
+import numba as nb
+import numpy as np
+
+from mpic.solver import _layout as L
+from mpic.solver._build import current_build
+
+_P, _TAB = current_build()
+
+_f = _P.f
+_dfdx_vec = _P.dfdx_vec
+_dfdu_vec = _P.dfdu_vec
+_l = _P.l
+_dldx = _P.dldx
+_dldu = _P.dldu
+_V = _P.V
+_dVdx = _P.dVdx
+_g = _P.g
+_dgdx_vec = _P.dgdx_vec
+_dgdu_vec = _P.dgdu_vec
+_h = _P.h
+_dhdx_vec = _P.dhdx_vec
+_dhdu_vec = _P.dhdu_vec
+_gT = _P.gT
+_dgTdx_vec = _P.dgTdx_vec
+_hT = _P.hT
+_dhTdx_vec = _P.dhTdx_vec
+
+NX = _P.nx
+NU = _P.nu
+NW = _P.nw
+NG = _P.ng
+NH = _P.nh
+NGT = _P.ngT
+NHT = _P.nhT
+NC = max(NG, NH, NGT, NHT, 1)
+
+RK_A = np.ascontiguousarray(_TAB[0], dtype=np.float64)
+RK_B = np.ascontiguousarray(_TAB[1], dtype=np.float64)
+RK_C = np.ascontiguousarray(_TAB[2], dtype=np.float64)
+RK_PROW = np.ascontiguousarray(_TAB[3], dtype=np.int64)
+S = RK_B.shape[0]
+
+# Field indices (compile-time constants).
+F_U = L.F["u"]
+F_X = L.F["x"]
+F_LAM = L.F["lam"]
+F_D = L.F["d"]
+F_UPREV = L.F["u_prev"]
+F_DPREV = L.F["d_prev"]
+F_UINIT = L.F["u_init"]
+F_UTRIAL = L.F["u_trial"]
+F_W = L.F["w"]
+F_YST = L.F["y_st"]
+F_WST = L.F["w_st"]
+F_KST = L.F["k_st"]
+F_KAP = L.F["kap"]
+F_NUST = L.F["nu_st"]
+F_XTRIAL = L.F["x_trial"]
+F_WTMP = L.F["w_tmp"]
+F_YTMP = L.F["y_tmp"]
+F_UTMP = L.F["u_tmp"]
+F_VNX = L.F["v_nx"]
+F_VNU = L.F["v_nu"]
+F_CVEC = L.F["c_vec"]
+F_MUG = L.F["mu_g"]
+F_CG = L.F["c_g"]
+F_GVAL = L.F["g_val"]
+F_GPREV = L.F["g_prev"]
+F_MUH = L.F["mu_h"]
+F_CH = L.F["c_h"]
+F_HVAL = L.F["h_val"]
+F_HPREV = L.F["h_prev"]
+F_MUGT = L.F["mu_gT"]
+F_CGT = L.F["c_gT"]
+F_GTVAL = L.F["gT_val"]
+F_GTPREV = L.F["gT_prev"]
+F_MUHT = L.F["mu_hT"]
+F_CHT = L.F["c_hT"]
+F_HTVAL = L.F["hT_val"]
+F_HTPREV = L.F["hT_prev"]
+F_GTMP = L.F["g_tmp"]
+F_HTMP = L.F["h_tmp"]
+F_GTTMP = L.F["gT_tmp"]
+F_HTTMP = L.F["hT_tmp"]
+F_UMIN = L.F["u_min"]
+F_UMAX = L.F["u_max"]
+F_UNEXT = L.F["unext"]
+F_XNEXT = L.F["xnext"]
+F_LS = L.F["ls"]
+F_LSJ = L.F["ls_J"]
+F_OUT = L.F["out"]
+
+I_STATUS = L.I_STATUS
+I_GRAD_ITER = L.I_GRAD_ITER
+I_MULT_ITER = L.I_MULT_ITER
+I_HAS_PREV = L.I_HAS_PREV
+I_SOLVED = L.I_SOLVED
+OUT_COST = L.OUT_COST
+OUT_COST_AUG = L.OUT_COST_AUG
+OUT_VIOL = L.OUT_VIOL
+OUT_ALPHA = L.OUT_ALPHA
+
+O_T = L.O["horizon"]
+O_DT = L.O["dt"]
+O_LSMAX = L.O["line_search_max"]
+O_LSMIN = L.O["line_search_min"]
+O_LSINIT = L.O["line_search_init"]
+O_ADAPT_TOL = L.O["line_search_adapt_abs_tol"]
+O_ADAPT_FAC = L.O["line_search_adapt_factor"]
+O_INT_TOL = L.O["line_search_interval_tol"]
+O_INT_FAC = L.O["line_search_interval_factor"]
+O_EPS = L.O["constraints_abs_tol"]
+O_PMIN = L.O["penalty_min"]
+O_PMAX = L.O["penalty_max"]
+O_PINC = L.O["penalty_increase_factor"]
+O_PDEC = L.O["penalty_decrease_factor"]
+O_PTHR = L.O["penalty_increase_threshold"]
+O_MUMAX = L.O["multiplier_max"]
+O_RHO = L.O["multiplier_damping_factor"]
+O_AL_TOL = L.O["aug_lag_update_gradient_rel_tol"]
+O_CONV_TOL = L.O["convergence_gradient_rel_tol"]
+IO_GRAD = L.IO["max_grad_iter"]
+IO_MULT = L.IO["max_mult_iter"]
+IO_SHIFT = L.IO["shift_control"]
+IO_LS = L.IO["line_search_type"]
+IO_CONV = L.IO["convergence_check"]
+
+ST_GRAD_CONV = 1
+ST_CONS_CONV = 2
+ST_LS_MIN = 4
+ST_LS_MAX = 8
+ST_MU_MAX = 16
+ST_PEN_MAX = 32
+ST_INFEASIBLE = 64
+ST_NONFINITE = 128
+
+LS_EXPLICIT1 = 0
+LS_EXPLICIT2 = 1
+LS_ADAPTIVE = 2
+
+_JIT = {"cache": True, "error_model": "numpy",
+        "fastmath": {"reassoc", "contract", "arcp", "nsz"}}  # never nnan/ninf
+
+
+@nb.njit(**_JIT)
+def _v1(ws, offs, k):
+    return ws[offs[k]:offs[k + 1]]
+
+
+@nb.njit(**_JIT)
+def _v2(ws, offs, k, a, b):
+    return ws[offs[k]:offs[k + 1]].reshape((a, b))
+
+
+@nb.njit(**_JIT)
+def _v3(ws, offs, k, a, b, c):
+    return ws[offs[k]:offs[k + 1]].reshape((a, b, c))
+
+
+@nb.njit(**_JIT)
+def _ineq_bar(hv, mu, c):
+    """h̄ = max(h, -μ/c)."""
+    return max(hv, -mu / c)
+
+
+@nb.njit(**_JIT)
+def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
+             mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, trial):
+    """Integrate x over the grid with input u; return (cost, augmented cost).
+
+    ``trial``: all scratch/stage/constraint rows have a leading dimension 1 and are reused.
+    """
+    N = x.shape[0]
+    for j in range(NX):
+        x[0, j] = xk[j]
+    J = 0.0
+    Ja = 0.0
+    for i in range(N):
+        t = t0 + i * h
+        ii = 0 if trial else i
+        _f(k_st[0], t, x[i], u[i], P[i], wg[ii])
+        wt = 0.5 * h if (i == 0 or i == N - 1) else h
+        J += wt * _l(t, x[i], u[i], P[i], wg[ii])
+        if NG > 0:
+            _g(gv[ii], t, x[i], u[i], P[i], wg[ii])
+            for c in range(NG):
+                s = gv[ii, c]
+                Ja += wt * s * (mu_g[i, c] + 0.5 * c_g[i, c] * s)
+        if NH > 0:
+            _h(hv[ii], t, x[i], u[i], P[i], wg[ii])
+            for c in range(NH):
+                s = _ineq_bar(hv[ii, c], mu_h[i, c], c_h[i, c])
+                Ja += wt * s * (mu_h[i, c] + 0.5 * c_h[i, c] * s)
+        if i == N - 1:
+            break
+        for s in range(1, S):
+            for j in range(NX):
+                acc = x[i, j]
+                for r in range(s):
+                    acc += h * RK_A[s, r] * k_st[r, j]
+                yst[ii, s, j] = acc
+            cs = RK_C[s]
+            for j in range(NU):
+                u_tmp[j] = (1.0 - cs) * u[i, j] + cs * u[i + 1, j]
+            _f(k_st[s], t + cs * h, yst[ii, s], u_tmp, P[i + RK_PROW[s]], wst[ii, s])
+        for j in range(NX):
+            acc = x[i, j]
+            for s in range(S):
+                acc += h * RK_B[s] * k_st[s, j]
+            x[i + 1, j] = acc
+    tN = t0 + (N - 1) * h
+    iN = 0 if trial else N - 1
+    J += _V(tN, x[N - 1], P[N - 1], wg[iN])
+    if NGT > 0:
+        _gT(gTv, tN, x[N - 1], P[N - 1], wg[iN])
+        for c in range(NGT):
+            s = gTv[c]
+            Ja += s * (mu_gT[c] + 0.5 * c_gT[c] * s)
+    if NHT > 0:
+        _hT(hTv, tN, x[N - 1], P[N - 1], wg[iN])
+        for c in range(NHT):
+            s = _ineq_bar(hTv[c], mu_hT[c], c_hT[c])
+            Ja += s * (mu_hT[c] + 0.5 * c_hT[c] * s)
+    return J, J + Ja
+
+
+@nb.njit(inline="always", **_JIT)
+def _local(i, t, xi, ui, p, wi, wt, lam_i, d_i, do_x, v_nx, v_nu, c_vec,
+           gv, hv, mu_g, c_g, mu_h, c_h):
+    """Add the running-cost and path-constraint terms of grid point i (weight wt)."""
+    _dldu(v_nu, t, xi, ui, p, wi)
+    for j in range(NU):
+        d_i[j] += wt * v_nu[j]
+    if do_x:
+        _dldx(v_nx, t, xi, ui, p, wi)
+        for j in range(NX):
+            lam_i[j] += wt * v_nx[j]
+    if NG > 0:
+        for c in range(NG):
+            c_vec[c] = mu_g[i, c] + c_g[i, c] * gv[i, c]
+        cv = c_vec[:NG]
+        _dgdu_vec(v_nu, t, xi, ui, p, wi, cv)
+        for j in range(NU):
+            d_i[j] += wt * v_nu[j]
+        if do_x:
+            _dgdx_vec(v_nx, t, xi, ui, p, wi, cv)
+            for j in range(NX):
+                lam_i[j] += wt * v_nx[j]
+    active = False
+    if NH > 0:
+        for c in range(NH):
+            c_vec[c] = mu_h[i, c] + c_h[i, c] * _ineq_bar(hv[i, c], mu_h[i, c], c_h[i, c])
+            if c_vec[c] != 0.0:
+                active = True
+    if active:  # (∂h/∂·)ᵀ·0 = 0: inactive inequalities need no products
+        cv = c_vec[:NH]
+        _dhdu_vec(v_nu, t, xi, ui, p, wi, cv)
+        for j in range(NU):
+            d_i[j] += wt * v_nu[j]
+        if do_x:
+            _dhdx_vec(v_nx, t, xi, ui, p, wi, cv)
+            for j in range(NX):
+                lam_i[j] += wt * v_nx[j]
+
+
+@nb.njit(inline="always", **_JIT)
+def _stage_adjoint(i, s, h, t, xs, us, p, ws, lam, d, kap, nu_st, v_nu):
+    """Adjoint of stage s of interval i: κ_s, ν_s = (∂f/∂y)ᵀκ_s, and the input terms."""
+    for j in range(NX):
+        acc = h * RK_B[s] * lam[i + 1, j]
+        for r in range(s + 1, S):
+            acc += h * RK_A[r, s] * nu_st[r, j]
+        kap[s, j] = acc
+    _dfdx_vec(nu_st[s], t, xs, us, p, ws, kap[s])
+    for j in range(NX):
+        lam[i, j] += nu_st[s, j]
+    _dfdu_vec(v_nu, t, xs, us, p, ws, kap[s])
+    cs = RK_C[s]
+    for j in range(NU):
+        d[i, j] += (1.0 - cs) * v_nu[j]
+        d[i + 1, j] += cs * v_nu[j]
+
+
+@nb.njit(**_JIT)
+def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
+              gv, hv, gTv, hTv, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT):
+    """Exact discrete adjoint of the forward pass; d becomes ∂J_aug/∂u_i / (w_i Δτ)."""
+    N = x.shape[0]
+    iN = N - 1
+    tN = t0 + iN * h
+    _dVdx(lam[iN], tN, x[iN], P[iN], w[iN])
+    if NGT > 0:
+        for c in range(NGT):
+            c_vec[c] = mu_gT[c] + c_gT[c] * gTv[c]
+        _dgTdx_vec(v_nx, tN, x[iN], P[iN], w[iN], c_vec[:NGT])
+        for j in range(NX):
+            lam[iN, j] += v_nx[j]
+    if NHT > 0:
+        for c in range(NHT):
+            c_vec[c] = mu_hT[c] + c_hT[c] * _ineq_bar(hTv[c], mu_hT[c], c_hT[c])
+        _dhTdx_vec(v_nx, tN, x[iN], P[iN], w[iN], c_vec[:NHT])
+        for j in range(NX):
+            lam[iN, j] += v_nx[j]
+    for j in range(NU):
+        d[iN, j] = 0.0
+    _local(iN, tN, x[iN], u[iN], P[iN], w[iN], 0.5 * h, lam[iN], d[iN], True, v_nx, v_nu,
+           c_vec, gv, hv, mu_g, c_g, mu_h, c_h)
+    for i in range(N - 2, -1, -1):
+        t = t0 + i * h
+        wt = 0.5 * h if i == 0 else h
+        for j in range(NX):
+            lam[i, j] = lam[i + 1, j]
+        for j in range(NU):
+            d[i, j] = 0.0
+        _local(i, t, x[i], u[i], P[i], w[i], wt, lam[i], d[i], i > 0, v_nx, v_nu, c_vec,
+               gv, hv, mu_g, c_g, mu_h, c_h)
+        for s in range(S - 1, 0, -1):
+            cs = RK_C[s]
+            for j in range(NU):
+                u_tmp[j] = (1.0 - cs) * u[i, j] + cs * u[i + 1, j]
+            _stage_adjoint(i, s, h, t + cs * h, yst[i, s], u_tmp, P[i + RK_PROW[s]], wst[i, s],
+                           lam, d, kap, nu_st, v_nu)
+        _stage_adjoint(i, 0, h, t, x[i], u[i], P[i], w[i], lam, d, kap, nu_st, v_nu)
+    for i in range(N):
+        inv = 2.0 / h if (i == 0 or i == N - 1) else 1.0 / h
+        for j in range(NU):
+            d[i, j] *= inv
+
+
+@nb.njit(**_JIT)
+def _project(out, u, alpha, d, umin, umax):
+    N = u.shape[0]
+    for i in range(N):
+        for j in range(NU):
+            v = u[i, j] - alpha * d[i, j]
+            if v < umin[j]:
+                v = umin[j]
+            elif v > umax[j]:
+                v = umax[j]
+            out[i, j] = v
+
+
+@nb.njit(**_JIT)
+def _alpha_fallback(d, umin, umax, opt):
+    bounded = True
+    for j in range(NU):
+        if not (math.isfinite(umin[j]) and math.isfinite(umax[j])):
+            bounded = False
+    if not bounded:
+        return opt[O_LSINIT]
+    a = opt[O_LSMAX] / 10.0
+    N = d.shape[0]
+    for j in range(NU):
+        dm = 0.0
+        for i in range(N):
+            dm = max(dm, abs(d[i, j]))
+        if dm > 0.0:
+            a = min(a, (umax[j] - umin[j]) / (100.0 * dm))
+    return a
+
+
+@nb.njit(**_JIT)
+def _alpha_explicit(u, u_prev, d, d_prev, umin, umax, has_prev, ls_type, opt):
+    ok = False
+    a = 0.0
+    if has_prev:
+        duu = 0.0
+        dud = 0.0
+        ddd = 0.0
+        N = u.shape[0]
+        for i in range(N):
+            for j in range(NU):
+                du = u[i, j] - u_prev[i, j]
+                dd = d[i, j] - d_prev[i, j]
+                duu += du * du
+                dud += du * dd
+                ddd += dd * dd
+        if ls_type == LS_EXPLICIT2:
+            num, den = dud, ddd
+        else:
+            num, den = duu, dud
+        if num > 0.0 and den > 0.0:
+            ok = True
+            a = num / den
+    if not ok:
+        a = _alpha_fallback(d, umin, umax, opt)
+    return a
+
+
+@nb.njit(**_JIT)
+def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0, h,
+                    g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT,
+                    mu_hT, c_hT, umin, umax, ls, ls_J, opt):
+    """GRAMPC's adaptive line search: quadratic fit through three trial steps."""
+    mid = ls[1]
+    beta = opt[O_INT_FAC]
+    ls[0] = mid * (1.0 - beta)
+    ls[2] = mid * (1.0 + beta)
+    wg = w_tmp.reshape((1, NW))
+    wst = w_tmp.reshape((1, 1, NW))
+    for k in range(3):
+        _project(u_trial, u, ls[k], d, umin, umax)
+        _, Ja = _forward(x_trial, u_trial, P, wg, wst, y_tmp, k_st, u_tmp, xk, t0, h,
+                         g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h,
+                         mu_gT, c_gT, mu_hT, c_hT, True)
+        ls_J[k] = Ja
+    a0, a1, a2 = ls[0], ls[1], ls[2]
+    J0, J1, J2 = ls_J[0], ls_J[1], ls_J[2]
+    den = (a0 - a1) * (a0 - a2) * (a1 - a2)
+    qa = (a2 * (J1 - J0) + a1 * (J0 - J2) + a0 * (J2 - J1)) / den
+    qb = (a2 * a2 * (J0 - J1) + a1 * a1 * (J2 - J0) + a0 * a0 * (J1 - J2)) / den
+    if qa > 0.0 and math.isfinite(qb):
+        alpha = min(max(-qb / (2.0 * qa), a0), a2)
+    else:
+        alpha = a0
+        if J1 < J0 and J1 <= J2:
+            alpha = a1
+        elif J2 < J0 and J2 < J1:
+            alpha = a2
+    if abs(J0 - J2) > opt[O_ADAPT_TOL]:
+        width = a2 - a0
+        if alpha >= a2 - opt[O_INT_TOL] * width:
+            mid *= opt[O_ADAPT_FAC]
+        elif alpha <= a0 + opt[O_INT_TOL] * width:
+            mid /= opt[O_ADAPT_FAC]
+    ls[1] = min(max(mid, opt[O_LSMIN]), opt[O_LSMAX])
+    return alpha
+
+
+@nb.njit(**_JIT)
+def _shift_rows(A, sh):
+    """A[i] <- A(t_i + sh·Δτ) by linear interpolation on the grid; the tail repeats A[N-1]."""
+    N = A.shape[0]
+    m = A.shape[1]
+    if m == 0:
+        return
+    for i in range(N):
+        pos = i + sh
+        k = int(math.floor(pos))
+        if k >= N - 1:
+            for j in range(m):
+                A[i, j] = A[N - 1, j]
+        else:
+            fr = pos - k
+            for j in range(m):
+                A[i, j] = (1.0 - fr) * A[k, j] + fr * A[k + 1, j]
+
+
+@nb.njit(**_JIT)
+def _update_eq(gv, mu, c, gprev, eta, opt):
+    """Multiplier/penalty update of equality constraints (flat arrays); returns flags."""
+    eps = opt[O_EPS]
+    rho = opt[O_RHO]
+    mumax = opt[O_MUMAX]
+    flags = 0
+    for k in range(gv.shape[0]):
+        gk = gv[k]
+        if abs(gk) > eps and eta < opt[O_AL_TOL]:
+            mu[k] = min(max(mu[k] + (1.0 - rho) * c[k] * gk, -mumax), mumax)
+            if abs(gk) > opt[O_PTHR] * abs(gprev[k]):
+                c[k] = min(c[k] * opt[O_PINC], opt[O_PMAX])
+        if abs(gk) < 0.1 * eps:
+            c[k] = max(c[k] * opt[O_PDEC], opt[O_PMIN])
+        gprev[k] = gk
+        if abs(mu[k]) >= mumax:
+            flags |= ST_MU_MAX
+        if c[k] >= opt[O_PMAX]:
+            flags |= ST_PEN_MAX
+    return flags
+
+
+@nb.njit(**_JIT)
+def _update_ineq(hv, mu, c, hprev, eta, opt):
+    """Multiplier/penalty update of inequality constraints with h̄ = max(h, -μ/c)."""
+    eps = opt[O_EPS]
+    rho = opt[O_RHO]
+    mumax = opt[O_MUMAX]
+    flags = 0
+    for k in range(hv.shape[0]):
+        hb = _ineq_bar(hv[k], mu[k], c[k])
+        if abs(hb) > eps and eta < opt[O_AL_TOL]:
+            mu[k] = min(mu[k] + (1.0 - rho) * c[k] * hb, mumax)
+            if abs(hb) > opt[O_PTHR] * abs(hprev[k]):
+                c[k] = min(c[k] * opt[O_PINC], opt[O_PMAX])
+        elif hb < 0.0 and abs(hb) < 0.1 * eps:
+            mu[k] += (1.0 - rho) * c[k] * hb
+        if abs(hb) < 0.1 * eps:
+            c[k] = max(c[k] * opt[O_PDEC], opt[O_PMIN])
+        hprev[k] = hb
+        if mu[k] >= mumax:
+            flags |= ST_MU_MAX
+        if c[k] >= opt[O_PMAX]:
+            flags |= ST_PEN_MAX
+    return flags
+
+
+@nb.njit(**_JIT)
+def _violation(gv, hv, gTv, hTv):
+    v = 0.0
+    for k in range(gv.size):
+        v = max(v, abs(gv.flat[k]))
+    for k in range(hv.size):
+        v = max(v, hv.flat[k])
+    for k in range(gTv.size):
+        v = max(v, abs(gTv[k]))
+    for k in range(hTv.size):
+        v = max(v, hTv[k])
+    return v
+
+
+@nb.njit(**_JIT)
+def reset(ws, offs, ist, opt, N):
+    """Cold start: u = u_init, μ = 0, c = penalty_min, no previous iterate, no shift."""
+    u = _v2(ws, offs, F_U, N, NU)
+    u[:, :] = _v2(ws, offs, F_UINIT, N, NU)
+    _v1(ws, offs, F_UPREV)[:] = 0.0
+    _v1(ws, offs, F_DPREV)[:] = 0.0
+    _v1(ws, offs, F_D)[:] = 0.0
+    for k in (F_MUG, F_MUH, F_MUGT, F_MUHT, F_GPREV, F_HPREV, F_GTPREV, F_HTPREV):
+        _v1(ws, offs, k)[:] = 0.0
+    for k in (F_CG, F_CH, F_CGT, F_CHT):
+        _v1(ws, offs, k)[:] = opt[O_PMIN]
+    ls = _v1(ws, offs, F_LS)
+    ls[0] = opt[O_LSINIT]
+    ls[1] = opt[O_LSINIT]
+    ls[2] = opt[O_LSINIT]
+    ist[I_HAS_PREV] = 0
+    ist[I_SOLVED] = 0
+
+
+@nb.njit(**_JIT)
+def step(ws, offs, ist, opt, iopt, xk, P, t0):
+    """One MPC step in place on the workspace (see :meth:`mpic.solver.Solver.step`)."""
+    N = P.shape[0]
+    h = opt[O_T] / (N - 1)
+    u = _v2(ws, offs, F_U, N, NU)
+    x = _v2(ws, offs, F_X, N, NX)
+    lam = _v2(ws, offs, F_LAM, N, NX)
+    d = _v2(ws, offs, F_D, N, NU)
+    u_prev = _v2(ws, offs, F_UPREV, N, NU)
+    d_prev = _v2(ws, offs, F_DPREV, N, NU)
+    u_trial = _v2(ws, offs, F_UTRIAL, N, NU)
+    w = _v2(ws, offs, F_W, N, NW)
+    yst = _v3(ws, offs, F_YST, N, S, NX)
+    wst = _v3(ws, offs, F_WST, N, S, NW)
+    k_st = _v2(ws, offs, F_KST, S, NX)
+    kap = _v2(ws, offs, F_KAP, S, NX)
+    nu_st = _v2(ws, offs, F_NUST, S, NX)
+    x_trial = _v2(ws, offs, F_XTRIAL, N, NX)
+    w_tmp = _v1(ws, offs, F_WTMP)
+    y_tmp = _v3(ws, offs, F_YTMP, 1, S, NX)
+    u_tmp = _v1(ws, offs, F_UTMP)
+    v_nx = _v1(ws, offs, F_VNX)
+    v_nu = _v1(ws, offs, F_VNU)
+    c_vec = _v1(ws, offs, F_CVEC)
+    mu_g = _v2(ws, offs, F_MUG, N, NG)
+    c_g = _v2(ws, offs, F_CG, N, NG)
+    g_val = _v2(ws, offs, F_GVAL, N, NG)
+    g_prev = _v2(ws, offs, F_GPREV, N, NG)
+    mu_h = _v2(ws, offs, F_MUH, N, NH)
+    c_h = _v2(ws, offs, F_CH, N, NH)
+    h_val = _v2(ws, offs, F_HVAL, N, NH)
+    h_prev = _v2(ws, offs, F_HPREV, N, NH)
+    mu_gT = _v1(ws, offs, F_MUGT)
+    c_gT = _v1(ws, offs, F_CGT)
+    gT_val = _v1(ws, offs, F_GTVAL)
+    gT_prev = _v1(ws, offs, F_GTPREV)
+    mu_hT = _v1(ws, offs, F_MUHT)
+    c_hT = _v1(ws, offs, F_CHT)
+    hT_val = _v1(ws, offs, F_HTVAL)
+    hT_prev = _v1(ws, offs, F_HTPREV)
+    g_tmp = _v2(ws, offs, F_GTMP, 1, NG)
+    h_tmp = _v2(ws, offs, F_HTMP, 1, NH)
+    gT_tmp = _v1(ws, offs, F_GTTMP)
+    hT_tmp = _v1(ws, offs, F_HTTMP)
+    umin = _v1(ws, offs, F_UMIN)
+    umax = _v1(ws, offs, F_UMAX)
+    unext = _v1(ws, offs, F_UNEXT)
+    xnext = _v1(ws, offs, F_XNEXT)
+    ls = _v1(ws, offs, F_LS)
+    ls_J = _v1(ws, offs, F_LSJ)
+    out = _v1(ws, offs, F_OUT)
+
+    status = 0
+    sh = opt[O_DT] / h
+    if iopt[IO_SHIFT] != 0 and ist[I_SOLVED] != 0 and sh > 0.0:
+        _shift_rows(u, sh)
+        _shift_rows(u_prev, sh)
+        _shift_rows(d_prev, sh)
+        _shift_rows(mu_g, sh)
+        _shift_rows(c_g, sh)
+        _shift_rows(g_prev, sh)
+        _shift_rows(mu_h, sh)
+        _shift_rows(c_h, sh)
+        _shift_rows(h_prev, sh)
+    ls_type = iopt[IO_LS]
+    eta = np.inf
+    n_grad = 0
+    n_mult = 0
+    J = 0.0
+    Ja = 0.0
+    alpha = 0.0
+    grad_conv = False
+    cons_conv = False
+    for _m in range(iopt[IO_MULT]):
+        grad_conv = False
+        for _j in range(iopt[IO_GRAD]):
+            _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
+                     hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False)
+            _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0,
+                      h, g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT,
+                      mu_hT, c_hT)
+            if ls_type != LS_ADAPTIVE:
+                alpha = _alpha_explicit(u, u_prev, d, d_prev, umin, umax, ist[I_HAS_PREV] != 0,
+                                        ls_type, opt)
+            else:
+                alpha = _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp,
+                                        xk, t0, h, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g,
+                                        mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, umin, umax, ls,
+                                        ls_J, opt)
+            if alpha >= opt[O_LSMAX]:
+                alpha = opt[O_LSMAX]
+                status |= ST_LS_MAX
+            elif alpha <= opt[O_LSMIN]:
+                alpha = opt[O_LSMIN]
+                status |= ST_LS_MIN
+            du = 0.0
+            un = 0.0
+            for i in range(N):
+                for j in range(NU):
+                    u_prev[i, j] = u[i, j]
+                    d_prev[i, j] = d[i, j]
+            _project(u, u_prev, alpha, d, umin, umax)
+            for i in range(N):
+                a = 0.0
+                b = 0.0
+                for j in range(NU):
+                    a += (u[i, j] - u_prev[i, j]) ** 2
+                    b += u[i, j] ** 2
+                du = max(du, a)
+                un = max(un, b)
+            eta = math.sqrt(du) / max(math.sqrt(un), 1e-12)
+            ist[I_HAS_PREV] = 1
+            n_grad += 1
+            if iopt[IO_CONV] != 0 and eta < opt[O_CONV_TOL]:
+                grad_conv = True
+                break
+        J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
+                         hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False)
+        viol = _violation(g_val, h_val, gT_val, hT_val)
+        cons_conv = viol <= opt[O_EPS]
+        flags = 0
+        if NG > 0:
+            flags |= _update_eq(_v1(ws, offs, F_GVAL), _v1(ws, offs, F_MUG), _v1(ws, offs, F_CG),
+                                _v1(ws, offs, F_GPREV), eta, opt)
+        if NH > 0:
+            flags |= _update_ineq(_v1(ws, offs, F_HVAL), _v1(ws, offs, F_MUH),
+                                  _v1(ws, offs, F_CH), _v1(ws, offs, F_HPREV), eta, opt)
+        if NGT > 0:
+            flags |= _update_eq(gT_val, mu_gT, c_gT, gT_prev, eta, opt)
+        if NHT > 0:
+            flags |= _update_ineq(hT_val, mu_hT, c_hT, hT_prev, eta, opt)
+        status |= flags
+        n_mult += 1
+        if iopt[IO_CONV] != 0 and grad_conv and cons_conv:
+            break
+    if eta < opt[O_CONV_TOL]:
+        status |= ST_GRAD_CONV
+    viol = _violation(g_val, h_val, gT_val, hT_val)
+    if viol <= opt[O_EPS]:
+        status |= ST_CONS_CONV
+    elif status & ST_PEN_MAX:
+        status |= ST_INFEASIBLE
+    # Outputs: u at grid point 0, x interpolated at dt.
+    for j in range(NU):
+        unext[j] = u[0, j]
+    k = min(int(math.floor(sh)), N - 2)
+    fr = sh - k
+    for j in range(NX):
+        xnext[j] = (1.0 - fr) * x[k, j] + fr * x[k + 1, j]
+    tot = J + Ja + viol
+    for i in range(N):
+        for j in range(NU):
+            tot += u[i, j]
+        for j in range(NX):
+            tot += x[i, j]
+    out[OUT_COST] = J
+    out[OUT_COST_AUG] = Ja
+    out[OUT_VIOL] = viol
+    out[OUT_ALPHA] = alpha
+    ist[I_GRAD_ITER] = n_grad
+    ist[I_MULT_ITER] = n_mult
+    if not math.isfinite(tot):
+        status |= ST_NONFINITE
+        reset(ws, offs, ist, opt, N)
+        unext[:] = np.nan
+        xnext[:] = np.nan
+    else:
+        ist[I_SOLVED] = 1
+    ist[I_STATUS] = status
+
+
+@nb.njit(**_JIT)
+def evaluate(ws, offs, opt, xk, P, t0, with_gradient):
+    """Forward pass (and adjoint) at the workspace's u with its current multipliers.
+
+    Leaves x, the constraint values and (if ``with_gradient``) d in the workspace; writes
+    cost, augmented cost and the violation to ``out``.
+    """
+    N = P.shape[0]
+    h = opt[O_T] / (N - 1)
+    u = _v2(ws, offs, F_U, N, NU)
+    x = _v2(ws, offs, F_X, N, NX)
+    w = _v2(ws, offs, F_W, N, NW)
+    yst = _v3(ws, offs, F_YST, N, S, NX)
+    wst = _v3(ws, offs, F_WST, N, S, NW)
+    k_st = _v2(ws, offs, F_KST, S, NX)
+    u_tmp = _v1(ws, offs, F_UTMP)
+    mu_g = _v2(ws, offs, F_MUG, N, NG)
+    c_g = _v2(ws, offs, F_CG, N, NG)
+    g_val = _v2(ws, offs, F_GVAL, N, NG)
+    mu_h = _v2(ws, offs, F_MUH, N, NH)
+    c_h = _v2(ws, offs, F_CH, N, NH)
+    h_val = _v2(ws, offs, F_HVAL, N, NH)
+    mu_gT = _v1(ws, offs, F_MUGT)
+    c_gT = _v1(ws, offs, F_CGT)
+    gT_val = _v1(ws, offs, F_GTVAL)
+    mu_hT = _v1(ws, offs, F_MUHT)
+    c_hT = _v1(ws, offs, F_CHT)
+    hT_val = _v1(ws, offs, F_HTVAL)
+    out = _v1(ws, offs, F_OUT)
+    J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
+                     hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False)
+    if with_gradient:
+        _backward(x, u, P, w, yst, wst, _v2(ws, offs, F_LAM, N, NX), _v2(ws, offs, F_D, N, NU),
+                  _v2(ws, offs, F_KAP, S, NX), _v2(ws, offs, F_NUST, S, NX), u_tmp,
+                  _v1(ws, offs, F_VNX), _v1(ws, offs, F_VNU), _v1(ws, offs, F_CVEC), t0, h,
+                  g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT)
+    out[OUT_COST] = J
+    out[OUT_COST_AUG] = Ja
+    out[OUT_VIOL] = _violation(g_val, h_val, gT_val, hT_val)

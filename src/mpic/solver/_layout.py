@@ -1,0 +1,52 @@
+"""Layout of the flat solver workspace shared by the Python wrapper and the compiled kernel.
+
+One float64 buffer holds every array (views on it in Python, the same views rebuilt from the
+offsets inside the kernel), so one MPC step passes a handful of arguments to compiled code.
+"""
+
+from __future__ import annotations
+
+# Float fields: name -> shape as a function of the dims (N, S, nx, nu, nw, ng, nh, ngT, nhT).
+FIELDS: tuple[tuple[str, str], ...] = (
+    ("u", "N,nu"), ("x", "N,nx"), ("lam", "N,nx"), ("d", "N,nu"),
+    ("u_prev", "N,nu"), ("d_prev", "N,nu"), ("u_init", "N,nu"), ("u_trial", "N,nu"),
+    ("w", "N,nw"), ("y_st", "N,S,nx"), ("w_st", "N,S,nw"), ("k_st", "S,nx"),
+    ("kap", "S,nx"), ("nu_st", "S,nx"), ("x_trial", "N,nx"), ("w_tmp", "nw"),
+    ("y_tmp", "S,nx"), ("u_tmp", "nu"), ("v_nx", "nx"), ("v_nu", "nu"), ("c_vec", "nc"),
+    ("g_tmp", "ng"), ("h_tmp", "nh"), ("gT_tmp", "ngT"), ("hT_tmp", "nhT"),
+    ("mu_g", "N,ng"), ("c_g", "N,ng"), ("g_val", "N,ng"), ("g_prev", "N,ng"),
+    ("mu_h", "N,nh"), ("c_h", "N,nh"), ("h_val", "N,nh"), ("h_prev", "N,nh"),
+    ("mu_gT", "ngT"), ("c_gT", "ngT"), ("gT_val", "ngT"), ("gT_prev", "ngT"),
+    ("mu_hT", "nhT"), ("c_hT", "nhT"), ("hT_val", "nhT"), ("hT_prev", "nhT"),
+    ("u_min", "nu"), ("u_max", "nu"), ("unext", "nu"), ("xnext", "nx"),
+    ("ls", "3"), ("ls_J", "3"), ("out", "4"),
+)
+F = {name: i for i, (name, _) in enumerate(FIELDS)}
+
+# Scalar outputs in the "out" field.
+OUT_COST, OUT_COST_AUG, OUT_VIOL, OUT_ALPHA = 0, 1, 2, 3
+
+# Integer state (int64 array).
+I_STATUS, I_GRAD_ITER, I_MULT_ITER, I_HAS_PREV, I_SOLVED = 0, 1, 2, 3, 4
+N_ISTATE = 5
+
+# Float options (float64 array), in this order.
+OPT_FLOATS: tuple[str, ...] = (
+    "horizon", "dt", "line_search_max", "line_search_min", "line_search_init",
+    "line_search_adapt_abs_tol", "line_search_adapt_factor", "line_search_interval_tol",
+    "line_search_interval_factor", "constraints_abs_tol", "penalty_min", "penalty_max",
+    "penalty_increase_factor", "penalty_decrease_factor", "penalty_increase_threshold",
+    "multiplier_max", "multiplier_damping_factor", "aug_lag_update_gradient_rel_tol",
+    "convergence_gradient_rel_tol",
+)
+O = {name: i for i, name in enumerate(OPT_FLOATS)}
+# Integer options (int64 array), in this order.
+OPT_INTS: tuple[str, ...] = (
+    "max_grad_iter", "max_mult_iter", "shift_control", "line_search_type", "convergence_check",
+)
+IO = {name: i for i, name in enumerate(OPT_INTS)}
+
+
+def shape_of(spec: str, dims: dict[str, int]) -> tuple[int, ...]:
+    """Resolve a shape spec such as ``"N,nx"`` with ``dims``."""
+    return tuple(int(s) if s.isdigit() else dims[s] for s in spec.split(","))

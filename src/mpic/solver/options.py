@@ -1,0 +1,232 @@
+"""Typed, frozen solver options (GRAMPC's option names in snake_case, GRAMPC's defaults).
+
+Notation: N = ``n_hor`` grid points on the horizon [0, T], Δτ = T / (N - 1) the grid step [s],
+Δt = ``dt`` the MPC sampling time [s] (the shift between two MPC steps).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+__all__ = ["Integrator", "LineSearchType", "SolverOptions", "Status"]
+
+
+class Integrator(enum.IntEnum):
+    """Explicit Runge-Kutta scheme for the state, one step per grid interval.
+
+    The adjoint is the exact discrete adjoint of the same scheme (see :mod:`mpic.solver`).
+    """
+
+    EULER = 0
+    HEUN = 1
+    RK4 = 2
+
+
+class LineSearchType(enum.IntEnum):
+    """GRAMPC's step-size rules: the two Barzilai-Borwein variants and the adaptive search."""
+
+    EXPLICIT1 = 0
+    EXPLICIT2 = 1
+    ADAPTIVE = 2
+
+
+class Status(enum.IntFlag):
+    """Status bits of one MPC step (several can be set at once).
+
+    GRADIENT_CONVERGED
+        The last gradient iteration changed u by less than the relative tolerance.
+    CONSTRAINTS_CONVERGED
+        Every constraint is satisfied to ``constraints_abs_tol`` (inequalities: h <= tol).
+    LINESEARCH_MIN, LINESEARCH_MAX
+        The step size was clipped to ``line_search_min`` / ``line_search_max``.
+    MULTIPLIER_MAX, PENALTY_MAX
+        Some multiplier / penalty sits at ``multiplier_max`` / ``penalty_max``.
+    INFEASIBLE
+        Constraints not converged although some penalty reached ``penalty_max`` (this
+        project's definition; GRAMPC's is similar in spirit).
+    NONFINITE
+        A NaN or inf arose inside the solve. The result's inputs are NaN (never a
+        finite-looking input) and the workspace was cold-started for the next step.
+    """
+
+    NONE = 0
+    GRADIENT_CONVERGED = 1
+    CONSTRAINTS_CONVERGED = 2
+    LINESEARCH_MIN = 4
+    LINESEARCH_MAX = 8
+    MULTIPLIER_MAX = 16
+    PENALTY_MAX = 32
+    INFEASIBLE = 64
+    NONFINITE = 128
+
+
+def _bounds(name: str, value) -> tuple[float, ...] | None:
+    if value is None:
+        return None
+    try:
+        vals = tuple(float(v) for v in value)
+    except TypeError as exc:
+        raise ValueError(f"{name}: expected a sequence of floats or None, got {value!r}") from exc
+    if len(vals) == 0 or any(math.isnan(v) for v in vals):
+        raise ValueError(f"{name}: expected a non-empty sequence without NaN, got {value!r}")
+    return vals
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Options of :class:`mpic.solver.Solver`.
+
+    Names follow GRAMPC (``MaxGradIter`` -> ``max_grad_iter``); defaults are GRAMPC's, except
+    ``horizon`` and ``dt``, which have none. The input box lives here (``u_min``, ``u_max``,
+    length nu, checked against the problem when the solver is built; ``None`` = unbounded).
+
+    Parameters
+    ----------
+    horizon : float
+        Prediction horizon T [s], > 0.
+    dt : float
+        MPC sampling time Δt [s], the shift between steps; 0 <= dt <= T.
+    n_hor : int
+        Number of grid points N >= 2 (grid step Δτ = T / (N - 1)).
+    max_grad_iter, max_mult_iter : int
+        Gradient iterations per multiplier iteration, multiplier iterations per step (>= 1).
+        GRAMPC's defaults 2 and 1; the paper uses 4 and 1.
+    shift_control : bool
+        Shift u, the previous iterate/gradient and the path multipliers/penalties by dt at the
+        start of every step (not on the first step after a reset or ``set_u``).
+    integrator : Integrator
+        State integrator (default Heun).
+    line_search_type : LineSearchType
+        Step-size rule (default explicit2).
+    line_search_max, line_search_min, line_search_init : float
+        Step-size bounds and the fallback/initial step (0 < min <= init <= max).
+    line_search_adapt_abs_tol, line_search_adapt_factor : float
+        Adaptive search: cost difference needed to move the interval, and its scale factor
+        (> 1).
+    line_search_interval_tol, line_search_interval_factor : float
+        Adaptive search: relative edge zone (0..0.5) that triggers a move, and the half-width
+        β of the trial interval [α(1-β), α, α(1+β)] (0 < β < 1). The fitted step counts as
+        "at an edge" when it lies within ``interval_tol`` × (α3 − α1) of α1 or α3; the
+        midpoint α then scales by ``adapt_factor`` (up) or its inverse (down) and persists
+        across iterations and MPC steps (this project's reading of GRAMPC's rule).
+    constraints_abs_tol : float
+        Constraint tolerance ε (> 0).
+    penalty_min, penalty_max : float
+        Penalty bounds (0 < min <= max).
+    penalty_increase_factor, penalty_decrease_factor, penalty_increase_threshold : float
+        Penalty update factors (increase >= 1, 0 < decrease <= 1, threshold >= 0).
+    multiplier_max, multiplier_damping_factor : float
+        Multiplier bound (> 0) and damping ρ in [0, 1).
+    aug_lag_update_gradient_rel_tol : float
+        Multipliers are updated only when the gradient's relative change is below this.
+    convergence_check : bool
+        Stop the gradient (and multiplier) loop early on convergence (default off).
+    convergence_gradient_rel_tol : float
+        Relative change of u that counts as converged, η = max_i ‖u_i − u_prev,i‖ /
+        max_i ‖u_i‖ (Euclidean norms over the inputs at each grid point).
+    u_min, u_max : sequence of float or None
+        Input box [input units]; entries may be +-inf.
+    """
+
+    horizon: float
+    dt: float
+    n_hor: int = 30
+    max_grad_iter: int = 2
+    max_mult_iter: int = 1
+    shift_control: bool = True
+    integrator: Integrator = Integrator.HEUN
+    line_search_type: LineSearchType = LineSearchType.EXPLICIT2
+    line_search_max: float = 0.75
+    line_search_min: float = 1e-10
+    line_search_init: float = 1e-4
+    line_search_adapt_abs_tol: float = 1e-6
+    line_search_adapt_factor: float = 1.5
+    line_search_interval_tol: float = 0.1
+    line_search_interval_factor: float = 0.85
+    constraints_abs_tol: float = 1e-4
+    penalty_min: float = 1.0
+    penalty_max: float = 1e6
+    penalty_increase_factor: float = 1.05
+    penalty_decrease_factor: float = 0.95
+    penalty_increase_threshold: float = 1.0
+    multiplier_max: float = 1e6
+    multiplier_damping_factor: float = 0.0
+    aug_lag_update_gradient_rel_tol: float = 1e-2
+    convergence_check: bool = False
+    convergence_gradient_rel_tol: float = 1e-6
+    u_min: tuple[float, ...] | None = None
+    u_max: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        def bad(name: str, expected: str) -> None:
+            raise ValueError(f"{name}: expected {expected}, got {getattr(self, name)!r}")
+
+        for name in ("n_hor", "max_grad_iter", "max_mult_iter"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int):
+                bad(name, "an int")
+        if self.n_hor < 2:
+            bad("n_hor", "n_hor >= 2")
+        if self.max_grad_iter < 1:
+            bad("max_grad_iter", ">= 1")
+        if self.max_mult_iter < 1:
+            bad("max_mult_iter", ">= 1")
+        for name in ("shift_control", "convergence_check"):
+            if not isinstance(getattr(self, name), bool):
+                bad(name, "a bool")
+        if not isinstance(self.integrator, Integrator):
+            bad("integrator", "an Integrator member")
+        if not isinstance(self.line_search_type, LineSearchType):
+            bad("line_search_type", "a LineSearchType member")
+        floats = [f for f in self.__dataclass_fields__ if f not in (
+            "n_hor", "max_grad_iter", "max_mult_iter", "shift_control", "convergence_check",
+            "integrator", "line_search_type", "u_min", "u_max")]
+        for name in floats:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                bad(name, "a finite float")
+        if not self.horizon > 0:
+            bad("horizon", "horizon T > 0 [s]")
+        if not 0 <= self.dt <= self.horizon:
+            bad("dt", f"0 <= dt <= horizon ({self.horizon})")
+        if not 0 < self.line_search_min <= self.line_search_init <= self.line_search_max:
+            bad("line_search_init", "0 < line_search_min <= line_search_init <= line_search_max")
+        for name in ("line_search_adapt_abs_tol", "constraints_abs_tol",
+                     "convergence_gradient_rel_tol", "aug_lag_update_gradient_rel_tol",
+                     "penalty_increase_threshold"):
+            if getattr(self, name) < 0:
+                bad(name, ">= 0")
+        if self.constraints_abs_tol == 0:
+            bad("constraints_abs_tol", "> 0")
+        if not self.line_search_adapt_factor > 1:
+            bad("line_search_adapt_factor", "> 1")
+        if not 0 <= self.line_search_interval_tol < 0.5:
+            bad("line_search_interval_tol", "in [0, 0.5)")
+        if not 0 < self.line_search_interval_factor < 1:
+            bad("line_search_interval_factor", "in (0, 1)")
+        if not 0 < self.penalty_min <= self.penalty_max:
+            bad("penalty_min", "0 < penalty_min <= penalty_max")
+        if self.penalty_increase_factor < 1:
+            bad("penalty_increase_factor", ">= 1")
+        if not 0 < self.penalty_decrease_factor <= 1:
+            bad("penalty_decrease_factor", "in (0, 1]")
+        if not self.multiplier_max > 0:
+            bad("multiplier_max", "> 0")
+        if not 0 <= self.multiplier_damping_factor < 1:
+            bad("multiplier_damping_factor", "in [0, 1)")
+        object.__setattr__(self, "u_min", _bounds("u_min", self.u_min))
+        object.__setattr__(self, "u_max", _bounds("u_max", self.u_max))
+        if self.u_min is not None and self.u_max is not None:
+            if len(self.u_min) != len(self.u_max):
+                raise ValueError(f"u_min, u_max: expected equal lengths, got {len(self.u_min)} "
+                                 f"and {len(self.u_max)}")
+            if any(lo > hi for lo, hi in zip(self.u_min, self.u_max)):
+                raise ValueError(f"u_min: expected u_min <= u_max element-wise, got "
+                                 f"u_min={self.u_min}, u_max={self.u_max}")
+
+    @property
+    def grid_step(self) -> float:
+        """Grid step Δτ = T / (N - 1) [s]."""
+        return self.horizon / (self.n_hor - 1)

@@ -1,0 +1,157 @@
+"""The optimal control problem as a set of numba-compiled kernels with fixed signatures.
+
+Every kernel writes its output first; ``t`` is the time [s], ``x`` (nx,) the state, ``u`` (nu,)
+the input, ``p`` (np,) the parameter row of the current grid point, ``w`` (nw,) a scratch row
+owned by the solver, ``vec`` the vector multiplied by a transposed Jacobian::
+
+    f(out, t, x, u, p, w)                 out (nx,) = f(x, u, t)
+    dfdx_vec(out, t, x, u, p, w, vec)     out (nx,) = (∂f/∂x)ᵀ vec,  vec (nx,)
+    dfdu_vec(out, t, x, u, p, w, vec)     out (nu,) = (∂f/∂u)ᵀ vec,  vec (nx,)
+    l(t, x, u, p, w) -> float             integral cost
+    dldx(out, t, x, u, p, w)              out (nx,)
+    dldu(out, t, x, u, p, w)              out (nu,)
+    V(t, x, p, w) -> float                terminal cost
+    dVdx(out, t, x, p, w)                 out (nx,)
+    g(out, t, x, u, p, w)                 out (ng,)  equality path constraints g = 0
+    dgdx_vec(out, t, x, u, p, w, vec)     out (nx,) = (∂g/∂x)ᵀ vec,  vec (ng,)
+    dgdu_vec(out, t, x, u, p, w, vec)     out (nu,) = (∂g/∂u)ᵀ vec
+    h, dhdx_vec, dhdu_vec                 as g, for inequalities h <= 0 (nh)
+    gT(out, t, x, p, w)                   out (ngT,) terminal equalities
+    dgTdx_vec(out, t, x, p, w, vec)       out (nx,) = (∂gT/∂x)ᵀ vec
+    hT, dhTdx_vec                         as gT, for terminal inequalities (nhT)
+
+Scratch contract
+----------------
+In every forward pass, at grid point i, the solver calls ``f(out, t_i, x_i, u_i, p_i, w_i)``
+first, with that grid point's scratch row ``w_i``. Every other function evaluated at the same
+(t_i, x_i, u_i) before x_i or u_i change -- l, g, h, the products in the adjoint and gradient,
+and the terminal functions (at i = N - 1, with ``w_{N-1}``) -- receives the same ``w_i`` and may
+read what f cached there. Integrator stages that are not grid states (Heun's predictor, RK4's
+stages) are evaluated with their own per-stage rows: f is called first there too, and the
+adjoint's products at that stage (which the exact discrete adjoint needs) get the same row.
+Line-search trial rollouts use one separate temporary row (f first, then l, g, h at the same
+point), so they never corrupt any ``w_i``. Functions must not write ``w`` except f.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numba as nb
+
+__all__ = ["Problem", "FUNCTION_NAMES"]
+
+FUNCTION_NAMES: tuple[str, ...] = (
+    "f", "dfdx_vec", "dfdu_vec", "l", "dldx", "dldu", "V", "dVdx",
+    "g", "dgdx_vec", "dgdu_vec", "h", "dhdx_vec", "dhdu_vec",
+    "gT", "dgTdx_vec", "hT", "dhTdx_vec",
+)
+
+
+@nb.njit(cache=True)
+def zero_path(out, t, x, u, p, w):
+    """No-op path function (absent constraint): out = 0."""
+    out[:] = 0.0
+
+
+@nb.njit(cache=True)
+def zero_path_vec(out, t, x, u, p, w, vec):
+    """No-op path product: out = 0."""
+    out[:] = 0.0
+
+
+@nb.njit(cache=True)
+def zero_terminal(out, t, x, p, w):
+    """No-op terminal function: out = 0."""
+    out[:] = 0.0
+
+
+@nb.njit(cache=True)
+def zero_terminal_vec(out, t, x, p, w, vec):
+    """No-op terminal product: out = 0."""
+    out[:] = 0.0
+
+
+@nb.njit(cache=True)
+def zero_terminal_cost(t, x, p, w):
+    """No terminal cost: V = 0."""
+    return 0.0
+
+
+def _is_dispatcher(obj: Any) -> bool:
+    return hasattr(obj, "py_func") and hasattr(obj, "signatures")
+
+
+@dataclass(frozen=True)
+class Problem:
+    """An optimal control problem for :class:`mpic.solver.Solver` (see the module docstring).
+
+    Parameters
+    ----------
+    nx, nu : int
+        State and input dimensions (>= 1).
+    f, dfdx_vec, dfdu_vec, l, dldx, dldu : numba dispatchers
+        Dynamics and integral cost with their derivative products (required).
+    np : int
+        Length of a parameter row (>= 0); the solver passes row i of the (N, np) parameter
+        array at grid point i. Constant parameters are packed into every row.
+    nw : int
+        Length of a scratch row (>= 1).
+    ng, nh, ngT, nhT : int
+        Numbers of equality/inequality path and terminal constraints (>= 0). Functions of a
+        count that is 0 are never called.
+    V, dVdx, g, ..., dhTdx_vec : numba dispatchers
+        Terminal cost and constraints; default to compiled no-ops.
+    name : str
+        Label (used in the compiled-kernel cache key together with the functions' code).
+
+    Notes
+    -----
+    All functions must be ``numba.njit`` dispatchers; they are linked into one compiled MPC
+    step per problem (see :mod:`mpic.solver._build`).
+    """
+
+    nx: int
+    nu: int
+    f: Any
+    dfdx_vec: Any
+    dfdu_vec: Any
+    l: Any
+    dldx: Any
+    dldu: Any
+    np: int = 0
+    nw: int = 1
+    ng: int = 0
+    nh: int = 0
+    ngT: int = 0
+    nhT: int = 0
+    V: Any = zero_terminal_cost
+    dVdx: Any = zero_terminal
+    g: Any = zero_path
+    dgdx_vec: Any = zero_path_vec
+    dgdu_vec: Any = zero_path_vec
+    h: Any = zero_path
+    dhdx_vec: Any = zero_path_vec
+    dhdu_vec: Any = zero_path_vec
+    gT: Any = zero_terminal
+    dgTdx_vec: Any = zero_terminal_vec
+    hT: Any = zero_terminal
+    dhTdx_vec: Any = zero_terminal_vec
+    name: str = field(default="problem")
+
+    def __post_init__(self) -> None:
+        for dim, lo in (("nx", 1), ("nu", 1), ("np", 0), ("nw", 1), ("ng", 0), ("nh", 0),
+                        ("ngT", 0), ("nhT", 0)):
+            v = getattr(self, dim)
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+                raise ValueError(f"{dim}: expected an int >= {lo}, got {v!r}")
+        for fn in FUNCTION_NAMES:
+            if not _is_dispatcher(getattr(self, fn)):
+                raise ValueError(f"{fn}: expected a numba.njit dispatcher, got "
+                                 f"{type(getattr(self, fn)).__name__}")
+
+    @property
+    def dims(self) -> dict[str, int]:
+        """The dimensions as a dict (nx, nu, np, nw, ng, nh, ngT, nhT)."""
+        return {k: getattr(self, k) for k in ("nx", "nu", "np", "nw", "ng", "nh", "ngT", "nhT")}
