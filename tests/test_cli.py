@@ -67,7 +67,7 @@ def fake(monkeypatch):
     monkeypatch.setitem(sys.modules, "mpic.scenarios.registry",
                         types.SimpleNamespace(SCENARIOS=scenarios))
     monkeypatch.setitem(sys.modules, "mpic.scenarios.runner", types.SimpleNamespace(run=run))
-    monkeypatch.setitem(sys.modules, "mpic.control.bench",
+    monkeypatch.setitem(sys.modules, "mpic.scenarios.bench",
                         types.SimpleNamespace(run_bench=run_bench))
     calls["scenarios"] = scenarios
     return calls

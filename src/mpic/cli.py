@@ -170,14 +170,14 @@ def build_parser() -> argparse.ArgumentParser:
                        help="run every scenario and the benchmark; write report.md")
     p.add_argument("--out", metavar="DIR", type=Path, default=Path("mpic-out"),
                    help="output folder, one sub-folder per scenario (default: mpic-out)")
-    p.add_argument("--steps", metavar="N", type=int, default=1000,
-                   help="benchmark steps (default 1000)")
+    p.add_argument("--steps", metavar="N", type=int, default=2000,
+                   help="benchmark steps (default 2000)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
     p = sub.add_parser("bench", help="time the MPC step (Table I settings)")
     p.add_argument("--json", metavar="FILE", type=Path, help="also write the results as JSON")
-    p.add_argument("--steps", metavar="N", type=int, default=1000,
-                   help="number of MPC steps timed (default 1000)")
+    p.add_argument("--steps", metavar="N", type=int, default=2000,
+                   help="number of MPC steps timed (default 2000)")
     return parser
 
 
@@ -262,7 +262,7 @@ def _cmd_reproduce(args) -> int:
         results[name] = (metrics, cfg, figs)
     bench = None
     try:
-        bench = _module("mpic.control.bench").run_bench(args.steps, base / "bench.json")
+        bench = _module("mpic.scenarios.bench").run_bench(args.steps, base / "bench.json")
     except Exception as e:
         errors["bench"] = f"{type(e).__name__}: {e}"
         print(f"mpic: error: benchmark failed: {errors['bench']}", file=sys.stderr)
@@ -279,7 +279,7 @@ def _cmd_reproduce(args) -> int:
 def _cmd_bench(args) -> int:
     if args.steps < 1:
         raise UserError(f"--steps: expected an integer >= 1, got {args.steps}")
-    result = _module("mpic.control.bench").run_bench(args.steps, args.json)
+    result = _module("mpic.scenarios.bench").run_bench(args.steps, args.json)
     if isinstance(result, dict):
         from mpic.scenarios.report import jsonable
 

@@ -5,14 +5,14 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from conftest import (
+from numba import njit
+from robot_models import (
     mujoco_fk_jac,
     mujoco_model_of_chain,
     mujoco_model_of_urdf,
     random_q,
     urdf_chain,
 )
-from numba import njit
 
 from mpic.robot import kinematics as kin
 from mpic.robot.chain import SerialChain, Tool, homogeneous

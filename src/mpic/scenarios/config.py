@@ -334,6 +334,9 @@ class ModelConfig(_Section):
         Geometric model: decay distance of the contact indicator outside ``margin`` [m], > 0.
     epsilon : float
         Threshold model: force magnitude that switches contact on [N], > 0.
+    force_rate : {"desired", "actual"}
+        Force model: the paper's Ḟ = K̄ J q̇_d (14) ("desired") or Ḟ = K J q̇ with q̇ the
+        predicted joint velocity of (7) ("actual"), see :class:`mpic.control.ContactModel`.
     """
 
     contact: str = _fld("geometric", "str", doc="MPC contact model",
@@ -344,6 +347,8 @@ class ModelConfig(_Section):
     band: float = _fld(0.02, "float", "m", "geometric contact band", lo=0.0, lo_open=True)
     epsilon: float = _fld(0.5, "float", "N", "threshold model switch force", lo=0.0,
                           lo_open=True)
+    force_rate: str = _fld("actual", "str", doc="force model driven by q_d or by q",
+                           choices=("desired", "actual"))
 
 
 _POS_INF6 = (_INF,) * 6
@@ -372,6 +377,9 @@ class MPCConfig(_Section):
         Wrench weights Q_F [1/N^2, 1/(N*m)^2], >= 0.
     w_u : (7,) tuple
         Control weights R on u = dq_d/dt [s^2/rad^2], >= 0.
+    w_p_free : (6,) tuple
+        Pose weights that act only out of contact (scaled by 1 - s, s the geometric contact
+        indicator): how a force task approaches its surface along the pose reference, >= 0.
     w_q_T, w_p_T, w_F_T : tuples (7,), (6,), (6,)
         Terminal weights, >= 0.
     F_min, F_max : (6,) tuples
@@ -394,6 +402,8 @@ class MPCConfig(_Section):
     w_F: tuple = _fld((0.0, 0.0, 1.0, 0.0, 0.0, 0.0), "vec", "1/N^2", "wrench weights",
                       length=6, lo=0.0)
     w_u: tuple = _fld((0.1,) * 7, "vec", "s^2/rad^2", "control weights", length=7, lo=0.0)
+    w_p_free: tuple = _fld((0.0,) * 6, "vec", "1/m^2", "pose weights out of contact only",
+                           length=6, lo=0.0)
     w_q_T: tuple = _fld((0.0,) * 7, "vec", "1/rad^2", "terminal joint weights", length=7,
                         lo=0.0)
     w_p_T: tuple = _fld((0.0,) * 6, "vec", "1/m^2", "terminal pose weights", length=6, lo=0.0)
@@ -446,6 +456,11 @@ class ReferenceConfig(_Section):
         Centre of the figure (y, z) [m].
     board_force : float
         Force into the board along the contact axis [N] (paper: 5).
+    approach_time : float
+        Time at which the pose reference lands on the surface [s] (a C2 quintic from the start
+        pose to the surface point below it, then held), > 0.
+    approach_depth : float
+        How far beyond the surface the landing point lies, along the inward normal [m], >= 0.
     """
 
     kind: str = _fld("force", "str", doc="reference type",
@@ -461,6 +476,10 @@ class ReferenceConfig(_Section):
                                  length=2, lo=0.0)
     lissajous_center: tuple = _fld((0.0, 0.9), "vec", "m", "Lissajous centre", length=2)
     board_force: float = _fld(5.0, "float", "N", "force into the board")
+    approach_time: float = _fld(0.5, "float", "s", "pose reference lands on the surface",
+                                lo=0.0, lo_open=True)
+    approach_depth: float = _fld(0.002, "float", "m", "landing point beyond the surface",
+                                 lo=0.0)
 
     def force_at(self, t):
         """The force reference along the contact axis at times ``t`` (array or float) [N]."""

@@ -1,0 +1,383 @@
+"""InteractionMPC: the paper's MPC as the setpoint generator of a PD-controlled arm.
+
+Every MPC period (10 ms by default) :meth:`InteractionMPC.step` takes a measurement (time,
+joint positions, the external wrench), forms the initial state ``x_k = [q, q_d, F_ext, p(q)]``
+(``q_d`` is the controller's own last command, not a measurement), evaluates the equivalent
+stiffness K̄ at the measured configuration, solves the OCP, and returns the joint command for
+the next period: ``q_d`` at the end of the period and ``dq_d`` so a 1 kHz loop can interpolate.
+
+Safety (this drives a robot). A measurement with NaN/inf, a solve that fails, returns non-finite
+values or overruns its deadline never reaches the robot: the controller falls back -- to the
+previous solution's input at the matching time (shifted), or, with none left, to holding q_d --
+and reports the reason in :attr:`Command.fallback` and the ``mpic.control`` log. Every command,
+fallback or not, is rate-limited (``|Δq_d| <= dq_max·dt``) and kept inside the joint limits;
+a clamp is reported in :attr:`Command.clamped`, never silent.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mpic.interaction.contact import ThresholdContact
+from mpic.interaction.stiffness import cartesian_stiffness, equivalent_stiffness
+from mpic.ocp.problem import Constraints, GeometricContact, InteractionOCP, Weights
+from mpic.ocp.references import References
+from mpic.robot.chain import SerialChain
+from mpic.robot.kinematics import KinematicsData
+from mpic.solver.options import SolverOptions, Status
+from mpic.solver.solver import Solver
+
+log = logging.getLogger("mpic.control")
+
+#: Table I of the paper: T = 0.3 s, N_hor = 30, 4 gradient and 1 multiplier iteration, 10 ms.
+TABLE_I = {"horizon": 0.3, "n_hor": 30, "max_grad_iter": 4, "max_mult_iter": 1, "dt": 0.01}
+
+
+@dataclass(frozen=True)
+class ContactModel:
+    """What the MPC assumes about the environment.
+
+    Parameters
+    ----------
+    kind : {"geometric", "threshold", "none"}
+        ``"geometric"`` (17): a plane through ``point`` with outward ``normal``; the prediction
+        switches K_e on as the predicted tool reaches it. ``"threshold"`` (16): K_e per
+        task-frame direction switched by the measured force (``epsilon``, ``hysteresis``) and
+        held over the horizon. ``"none"``: free motion (K̄ = 0).
+    stiffness : (6,) array
+        Environment stiffness in the task frame [N/m, N*m/rad]; ``np.inf`` = rigid
+        (K̄ = K_P,cart, eq. (12)). Default: 500 N/m along the task-frame z (the normal).
+    R_world_obj : (3, 3) array
+        Task frame (z along the outward normal) in the world frame; for ``"geometric"`` it is
+        derived from ``normal`` when not given.
+    point, normal : (3,) arrays
+        The plane of the geometric model [m].
+    margin, band : float
+        Geometric indicator: s = 1 within ``margin`` [m] of the surface, decaying over ``band``
+        [m] outside (:func:`mpic.ocp.model.anticipation_indicator`).
+    epsilon, hysteresis : (6,) arrays
+        Threshold model thresholds [N, N*m] and hysteresis widths.
+    force_rate : {"desired", "actual"}
+        Force model: the paper's Ḟ = K̄ J q̇_d (14), or Ḟ = K̄ J q̇ with q̇ the prediction's
+        joint velocity (7), which includes the PD loop's lag (:class:`~mpic.ocp.InteractionOCP`).
+    """
+
+    kind: str = "geometric"
+    stiffness: np.ndarray = field(default_factory=lambda: np.array([0, 0, 500.0, 0, 0, 0]))
+    R_world_obj: np.ndarray | None = None
+    point: np.ndarray | None = None
+    normal: np.ndarray | None = None
+    margin: float = 1e-3
+    band: float = 0.02
+    epsilon: np.ndarray = field(default_factory=lambda: np.array([0.5, 0.5, 0.5, 0.1, 0.1, 0.1]))
+    hysteresis: np.ndarray = field(default_factory=lambda: np.array([0.2, 0.2, 0.2, 0.04, 0.04,
+                                                                     0.04]))
+    force_rate: str = "desired"
+
+    def __post_init__(self):
+        if self.kind not in ("geometric", "threshold", "none"):
+            raise ValueError(
+                f"kind: expected 'geometric', 'threshold' or 'none', got {self.kind!r}")
+        k = np.asarray(self.stiffness, dtype=float)
+        if k.shape != (6,) or np.any(np.isnan(k)) or np.any(k < 0):
+            raise ValueError(f"stiffness: expected shape (6,) with values >= 0 N/m (inf = rigid), "
+                             f"got {self.stiffness!r}")
+        object.__setattr__(self, "stiffness", k)
+        if self.kind == "geometric":
+            if self.point is None or self.normal is None:
+                raise ValueError("point, normal: the geometric contact model needs a plane")
+            geo = GeometricContact(self.point, self.normal, self.margin, self.band)
+            object.__setattr__(self, "normal", geo.normal)
+            object.__setattr__(self, "point", geo.point)
+            if self.R_world_obj is None:
+                object.__setattr__(self, "R_world_obj", _frame_from_normal(geo.normal))
+        R = np.eye(3) if self.R_world_obj is None else np.asarray(self.R_world_obj, dtype=float)
+        if R.shape != (3, 3) or np.max(np.abs(R.T @ R - np.eye(3))) > 1e-6:
+            raise ValueError(f"R_world_obj: expected a rotation matrix, got {self.R_world_obj!r}")
+        object.__setattr__(self, "R_world_obj", R)
+        if self.kind == "threshold":
+            ThresholdContact(self.epsilon, self.hysteresis)  # validates
+
+    def geometric(self) -> GeometricContact | None:
+        if self.kind != "geometric":
+            return None
+        return GeometricContact(self.point, self.normal, self.margin, self.band)
+
+
+def _frame_from_normal(z: np.ndarray) -> np.ndarray:
+    hint = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = hint - (hint @ z) * z
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+@dataclass(frozen=True)
+class Command:
+    """One MPC step's output.
+
+    Attributes
+    ----------
+    t : float
+        Measurement time [s]; the command is for [t, t + dt].
+    q_d : (n,) array
+        Joint command at t + dt [rad] (finite, inside the joint limits).
+    dq_d : (n,) array
+        Commanded joint velocity over the period [rad/s] (``(q_d - q_d_prev) / dt``).
+    fallback : str or None
+        Why the solver's answer was not used (None when it was).
+    clamped : str or None
+        Which safety limit changed the command (None when none did).
+    status : Status
+        The solver's status bits (0 when it did not run).
+    cost : float
+        The solver's cost (NaN when it did not run).
+    solve_time_s, step_time_s : float
+        Wall time of the solver call and of the whole step [s].
+    K_bar_zz : float
+        K̄'s world-z diagonal entry this step [N/m] (diagnostics).
+    """
+
+    t: float
+    q_d: np.ndarray
+    dq_d: np.ndarray
+    fallback: str | None
+    clamped: str | None
+    status: Status
+    cost: float
+    solve_time_s: float
+    step_time_s: float
+    K_bar_zz: float
+
+
+class InteractionMPC:
+    """Model predictive interaction control for one robot.
+
+    Parameters
+    ----------
+    chain : SerialChain
+        Kinematics and limits.
+    kp, kd : (n,) arrays
+        The PD gains of the robot's joint controller eq. (5) [N*m/rad, N*m*s/rad] (the model
+        (7) assumes them).
+    weights : Weights
+    constraints : Constraints
+    references : References
+    contact : ContactModel
+    options : SolverOptions, optional
+        Solver options; default Table I (T = 0.3 s, N_hor = 30, 4 + 1 iterations, dt = 10 ms)
+        with the input box from ``constraints``.
+    deadline_s : float, optional
+        A solve slower than this is treated as a missed deadline (fallback); default ``dt``.
+    lag_s : float, optional
+        Velocity lag τ_v [s] of the prediction's robot model (:class:`~mpic.ocp.InteractionOCP`):
+        0 (default) is the paper's first-order model (7); τ_v > 0 the second-order model with
+        the joint velocities as states (``M = τ_v D``), initialised from the measured ``dq``
+        passed to :meth:`step`. :func:`velocity_lag` computes τ_v from the robot's inertia.
+    """
+
+    def __init__(self, chain: SerialChain, kp, kd, weights: Weights, constraints: Constraints,
+                 references: References, contact: ContactModel | None = None,
+                 options: SolverOptions | None = None, deadline_s: float | None = None,
+                 lag_s: float = 0.0):
+        if not isinstance(chain, SerialChain):
+            raise ValueError(f"chain: expected a SerialChain, got {type(chain).__name__}")
+        contact = ContactModel(kind="none") if contact is None else contact
+        if not isinstance(contact, ContactModel):
+            raise ValueError(f"contact: expected a ContactModel, got {type(contact).__name__}")
+        if not isinstance(constraints, Constraints):
+            raise ValueError(f"constraints: expected Constraints, got {type(constraints).__name__}")
+        bounds = constraints.resolve(chain)
+        if options is None:
+            options = SolverOptions(**TABLE_I, u_min=tuple(-bounds["u_max"]),
+                                    u_max=tuple(bounds["u_max"]))
+        if not isinstance(options, SolverOptions):
+            raise ValueError(f"options: expected SolverOptions, got {type(options).__name__}")
+        self.ocp = InteractionOCP(chain, kp, kd, weights, constraints, references,
+                                  horizon=options.horizon, n_hor=options.n_hor,
+                                  contact=contact.geometric(), force_rate=contact.force_rate,
+                                  lag_s=lag_s)
+        self.chain, self.contact, self.options = chain, contact, options
+        self.dt = float(options.dt)
+        if not self.dt > 0:
+            raise ValueError(f"options.dt: expected the MPC period > 0 s, got {options.dt!r}")
+        self.deadline_s = self.dt if deadline_s is None else float(deadline_s)
+        if not self.deadline_s > 0:
+            raise ValueError(f"deadline_s: expected a value > 0 s, got {deadline_s!r}")
+        self.solver = Solver(self.ocp.problem, options)
+        self._kin = KinematicsData(chain)
+        self._threshold = (ThresholdContact(contact.epsilon, contact.hysteresis)
+                           if contact.kind == "threshold" else None)
+        self._q_lo = chain.q_min + 1e-3
+        self._q_hi = chain.q_max - 1e-3
+        self._rate = chain.dq_max * self.dt
+        lay = self.ocp.layout
+        self._sq_d = lay.q_d
+        self.q_d: np.ndarray | None = None
+        self._prev_u: np.ndarray | None = None  # last good input trajectory (n_hor, nu)
+        self._prev_t = 0.0
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """One throw-away solve so compilation (or loading numba's cache) happens here, not in
+        the first control period."""
+        q = np.clip(np.zeros(self.chain.n), self.chain.q_min, self.chain.q_max)
+        self._kin.update(q)
+        x = self.ocp.initial_state(q, q, np.zeros(6), self._kin.rotation, self._kin.T)
+        P = self.ocp.update(0.0, np.zeros((6, 6)), self._kin.rotation, q, np.zeros(6),
+                            x[self.ocp.layout.p])
+        self.solver.step(x, P, 0.0)
+        self.solver.reset()
+
+    # ------------------------------------------------------------------------------------------
+    def reset(self, q0, t0: float = 0.0) -> None:
+        """Start from rest at ``q0`` (n,) [rad]: q_d := q0, cold solver, no previous solution."""
+        q0 = self.chain.check_q(q0, "q0")
+        self.q_d = q0.copy()
+        self.solver.reset()
+        self._prev_u = None
+        self._prev_t = float(t0)
+        if self._threshold is not None:
+            self._threshold.reset()
+
+    def _stiffness(self, q: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """The stiffness of the force model this step (world frame, (6, 6)).
+
+        ``force_rate="desired"``: the equivalent stiffness K̄ of (12)-(13) at the measured q.
+        ``force_rate="actual"``: the environment's own K_e (rotated to the world frame), each
+        direction capped at the stiffness the integrator resolves (``k_i c_i Δτ <= 1``, with
+        c_i the Cartesian mobility e_i^T J D^-1 J^T e_i [m/(N*s)] of the first-order robot
+        (7)); a rigid direction (inf) thus becomes the stiffest spring the prediction can
+        integrate, whose relaxation is faster than one grid step -- the paper's rigid limit,
+        reached without inf or a stiff ODE.
+        Free directions of the threshold model (16) are zero in both."""
+        c = self.contact
+        if c.kind == "none":
+            return np.zeros((6, 6))
+        k = c.stiffness.copy()
+        if c.kind == "threshold":
+            R = c.R_world_obj
+            F_task = np.concatenate([R.T @ F[:3], R.T @ F[3:]])
+            k = np.where(self._threshold.update(F_task), k, 0.0)
+        if c.force_rate == "desired":
+            K_cart = cartesian_stiffness(self._kin.J, self.ocp.kp)
+            return equivalent_stiffness(np.diag(k), K_cart, c.R_world_obj)
+        R6 = np.zeros((6, 6))
+        R6[:3, :3] = R6[3:, 3:] = c.R_world_obj
+        Jt = R6.T @ self._kin.J  # task-frame Jacobian
+        mobility = np.einsum("ij,j,ij->i", Jt, 1.0 / self.ocp.kd, Jt)
+        dtau = self.ocp.horizon / (self.ocp.n_hor - 1)
+        cap = 1.0 / (dtau * np.maximum(mobility, 1e-12))
+        k = np.minimum(k, cap)
+        return R6 @ np.diag(k) @ R6.T
+
+    def step(self, t: float, q, F_ext, dq=None) -> Command:
+        """One MPC step.
+
+        Parameters
+        ----------
+        t : float
+            Measurement time [s].
+        q : (n,) array
+            Measured joint positions [rad].
+        F_ext : (6,) array
+            Measured/estimated wrench the robot exerts on the environment, world frame
+            [N, N*m].
+        dq : (n,) array, optional
+            Measured joint velocities [rad/s]; used (and then required to be finite) only by
+            the lagged robot model (``lag_s > 0``), which otherwise starts from the
+            first-order model's velocity (7).
+
+        Returns
+        -------
+        Command
+            Never non-finite, never outside the joint limits, never faster than dq_max.
+        """
+        t_start = time.perf_counter()
+        if self.q_d is None:
+            raise RuntimeError("InteractionMPC.step: call reset(q0) first")
+        n = self.chain.n
+        q = np.asarray(q, dtype=float)
+        F = np.asarray(F_ext, dtype=float)
+        if q.shape != (n,):
+            raise ValueError(f"q: expected shape ({n},), got {q.shape}")
+        if F.shape != (6,):
+            raise ValueError(f"F_ext: expected shape (6,), got {F.shape}")
+        use_dq = dq is not None and self.ocp.layout.lag
+        if use_dq:
+            dq = np.asarray(dq, dtype=float)
+            if dq.shape != (n,):
+                raise ValueError(f"dq: expected shape ({n},), got {dq.shape}")
+        fallback = None
+        status = Status(0)
+        cost = float("nan")
+        solve_time = 0.0
+        kzz = float("nan")
+        q_d_next = None
+        finite = np.all(np.isfinite(q)) and np.all(np.isfinite(F)) and np.isfinite(t)
+        if use_dq and not np.all(np.isfinite(dq)):
+            finite = False
+        if not finite:
+            fallback = "non-finite measurement"
+        else:
+            self._kin.update(q)
+            K_bar = self._stiffness(q, F)
+            kzz = float(K_bar[2, 2])
+            anchor = self.ocp.anchor(t, self._kin.rotation)
+            x_k = self.ocp.initial_state(q, self.q_d, F, anchor, self._kin.T,
+                                         dq if use_dq else None)
+            P = self.ocp.update(t, K_bar, anchor, q, F, x_k[self.ocp.layout.p])
+            res = self.solver.step(x_k, P, t)
+            solve_time, status, cost = res.solve_time_s, res.status, res.cost
+            q_d_sol = res.xnext[self._sq_d]
+            if not res.ok or not np.all(np.isfinite(q_d_sol)):
+                fallback = f"solver failed (status {status!r})"
+                self.solver.reset()
+            elif solve_time > self.deadline_s:
+                fallback = f"deadline overrun ({solve_time * 1e3:.2f} ms > "
+                fallback += f"{self.deadline_s * 1e3:.2f} ms)"
+            else:
+                q_d_next = q_d_sol
+                self._prev_u = res.u
+                self._prev_t = t
+        if fallback is not None:
+            q_d_next = self._fallback_command(t)
+            log.warning("t = %.3f s: fallback (%s)", t, fallback)
+        q_d_next, clamped = self._limit(q_d_next)
+        if clamped:
+            log.info("t = %.3f s: command clamped (%s)", t, clamped)
+        dq_d = (q_d_next - self.q_d) / self.dt
+        self.q_d = q_d_next
+        return Command(t=float(t), q_d=q_d_next.copy(), dq_d=dq_d, fallback=fallback,
+                       clamped=clamped, status=status, cost=cost, solve_time_s=solve_time,
+                       step_time_s=time.perf_counter() - t_start, K_bar_zz=kzz)
+
+    def _fallback_command(self, t: float) -> np.ndarray:
+        """The previous solution's q_d at t + dt if it still covers it, else hold."""
+        u = self._prev_u
+        if u is not None:
+            tau = self.ocp.tau
+            a, b = t - self._prev_t, t - self._prev_t + self.dt
+            if b <= tau[-1]:
+                # integrate the piecewise-linear input from a to b (trapezoid on a fine grid)
+                s = np.linspace(a, b, 5)
+                us = np.stack([np.interp(s, tau, u[:, j]) for j in range(u.shape[1])], axis=1)
+                return self.q_d + np.trapezoid(us, s, axis=0)
+        return self.q_d.copy()
+
+    def _limit(self, q_d_next: np.ndarray) -> tuple[np.ndarray, str | None]:
+        reasons = []
+        step = q_d_next - self.q_d
+        over = np.abs(step) > self._rate
+        if np.any(over):
+            step = np.clip(step, -self._rate, self._rate)
+            reasons.append(f"rate limit on joints {np.flatnonzero(over).tolist()}")
+        out = self.q_d + step
+        lo, hi = out < self._q_lo, out > self._q_hi
+        if np.any(lo | hi):
+            out = np.clip(out, self._q_lo, self._q_hi)
+            reasons.append(f"joint limit on joints {np.flatnonzero(lo | hi).tolist()}")
+        return out, ("; ".join(reasons) or None)

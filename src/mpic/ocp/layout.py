@@ -1,0 +1,166 @@
+"""Memory layout of the interaction OCP: the state vector, the parameter row, the scratch row.
+
+The solver hands every problem function one *parameter row* ``p`` (1-D float64) of the grid
+point it evaluates, and one *scratch row* ``w``. The interaction OCP packs into ``p`` everything
+its compiled functions read -- the chain, the gains, the equivalent stiffness, the contact
+model, the references, the weights and the box constraints -- and writes a header of offsets at
+its start, so the compiled functions never need a second copy of this layout: they read
+``int(p[HEADER + FIELD])``.
+
+State ``x = [q, q_d, F_ext, p]`` (eq. (19)):
+
+============  ===========  ==========  ================================================
+block         slice        unit        meaning
+============  ===========  ==========  ================================================
+``q``         0 : n        rad         joint positions
+``q_d``       n : 2n       rad         commanded joint positions
+``F_ext``     2n : 2n+6    N, N*m      wrench the robot exerts on the environment, world frame
+``p``         2n+6 : 2n+12 m, rad      tool position; orientation as a rotation vector
+``v``         2n+12 : 3n+12 rad/s     joint velocities (only with the lagged robot model)
+============  ===========  ==========  ================================================
+
+The joint-velocity block ``v`` exists only when the OCP uses the lagged (second-order) robot
+model (``lag_s > 0``, :class:`mpic.ocp.InteractionOCP`); the first four blocks never move.
+
+Input ``u = dq_d/dt`` (n,) [rad/s].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# Header: p[0] = n, p[1] = nh, then one offset per field (as float64).
+N_HEADER = 2
+
+# Field indices into the offset table (numba treats these module globals as constants).
+F_JOINT_T = 0  # (n, 4, 4) chain constant joint transforms
+F_TOOL_T = 1  # (4, 4) last joint -> tool
+F_BASE_T = 2  # (4, 4) world -> base
+F_A = 3  # (n,) K_P / D [1/s]
+F_B = 4  # (n,) 1 / D [1/(N*m*s)]
+F_KBAR = 5  # (6, 6) equivalent stiffness, world frame, row-major [N/m, N*m/rad]
+F_CONTACT = 6  # (10,) geometric flag, plane point (3), outward normal (3), margin [m], band [m],
+#               force-rate mode (0: K̄ J u, the paper's (14); 1: K̄ J q̇, the lagged variant)
+F_Q_REF = 7  # (n,) [rad]
+F_P_REF = 8  # (6,) [m, rad]
+F_F_REF = 9  # (6,) [N, N*m]
+F_W_Q = 10  # (n,) running weights
+F_W_P = 11  # (6,)
+F_W_F = 12  # (6,)
+F_W_U = 13  # (n,)
+F_WT_Q = 14  # (n,) terminal weights
+F_WT_P = 15  # (6,)
+F_WT_F = 16  # (6,)
+F_H_IDX = 17  # (nh,) state index of each box constraint (stored as float)
+F_H_SIGN = 18  # (nh,) +1 for an upper bound, -1 for a lower bound
+F_H_BOUND = 19  # (nh,) the bound, in the state's unit
+F_W_PFREE = 20  # (6,) pose weights that apply only out of contact, scaled by (1 - s)
+F_LAG = 21  # (1,) velocity lag tau_v [s] of the second-order robot model; 0: first order (7)
+N_FIELDS = 22
+
+N_CONTACT = 10
+
+# Scratch row (per grid point), filled by ``f`` at a grid state and read by the products.
+W_T = 0  # (4, 4) tool pose
+W_J = 16  # (6, n) Jacobian, then frames (n, 4, 4), then qdot (n,), s, ds (3,), temporaries
+
+
+def field_sizes(n: int, nh: int) -> list[int]:
+    """Sizes of the parameter fields, in field-index order."""
+    sizes = [0] * N_FIELDS
+    sizes[F_JOINT_T] = 16 * n
+    sizes[F_TOOL_T] = 16
+    sizes[F_BASE_T] = 16
+    sizes[F_A] = n
+    sizes[F_B] = n
+    sizes[F_KBAR] = 36
+    sizes[F_CONTACT] = N_CONTACT
+    sizes[F_Q_REF] = n
+    sizes[F_P_REF] = 6
+    sizes[F_F_REF] = 6
+    sizes[F_W_Q] = n
+    sizes[F_W_P] = 6
+    sizes[F_W_F] = 6
+    sizes[F_W_U] = n
+    sizes[F_WT_Q] = n
+    sizes[F_WT_P] = 6
+    sizes[F_WT_F] = 6
+    sizes[F_H_IDX] = nh
+    sizes[F_H_SIGN] = nh
+    sizes[F_H_BOUND] = nh
+    sizes[F_W_PFREE] = 6
+    sizes[F_LAG] = 1
+    return sizes
+
+
+@dataclass(frozen=True)
+class OcpLayout:
+    """Offsets of the state, parameter and scratch blocks for an n-joint chain with nh box
+    constraints; ``lag``: the state carries the joint velocities (second-order model)."""
+
+    n: int
+    nh: int
+    lag: bool = False
+
+    @property
+    def nx(self) -> int:
+        """State dimension 2n + 12 (3n + 12 with the joint-velocity block)."""
+        return 2 * self.n + 12 + (self.n if self.lag else 0)
+
+    @property
+    def nu(self) -> int:
+        """Input dimension n."""
+        return self.n
+
+    @property
+    def q(self) -> slice:
+        return slice(0, self.n)
+
+    @property
+    def q_d(self) -> slice:
+        return slice(self.n, 2 * self.n)
+
+    @property
+    def F(self) -> slice:
+        return slice(2 * self.n, 2 * self.n + 6)
+
+    @property
+    def p(self) -> slice:
+        return slice(2 * self.n + 6, 2 * self.n + 12)
+
+    @property
+    def v(self) -> slice:
+        """Joint-velocity block (empty without the lagged model)."""
+        return slice(2 * self.n + 12, self.nx)
+
+    def offsets(self) -> np.ndarray:
+        """Start offset of each parameter field (N_FIELDS,)."""
+        sizes = field_sizes(self.n, self.nh)
+        starts = np.cumsum([0] + sizes[:-1]) + N_HEADER + N_FIELDS
+        return starts.astype(int)
+
+    def field(self, index: int) -> slice:
+        """Slice of parameter field ``index`` in a parameter row."""
+        start = int(self.offsets()[index])
+        return slice(start, start + field_sizes(self.n, self.nh)[index])
+
+    @property
+    def np(self) -> int:
+        """Parameter row length."""
+        return N_HEADER + N_FIELDS + sum(field_sizes(self.n, self.nh))
+
+    @property
+    def nw(self) -> int:
+        """Scratch row length: pose, Jacobian, joint frames, qdot, indicator and temporaries."""
+        n = self.n
+        return 16 + 6 * n + 16 * n + n + 4 + (3 * n + 18)
+
+    def header(self) -> np.ndarray:
+        """The header every parameter row starts with."""
+        h = np.empty(N_HEADER + N_FIELDS)
+        h[0] = self.n
+        h[1] = self.nh
+        h[N_HEADER:] = self.offsets()
+        return h

@@ -1,0 +1,376 @@
+"""The interaction OCP (18)-(22) assembled for the solver: weights, constraints, the parameter
+grid, and the initial state of each MPC step.
+
+:class:`InteractionOCP` owns the parameter array ``params`` (n_hor, np) the solver reads. Its
+constant parts (chain, gains, weights, bounds) are written once; :meth:`InteractionOCP.update`
+writes the per-step parts: the references on the horizon grid and the equivalent stiffness K̄.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mpic.ocp import layout as L
+from mpic.ocp import model
+from mpic.ocp.references import References
+from mpic.robot.chain import SerialChain
+from mpic.robot.kinematics import forward_kinematics, jacobian, orientation_error
+from mpic.solver.problem import Problem
+
+
+def _diag_weight(name: str, value, dim: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(dim, float(arr))
+    elif arr.shape == (dim, dim):
+        off = arr - np.diag(np.diag(arr))
+        if np.any(off != 0):
+            raise ValueError(f"{name}: only diagonal weight matrices are supported, got {arr!r}")
+        arr = np.diag(arr).copy()
+    if arr.shape != (dim,):
+        raise ValueError(f"{name}: expected shape ({dim},) or ({dim}, {dim}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ValueError(
+            f"{name}: expected a positive semi-definite diagonal weight (finite values >= 0), "
+            f"got {arr!r}"
+        )
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Diagonal weights of the cost (20), ``‖e‖²_A = ½ eᵀ A e``; any may be zero.
+
+    Parameters
+    ----------
+    q : (n,) [1/rad^2]      joint position error
+    p : (6,) [1/m^2, 1/rad^2]  pose error (position, orientation rotation vector)
+    F : (6,) [1/N^2, 1/(N*m)^2]  wrench error
+    u : (n,) [s^2/rad^2]    control effort on u = dq_d/dt
+    q_T, p_T, F_T           terminal weights (default 0)
+    p_free : (6,)           pose weights applied only out of contact, scaled by 1 - s with s the
+                            geometric contact indicator (default 0; see :mod:`mpic.ocp.model`)
+
+    Scalars are broadcast; a diagonal matrix is accepted.
+    """
+
+    n: int
+    q: np.ndarray = 0.0
+    p: np.ndarray = 0.0
+    F: np.ndarray = 0.0
+    u: np.ndarray = 0.1
+    q_T: np.ndarray = 0.0
+    p_T: np.ndarray = 0.0
+    F_T: np.ndarray = 0.0
+    p_free: np.ndarray = 0.0
+
+    def __post_init__(self):
+        if not isinstance(self.n, int) or self.n < 1:
+            raise ValueError(f"n: expected an int >= 1, got {self.n!r}")
+        for name, dim in (("q", self.n), ("p", 6), ("F", 6), ("u", self.n),
+                          ("q_T", self.n), ("p_T", 6), ("F_T", 6), ("p_free", 6)):
+            object.__setattr__(self, name, _diag_weight(name, getattr(self, name), dim))
+
+
+def _bound(name: str, value, dim: int, default: float) -> np.ndarray:
+    if value is None:
+        return np.full(dim, default)
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(dim, float(arr))
+    if arr.shape != (dim,):
+        raise ValueError(f"{name}: expected shape ({dim},), got {arr.shape}")
+    if np.any(np.isnan(arr)):
+        raise ValueError(f"{name}: expected no NaN (use +-inf for no bound), got {arr!r}")
+    return arr
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Box constraints: joint limits (21a), workspace (22a), wrench (22b), input box.
+
+    Parameters
+    ----------
+    q_min, q_max : (n,) [rad]
+        Joint limits of the prediction; default: the chain's limits shrunk by ``q_margin``.
+    p_min, p_max : (6,) [m, rad]
+        Workspace box on the pose state; default unbounded (``±inf`` = no constraint).
+    F_min, F_max : (6,) [N, N*m]
+        Wrench box; default unbounded.
+    u_max : (n,) [rad/s]
+        Input box ``|u| <= u_max``; default the chain's velocity limits times ``u_scale``.
+    q_margin : float [rad]
+        Margin inside the chain's joint limits for the default ``q_min``, ``q_max``.
+    u_scale : float
+        Fraction of the chain's velocity limits for the default ``u_max``, in (0, 1].
+    """
+
+    q_min: np.ndarray | None = None
+    q_max: np.ndarray | None = None
+    p_min: np.ndarray | None = None
+    p_max: np.ndarray | None = None
+    F_min: np.ndarray | None = None
+    F_max: np.ndarray | None = None
+    u_max: np.ndarray | None = None
+    joint_limits: bool = True
+    q_margin: float = 0.05
+    u_scale: float = 0.5
+
+    def resolve(self, chain: SerialChain) -> dict[str, np.ndarray]:
+        """Bounds for ``chain`` with defaults filled in and every lower <= upper checked."""
+        n = chain.n
+        if not (0 < self.u_scale <= 1):
+            raise ValueError(f"u_scale: expected a value in (0, 1], got {self.u_scale!r}")
+        if not (0 <= self.q_margin < 0.5 * np.min(chain.q_max - chain.q_min)):
+            raise ValueError(f"q_margin: expected a value in [0, half the joint range) rad, "
+                             f"got {self.q_margin!r}")
+        q_min = _bound("q_min", self.q_min, n, 0.0) if self.q_min is not None else (
+            chain.q_min + self.q_margin)
+        q_max = _bound("q_max", self.q_max, n, 0.0) if self.q_max is not None else (
+            chain.q_max - self.q_margin)
+        if not self.joint_limits:
+            q_min, q_max = np.full(n, -np.inf), np.full(n, np.inf)
+        out = {
+            "q_min": q_min, "q_max": q_max,
+            "p_min": _bound("p_min", self.p_min, 6, -np.inf),
+            "p_max": _bound("p_max", self.p_max, 6, np.inf),
+            "F_min": _bound("F_min", self.F_min, 6, -np.inf),
+            "F_max": _bound("F_max", self.F_max, 6, np.inf),
+        }
+        u_max = (chain.dq_max * self.u_scale if self.u_max is None
+                 else _bound("u_max", self.u_max, n, 0.0))
+        if not np.all(np.isfinite(u_max)) or np.any(u_max <= 0):
+            raise ValueError(f"u_max: expected finite values > 0 rad/s, got {u_max!r}")
+        out["u_max"] = u_max
+        for lo, hi in (("q_min", "q_max"), ("p_min", "p_max"), ("F_min", "F_max")):
+            bad = np.flatnonzero(out[lo] > out[hi])
+            if bad.size:
+                i = int(bad[0])
+                raise ValueError(
+                    f"{lo}, {hi}: expected lower <= upper, got {lo}[{i}] = {out[lo][i]:.6g} > "
+                    f"{hi}[{i}] = {out[hi][i]:.6g}"
+                )
+        return out
+
+
+@dataclass(frozen=True)
+class GeometricContact:
+    """The geometric contact model (17) of the prediction: a plane with outward unit ``normal``
+    (3,) through ``point`` (3,) [m]. The indicator (:func:`mpic.ocp.model.anticipation_indicator`)
+    is 1 within ``margin`` [m] of the surface and decays over ``band`` [m] farther out.
+
+    A negative ``margin`` (>= -``band``) moves the ramp into the object: ``margin = -band/2``
+    centres it on the surface, so that the force model's ``∫ s K dd`` equals ``K·depth`` once
+    the tool is ``band/2`` inside (no force predicted before the real contact on average, and
+    none at all above ``band/2``), which matters for a stiff (rigid) model."""
+
+    point: np.ndarray
+    normal: np.ndarray
+    margin: float = 1e-3
+    band: float = 0.02
+
+    def __post_init__(self):
+        object.__setattr__(self, "point", np.asarray(self.point, dtype=float))
+        nrm = np.asarray(self.normal, dtype=float)
+        if self.point.shape != (3,) or not np.all(np.isfinite(self.point)):
+            raise ValueError(f"point: expected a finite (3,) array [m], got {self.point!r}")
+        if nrm.shape != (3,) or not np.all(np.isfinite(nrm)) or np.linalg.norm(nrm) < 1e-9:
+            raise ValueError(f"normal: expected a finite non-zero (3,) array, got {nrm!r}")
+        object.__setattr__(self, "normal", nrm / np.linalg.norm(nrm))
+        if not (np.isfinite(self.band) and self.band > 0):
+            raise ValueError(f"band: expected a finite value > 0 m, got {self.band!r}")
+        if not (np.isfinite(self.margin) and self.margin >= -self.band):
+            raise ValueError(f"margin: expected a finite value >= -band = {-self.band:.6g} m, "
+                             f"got {self.margin!r}")
+
+
+class InteractionOCP:
+    """The paper's OCP for one chain: the solver :class:`~mpic.solver.Problem`, its parameter
+    grid, and the mapping from a measurement to the initial state.
+
+    Parameters
+    ----------
+    chain : SerialChain
+        The robot (kinematics and limits).
+    kp, kd : (n,) arrays
+        PD gains the prediction model (7) assumes [N*m/rad, N*m*s/rad], > 0.
+    weights : Weights
+    constraints : Constraints
+    references : References
+    horizon : float
+        Prediction horizon T [s].
+    n_hor : int
+        Grid points on the horizon.
+    contact : GeometricContact or None
+        The geometric contact model (17); None for the threshold model (16) (the caller then
+        zeroes K̄'s free directions).
+    force_rate : {"desired", "actual"}
+        What drives the force model: ``"desired"`` is the paper's (14), Ḟ = K̄ J(q) q̇_d;
+        ``"actual"`` uses the predicted joint velocity of (7), Ḟ = K̄ J(q) q̇, so the force also
+        follows the PD loop's lag behind q_d (see :mod:`mpic.ocp.model`).
+    lag_s : float
+        Velocity lag τ_v [s] of the robot model: 0 (default) is the paper's first-order model
+        (7); τ_v > 0 adds the joint velocities to the state (``layout.v``) and makes them follow
+        (7) with time constant τ_v -- the inertial lag of the PD loop with ``M = τ_v D``
+        (:mod:`mpic.ocp.model`). Needs τ_v >= Δτ / 2 (Heun's stability on the grid).
+    """
+
+    def __init__(self, chain: SerialChain, kp, kd, weights: Weights, constraints: Constraints,
+                 references: References, horizon: float, n_hor: int,
+                 contact: GeometricContact | None = None, force_rate: str = "desired",
+                 lag_s: float = 0.0):
+        n = chain.n
+        if force_rate not in ("desired", "actual"):
+            raise ValueError(f"force_rate: expected 'desired' or 'actual', got {force_rate!r}")
+        kp = np.asarray(kp, dtype=float)
+        kd = np.asarray(kd, dtype=float)
+        for name, v in (("kp", kp), ("kd", kd)):
+            if v.shape != (n,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
+                raise ValueError(f"{name}: expected shape ({n},) with finite values > 0, got {v!r}")
+        if not isinstance(weights, Weights) or weights.n != n:
+            raise ValueError(f"weights: expected Weights for n = {n}, got {weights!r}")
+        if not isinstance(references, References):
+            raise ValueError(f"references: expected References, got {type(references).__name__}")
+        if references.q is not None and references.q.dim != n:
+            raise ValueError(f"references.q: expected dimension {n}, got {references.q.dim}")
+        if references.F is not None and references.F.dim != 6:
+            raise ValueError(f"references.F: expected dimension 6, got {references.F.dim}")
+        if not (np.isfinite(horizon) and horizon > 0):
+            raise ValueError(f"horizon: expected a finite value > 0 s, got {horizon!r}")
+        if not isinstance(n_hor, int) or n_hor < 2:
+            raise ValueError(f"n_hor: expected an int >= 2, got {n_hor!r}")
+        dtau = float(horizon) / (n_hor - 1)
+        lag_s = float(lag_s)
+        if not (np.isfinite(lag_s) and (lag_s == 0.0 or lag_s >= 0.5 * dtau)):
+            raise ValueError(f"lag_s: expected 0 (first-order model) or a finite value >= "
+                             f"half the grid step ({0.5 * dtau:.6g} s), got {lag_s!r}")
+        self.lag_s = lag_s
+        self.chain, self.kp, self.kd = chain, kp, kd
+        self.weights, self.references, self.contact = weights, references, contact
+        self.bounds = constraints.resolve(chain)
+        self.horizon, self.n_hor = float(horizon), n_hor
+        self.tau = np.linspace(0.0, self.horizon, n_hor)
+
+        idx, sign, bound = [], [], []
+        for lo, hi, start in (("q_min", "q_max", 0), ("p_min", "p_max", 2 * n + 6),
+                              ("F_min", "F_max", 2 * n)):
+            for j in range(len(self.bounds[lo])):
+                if np.isfinite(self.bounds[hi][j]):
+                    idx.append(start + j), sign.append(1.0), bound.append(self.bounds[hi][j])
+                if np.isfinite(self.bounds[lo][j]):
+                    idx.append(start + j), sign.append(-1.0), bound.append(self.bounds[lo][j])
+        self.layout = L.OcpLayout(n, len(idx), lag=lag_s > 0)
+        lay = self.layout
+        P = np.zeros((n_hor, lay.np))
+        P[:, : L.N_HEADER + L.N_FIELDS] = lay.header()
+        P[:, lay.field(L.F_JOINT_T)] = chain.joint_transforms.reshape(-1)
+        P[:, lay.field(L.F_TOOL_T)] = chain.tool_transform.reshape(-1)
+        P[:, lay.field(L.F_BASE_T)] = chain.base_transform.reshape(-1)
+        P[:, lay.field(L.F_A)] = kp / kd
+        P[:, lay.field(L.F_B)] = 1.0 / kd
+        if contact is not None:
+            P[:, lay.field(L.F_CONTACT)] = np.concatenate(
+                [[1.0], contact.point, contact.normal, [contact.margin, contact.band, 0.0]])
+        P[:, lay.field(L.F_CONTACT).stop - 1] = 1.0 if force_rate == "actual" else 0.0
+        self.force_rate = force_rate
+        P[:, lay.field(L.F_W_Q)] = weights.q
+        P[:, lay.field(L.F_W_P)] = weights.p
+        P[:, lay.field(L.F_W_F)] = weights.F
+        P[:, lay.field(L.F_W_U)] = weights.u
+        P[:, lay.field(L.F_WT_Q)] = weights.q_T
+        P[:, lay.field(L.F_WT_P)] = weights.p_T
+        P[:, lay.field(L.F_WT_F)] = weights.F_T
+        P[:, lay.field(L.F_W_PFREE)] = weights.p_free
+        P[:, lay.field(L.F_LAG)] = lag_s
+        P[:, lay.field(L.F_H_IDX)] = np.asarray(idx, dtype=float)
+        P[:, lay.field(L.F_H_SIGN)] = np.asarray(sign, dtype=float)
+        P[:, lay.field(L.F_H_BOUND)] = np.asarray(bound, dtype=float)
+        self.params = P
+        self._s_kbar = lay.field(L.F_KBAR)
+        self._s_qref = lay.field(L.F_Q_REF)
+        self._s_pref = lay.field(L.F_P_REF)
+        self._s_fref = lay.field(L.F_F_REF)
+        self.problem = Problem(
+            nx=lay.nx, nu=lay.nu, np=lay.np, nw=lay.nw, nh=lay.nh,
+            f=model.f, dfdx_vec=model.dfdx_vec, dfdu_vec=model.dfdu_vec,
+            l=model.l, dldx=model.dldx, dldu=model.dldu, V=model.V, dVdx=model.dVdx,
+            h=model.h, dhdx_vec=model.dhdx_vec, dhdu_vec=model.dhdu_vec,
+            name="interaction_ocp",
+        )
+
+    # -----------------------------------------------------------------------------------------
+    def constraint_labels(self) -> list[str]:
+        """A label per box constraint row, e.g. ``'q[3] <= -0.1198'``."""
+        lay = self.layout
+        names = ([f"q[{i}]" for i in range(lay.n)] + [f"q_d[{i}]" for i in range(lay.n)]
+                 + [f"F[{k}]" for k in range(6)] + [f"p[{k}]" for k in range(6)])
+        row = self.params[0]
+        out = []
+        for k in range(lay.nh):
+            i = int(row[lay.field(L.F_H_IDX)][k])
+            s = row[lay.field(L.F_H_SIGN)][k]
+            b = row[lay.field(L.F_H_BOUND)][k]
+            out.append(f"{names[i]} {'<=' if s > 0 else '>='} {b:.6g}")
+        return out
+
+    def update(self, t_k: float, K_bar: np.ndarray, R_anchor: np.ndarray,
+               q_now: np.ndarray, F_now: np.ndarray, p_now: np.ndarray) -> np.ndarray:
+        """Write the per-step parameters: K̄ (6, 6) [N/m, N*m/rad] (world frame) and the
+        references on the grid ``t_k + tau``. Orientation references become rotation vectors
+        relative to ``R_anchor`` (the same anchor as the initial state's). Absent references
+        take the current value (q_now, F_now, p_now) so a stray weight pulls nowhere."""
+        P = self.params
+        P[:, self._s_kbar] = np.asarray(K_bar, dtype=float).reshape(-1)
+        t = t_k + self.tau
+        refs = self.references
+        P[:, self._s_qref] = q_now if refs.q is None else refs.q(t)
+        P[:, self._s_fref] = F_now if refs.F is None else refs.F(t)
+        if refs.pose is None:
+            P[:, self._s_pref] = p_now
+        else:
+            pref = np.empty((self.n_hor, 6))
+            pref[:, :3] = refs.pose.position(t)
+            R = refs.pose.rotations(t)
+            for i in range(self.n_hor):
+                pref[i, 3:] = orientation_error(R[i], R_anchor)
+            P[:, self._s_pref] = pref
+        return P
+
+    def anchor(self, t_k: float, R_now: np.ndarray) -> np.ndarray:
+        """The orientation anchor at ``t_k``: the reference's rotation (or the current one)."""
+        if self.references.pose is None:
+            return R_now
+        return self.references.pose.rotations(np.array([t_k]))[0]
+
+    def initial_state(self, q, q_d, F_ext, R_anchor, T_tool=None, dq=None) -> np.ndarray:
+        """x_k = [q, q_d, F_ext, p(q)] with p's orientation relative to ``R_anchor``.
+
+        ``T_tool`` (4, 4), the tool pose at ``q`` if the caller has it (else computed).
+        With the lagged model (``lag_s > 0``) the state ends with the joint velocities: ``dq``
+        (n,) [rad/s], the measured ones; None takes the first-order model's velocity (7) at
+        (q, q_d, F_ext). Without the lag ``dq`` is ignored."""
+        lay = self.layout
+        if T_tool is None:
+            pose = forward_kinematics(self.chain, q)
+            pos, R = pose.position, pose.rotation
+        else:
+            pos, R = T_tool[:3, 3], T_tool[:3, :3]
+        x = np.empty(lay.nx)
+        x[lay.q] = q
+        x[lay.q_d] = q_d
+        x[lay.F] = F_ext
+        i = 2 * lay.n + 6
+        x[i : i + 3] = pos
+        x[i + 3 : i + 6] = orientation_error(R, R_anchor)
+        if lay.lag:
+            if dq is None:
+                J = jacobian(self.chain, q)
+                dq = (self.kp * (np.asarray(q_d) - q) - J.T @ np.asarray(F_ext)) / self.kd
+            dq = np.asarray(dq, dtype=float)
+            if dq.shape != (lay.n,):
+                raise ValueError(f"dq: expected shape ({lay.n},), got {dq.shape}")
+            x[lay.v] = dq
+        return x

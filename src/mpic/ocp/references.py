@@ -1,0 +1,156 @@
+"""Reference trajectories, evaluated on the MPC's horizon grid at every step.
+
+A reference maps an array of times ``t`` (m,) [s] to values (m, dim). Three kinds:
+
+* :class:`Constant` -- one value for all times;
+* :class:`Function` -- a Python callable ``fn(t) -> (m, dim)`` (vectorised over ``t``);
+* :class:`Sampled` -- samples ``(t_i, y_i)``, linearly interpolated, held beyond the ends.
+
+:class:`PoseReference` pairs a position reference (3,) [m] with an orientation reference given
+as rotation matrices; :class:`References` groups the joint, pose and force references of a task.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _finite(name: str, value, shape=None) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if shape is not None and arr.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: expected finite values, got {arr!r}")
+    return arr
+
+
+class Reference:
+    """Base class: ``dim`` and ``__call__(t) -> (m, dim)``."""
+
+    dim: int
+
+    def __call__(self, t) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class Constant(Reference):
+    """A constant reference ``value`` (dim,)."""
+
+    def __init__(self, value):
+        self.value = _finite("value", value).reshape(-1)
+        self.dim = self.value.shape[0]
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        return np.broadcast_to(self.value, (t.shape[0], self.dim))
+
+    def __repr__(self) -> str:
+        return f"Constant({self.value.tolist()})"
+
+
+class Function(Reference):
+    """A reference given by a vectorised callable ``fn(t (m,)) -> (m, dim)``; checked on use."""
+
+    def __init__(self, fn: Callable[[np.ndarray], np.ndarray], dim: int, name: str = "fn"):
+        if not callable(fn):
+            raise ValueError(f"fn: expected a callable t -> (m, {dim}), got {type(fn).__name__}")
+        if not isinstance(dim, int) or dim < 1:
+            raise ValueError(f"dim: expected an int >= 1, got {dim!r}")
+        self.fn, self.dim, self.name = fn, dim, name
+        self(np.zeros(2))  # fail at construction, not in the control loop
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        y = np.asarray(self.fn(t), dtype=float)
+        if y.shape != (t.shape[0], self.dim):
+            raise ValueError(
+                f"reference {self.name}: expected shape {(t.shape[0], self.dim)} for "
+                f"{t.shape[0]} times, got {y.shape}"
+            )
+        return y
+
+    def __repr__(self) -> str:
+        return f"Function({self.name}, dim={self.dim})"
+
+
+class Sampled(Reference):
+    """Samples ``values`` (m, dim) at increasing ``times`` (m,) [s], linearly interpolated."""
+
+    def __init__(self, times, values):
+        t = _finite("times", times).reshape(-1)
+        y = _finite("values", values)
+        if y.ndim == 1:
+            y = y[:, None]
+        if y.ndim != 2 or y.shape[0] != t.shape[0]:
+            raise ValueError(
+                f"values: expected shape ({t.shape[0]}, dim) to match times, got {y.shape}"
+            )
+        if t.shape[0] < 1 or np.any(np.diff(t) <= 0):
+            raise ValueError("times: expected at least one strictly increasing time [s]")
+        self.times, self.values, self.dim = t, y, y.shape[1]
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        out = np.empty((t.shape[0], self.dim))
+        for j in range(self.dim):
+            out[:, j] = np.interp(t, self.times, self.values[:, j])
+        return out
+
+
+def as_reference(value, dim: int, name: str) -> Reference:
+    """A Reference from a Reference, a callable or a constant array of length ``dim``."""
+    if isinstance(value, Reference):
+        ref = value
+    elif callable(value):
+        ref = Function(value, dim, name)
+    else:
+        arr = np.asarray(value, dtype=float)
+        if arr.shape != (dim,):
+            raise ValueError(f"{name}: expected shape ({dim},) or a reference, got {arr.shape}")
+        ref = Constant(arr)
+    if ref.dim != dim:
+        raise ValueError(f"{name}: expected a reference of dimension {dim}, got {ref.dim}")
+    return ref
+
+
+@dataclass(frozen=True)
+class PoseReference:
+    """Tool pose reference: ``position`` (3,) [m] (a reference or constant) and ``rotation``
+    (3, 3) (a constant rotation matrix or a callable ``t (m,) -> (m, 3, 3)``)."""
+
+    position: Reference
+    rotation: np.ndarray | Callable = field(default_factory=lambda: np.eye(3))
+
+    def __post_init__(self):
+        object.__setattr__(self, "position", as_reference(self.position, 3, "position"))
+        if not callable(self.rotation):
+            R = _finite("rotation", self.rotation, (3, 3))
+            if np.max(np.abs(R.T @ R - np.eye(3))) > 1e-6 or np.linalg.det(R) < 0:
+                raise ValueError(f"rotation: expected a rotation matrix, got {R!r}")
+            object.__setattr__(self, "rotation", R)
+
+    def rotations(self, t) -> np.ndarray:
+        """Rotation matrices (m, 3, 3) at times ``t``."""
+        t = np.asarray(t, dtype=float)
+        if callable(self.rotation):
+            R = np.asarray(self.rotation(t), dtype=float)
+            if R.shape != (t.shape[0], 3, 3):
+                raise ValueError(f"rotation: expected shape {(t.shape[0], 3, 3)}, got {R.shape}")
+            return R
+        return np.broadcast_to(self.rotation, (t.shape[0], 3, 3))
+
+
+@dataclass(frozen=True)
+class References:
+    """The task's references: joint ``q`` (n,) [rad], ``pose``, wrench ``F`` (6,) [N, N*m].
+
+    Any may be None: its value is then irrelevant (give it zero weight); the OCP fills the
+    measured value so a stray weight pulls nowhere.
+    """
+
+    q: Reference | None = None
+    pose: PoseReference | None = None
+    F: Reference | None = None

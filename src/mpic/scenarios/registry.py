@@ -1,0 +1,140 @@
+"""The paper's five experiments (Section IV) as registered scenario configs.
+
+Each entry is a factory returning a fresh :class:`~mpic.scenarios.config.ScenarioConfig`; the
+CLI lists and runs them (``mpic list``, ``mpic run NAME``), and every value can be overridden
+(``--set key=value``). The geometry is the simulated Panda's: the foam and the table top at
+z = 0.2 m in front of the robot, the board (normal -x, facing the robot) at x = 0.55 m around
+the paper's z = 0.9 m.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+
+import numpy as np
+
+from mpic.scenarios.config import (
+    EnvironmentConfig,
+    MetricsConfig,
+    ModelConfig,
+    MPCConfig,
+    ReferenceConfig,
+    RobotConfig,
+    ScenarioConfig,
+)
+
+INF = math.inf
+#: Tool pointing down (tool z = -world z): the force scenarios.
+TOOL_DOWN = (1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0)
+_c, _s = math.cos(0.75 * math.pi), math.sin(0.75 * math.pi)
+#: Tool pointing at the board (tool z = +world x), rolled so the Panda reaches it comfortably.
+TOOL_FORWARD = tuple(
+    (np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+     @ np.array([[_c, -_s, 0.0], [_s, _c, 0.0], [0.0, 0.0, 1.0]])).reshape(-1).tolist()
+)
+
+SURFACE = (0.5, 0.0, 0.2)  # foam / table top centre [m]
+BOARD_X = 0.55  # board plane [m]
+
+#: Force task weights: hold x, y and the orientation, force along z, approach along the pose
+#: reference out of contact.
+_FORCE_MPC = MPCConfig(
+    w_p=(1e4, 1e4, 0.0, 10.0, 10.0, 10.0),
+    w_F=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
+    w_u=(0.1,) * 7,
+    w_p_free=(0.0, 0.0, 1e4, 0.0, 0.0, 0.0),
+)
+
+
+def force_foam() -> ScenarioConfig:
+    """-2 N in z on foam (k_e = 500 N/m), from free space 2 cm above it (Fig. 4, top)."""
+    return ScenarioConfig(
+        name="force-foam",
+        description="-2 N in z on foam (500 N/m), approaching from free space",
+        robot=RobotConfig(tool="pushing_tip", tool_length=0.10,
+                          start_position=(SURFACE[0], SURFACE[1], SURFACE[2] + 0.02),
+                          start_rotation=TOOL_DOWN),
+        environment=EnvironmentConfig(kind="foam", point=SURFACE, normal=(0.0, 0.0, 1.0),
+                                      stiffness=500.0, damping=5.0, friction=0.5,
+                                      size=(0.1, 0.1)),
+        model=ModelConfig(contact="geometric", stiffness=500.0, margin=1e-3, band=2e-3,
+                          force_rate="actual"),
+        mpc=_FORCE_MPC,
+        reference=ReferenceConfig(kind="force", force=-2.0, approach_time=0.5,
+                                  approach_depth=0.002),
+        duration=2.0,
+    )
+
+
+def force_rigid() -> ScenarioConfig:
+    """-2 N in z on the rigid table (Fig. 4, middle): the MPC assumes K_e -> inf."""
+    base = force_foam()
+    return replace(
+        base, name="force-rigid", description="-2 N in z on the rigid table",
+        environment=replace(base.environment, kind="table", stiffness=INF, size=(0.3, 0.3)),
+        model=replace(base.model, stiffness=INF),
+    )
+
+
+def force_rigid_wrong() -> ScenarioConfig:
+    """The rigid table while the MPC assumes 500 N/m (Fig. 4, bottom: significant overshoot)."""
+    base = force_rigid()
+    return replace(base, name="force-rigid-wrong",
+                   description="rigid table, MPC assumes 500 N/m",
+                   model=replace(base.model, stiffness=500.0))
+
+
+def force_sine() -> ScenarioConfig:
+    """F_z,des(t) = 5 N sin(pi t + 0.1) - 7 N on foam with F_z >= -8 N, in contact from the
+    start (Fig. 5)."""
+    base = force_foam()
+    return replace(
+        base, name="force-sine",
+        description="sine force 5 N sin(pi t + 0.1) - 7 N on foam, |F_z| <= 8 N",
+        robot=replace(base.robot, start_position=(SURFACE[0], SURFACE[1], SURFACE[2] - 0.001)),
+        mpc=replace(base.mpc, F_min=(-INF, -INF, -8.0, -INF, -INF, -INF)),
+        reference=ReferenceConfig(kind="force_sine", sine_amplitude=5.0, sine_omega=math.pi,
+                                  sine_phase=0.1, sine_offset=-7.0, approach_time=0.01,
+                                  approach_depth=0.0),
+        duration=4.0,
+    )
+
+
+def chalk() -> ScenarioConfig:
+    """Writing with chalk (Section IV-B, Figs. 6-7): 5 N into the board in x, the Lissajous
+    y = 0.1 sin(0.15 2 pi t), z = 0.1 sin(0.075 2 pi t) + 0.9 m, orientation constant, joint
+    limits, Table I weights, two repetitions (26.7 s), starting off the path."""
+    return ScenarioConfig(
+        name="chalk",
+        description="5 N into a board while drawing a Lissajous figure (Table I)",
+        robot=RobotConfig(tool="chalk", tool_length=0.12,
+                          start_position=(BOARD_X - 0.003, 0.0, 0.88),
+                          start_rotation=TOOL_FORWARD),
+        environment=EnvironmentConfig(kind="board", point=(BOARD_X, 0.0, 0.9),
+                                      normal=(-1.0, 0.0, 0.0), stiffness=INF, friction=0.4,
+                                      size=(0.4, 0.4)),
+        model=ModelConfig(contact="geometric", stiffness=INF, margin=1e-3, band=0.01,
+                          force_rate="actual"),
+        mpc=MPCConfig(
+            w_p=(0.0, 1e4, 1e4, 10.0, 10.0, 10.0),
+            w_F=(0.5, 0.0, 0.0, 0.0, 0.0, 0.0),
+            w_u=(0.1,) * 7,
+            joint_limits=True,
+        ),
+        reference=ReferenceConfig(kind="lissajous", lissajous_amplitude=(0.1, 0.1),
+                                  lissajous_freq=(0.15, 0.075), lissajous_center=(0.0, 0.9),
+                                  board_force=5.0, approach_depth=0.0),
+        metrics=MetricsConfig(settle_s=2.0),
+        duration=2.0 / 0.075,
+    )
+
+
+SCENARIOS: dict[str, Callable[[], ScenarioConfig]] = {
+    "force-foam": force_foam,
+    "force-rigid": force_rigid,
+    "force-rigid-wrong": force_rigid_wrong,
+    "force-sine": force_sine,
+    "chalk": chalk,
+}

@@ -1,0 +1,224 @@
+"""The closed loop of one scenario: build the plant and the controller from a config, run them,
+log every MPC step, and write the outputs.
+
+Data flow (ARCHITECTURE.md)::
+
+    every 10 ms:  measurement (q, F_ext from the momentum observer) -> InteractionMPC.step
+                  -> q_d for the next period -> Plant.step (1 kHz PD + gravity compensation)
+
+The controller sees only what a real robot would report (:class:`mpic.sim.plant.Measurement`'s
+``q``, ``F_ext`` or the F/T sensor, ``t``); the true contact force is logged beside it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mpic.control.controller import ContactModel, InteractionMPC
+from mpic.ocp.problem import Constraints, Weights
+from mpic.ocp.references import Function, PoseReference, References
+from mpic.robot.chain import SerialChain, Tool, panda
+from mpic.robot.ik import inverse_kinematics
+from mpic.robot.panda import Q_READY
+from mpic.scenarios.config import ScenarioConfig, validate
+from mpic.scenarios.metrics import compute_metrics
+from mpic.scenarios.report import write_outputs
+from mpic.sim.environments import FoamBlock, RigidSurface
+from mpic.sim.plant import ObserverConfig, Plant, PlantConfig
+from mpic.solver.options import SolverOptions
+
+
+def build_chain(cfg: ScenarioConfig) -> SerialChain:
+    """The Panda with the configured tool."""
+    r = cfg.robot
+    tool = Tool.chalk(length=r.tool_length) if r.tool == "chalk" else Tool.pushing_tip(
+        length=r.tool_length)
+    return panda(tool)
+
+
+def start_rotation(cfg: ScenarioConfig) -> np.ndarray:
+    """The configured start orientation of the tool (3, 3)."""
+    return np.asarray(cfg.robot.start_rotation, dtype=float).reshape(3, 3)
+
+
+def start_configuration(cfg: ScenarioConfig, chain: SerialChain) -> np.ndarray:
+    """``robot.q0`` if given, else the IK solution for the start pose seeded at Franka's ready
+    pose (or the board-reaching seed for the chalk tool)."""
+    if cfg.robot.q0 is not None:
+        return chain.check_q(cfg.robot.q0, "robot.q0")
+    seed = CHALK_SEED if cfg.robot.tool == "chalk" else Q_READY
+    return inverse_kinematics(chain, np.asarray(cfg.robot.start_position, dtype=float),
+                              start_rotation(cfg), seed)
+
+
+#: An IK seed that reaches the paper's board height with the chalk horizontal [rad].
+CHALK_SEED = np.array([0.866, -0.646, -0.539, -1.779, -1.076, 2.685, -0.098])
+
+
+def surface_normal(cfg: ScenarioConfig) -> np.ndarray:
+    n = np.asarray(cfg.environment.normal, dtype=float)
+    return n / np.linalg.norm(n)
+
+
+def contact_axis(cfg: ScenarioConfig) -> int:
+    """The world axis (0-2) closest to the surface normal: where the force is controlled."""
+    return int(np.argmax(np.abs(surface_normal(cfg))))
+
+
+def build_environment(cfg: ScenarioConfig):
+    """The simulator's environment object (None for free space)."""
+    e = cfg.environment
+    if e.kind == "none":
+        return None
+    if e.kind == "foam":
+        return FoamBlock(surface_point=e.point, normal=e.normal, half_size=e.size,
+                         stiffness=e.stiffness, damping=e.damping, friction=e.friction)
+    return RigidSurface(point=e.point, normal=e.normal, friction=e.friction, half_size=e.size,
+                        name=e.kind)
+
+
+def build_plant(cfg: ScenarioConfig, chain: SerialChain, q0: np.ndarray) -> Plant:
+    """The simulated Panda with the configured gains, environment and sensing."""
+    s = cfg.sensor
+    obs = ObserverConfig(gain=s.observer_gain, force_noise_std=s.force_noise_std,
+                         torque_noise_std=s.torque_noise_std, force_bias=s.force_bias)
+    return Plant(PlantConfig(chain=chain, kp=np.asarray(cfg.robot.kp),
+                             kd=np.asarray(cfg.robot.kd), physics_dt=cfg.physics_dt,
+                             control_dt=cfg.mpc.dt, environment=build_environment(cfg),
+                             observer=obs, ft_sensor=s.use_ft_sensor, seed=cfg.seed, q0=q0))
+
+
+def _quintic(r: np.ndarray) -> np.ndarray:
+    r = np.clip(r, 0.0, 1.0)
+    return r**3 * (10.0 - 15.0 * r + 6.0 * r**2)
+
+
+@dataclass(frozen=True)
+class Task:
+    """A scenario's references as the controller gets them, and the logging helpers."""
+
+    references: References
+    force_ref: Callable[[np.ndarray], np.ndarray]  # (m,) -> (m, 6) [N]
+    position_ref: Callable[[np.ndarray], np.ndarray]  # (m,) -> (m, 3) [m]
+
+
+def build_task(cfg: ScenarioConfig, p0: np.ndarray, R0: np.ndarray) -> Task:
+    """References for the scenario kind, starting at the tool pose (p0 [m], R0)."""
+    ref = cfg.reference
+    n = surface_normal(cfg)
+    c = np.asarray(cfg.environment.point, dtype=float)
+    if ref.kind == "lissajous":
+        a = contact_axis(cfg)
+        inplane = [i for i in range(3) if i != a]
+        x_land = c - ref.approach_depth * n
+
+        def position(t):
+            out = np.empty((t.shape[0], 3))
+            out[:, a] = x_land[a]
+            out[:, inplane] = ref.path_at(t)
+            return out
+
+        F_vec = -ref.board_force * n  # pressing into the board along -n
+
+        def force(t):
+            return np.outer(np.ones(t.shape[0]), np.concatenate([F_vec, np.zeros(3)]))
+    else:
+        # land on the surface point below the start, approach_depth beyond it, at approach_time
+        p_land = p0 - ((p0 - c) @ n) * n - ref.approach_depth * n
+
+        def position(t):
+            s = _quintic(t / ref.approach_time)[:, None]
+            return p0 + s * (p_land - p0)
+
+        def force(t):
+            return np.outer(ref.force_at(t), np.concatenate([n, np.zeros(3)]))
+
+    refs = References(F=Function(force, 6, "force"),
+                      pose=PoseReference(Function(position, 3, "position"), R0))
+    return Task(refs, force, position)
+
+
+def build_controller(cfg: ScenarioConfig, chain: SerialChain, task: Task) -> InteractionMPC:
+    """The InteractionMPC with the scenario's weights, constraints, contact model and Table I
+    solver settings."""
+    m, mo = cfg.mpc, cfg.model
+    weights = Weights(chain.n, q=m.w_q, p=m.w_p, F=m.w_F, u=m.w_u, q_T=m.w_q_T, p_T=m.w_p_T,
+                      F_T=m.w_F_T, p_free=m.w_p_free)
+    cons = Constraints(F_min=m.F_min, F_max=m.F_max, p_min=m.p_min, p_max=m.p_max,
+                       joint_limits=m.joint_limits, u_scale=m.u_scale)
+    bounds = cons.resolve(chain)
+    options = SolverOptions(horizon=m.horizon, dt=m.dt, n_hor=m.n_hor,
+                            max_grad_iter=m.max_grad_iter, max_mult_iter=m.max_mult_iter,
+                            u_min=tuple(-bounds["u_max"]), u_max=tuple(bounds["u_max"]))
+    n = surface_normal(cfg)
+    if mo.contact == "none" or cfg.environment.kind == "none":
+        contact = ContactModel(kind="none")
+    else:
+        k = np.zeros(6)
+        k[2] = mo.stiffness  # task frame: z along the outward normal
+        eps = np.full(6, mo.epsilon)
+        eps[3:] = max(mo.epsilon / 10.0, 1e-6)
+        contact = ContactModel(kind=mo.contact, stiffness=k,
+                               point=np.asarray(cfg.environment.point, dtype=float), normal=n,
+                               margin=mo.margin, band=mo.band, epsilon=eps,
+                               hysteresis=0.4 * eps, force_rate=mo.force_rate)
+    return InteractionMPC(chain, np.asarray(cfg.robot.kp), np.asarray(cfg.robot.kd), weights,
+                          cons, task.references, contact, options)
+
+
+def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | None = None
+             ) -> dict[str, np.ndarray]:
+    """Run the closed loop and return the log (:data:`mpic.scenarios.metrics.LOG_KEYS`)."""
+    validate(cfg)
+    chain = build_chain(cfg)
+    q0 = start_configuration(cfg, chain)
+    plant = build_plant(cfg, chain, q0)
+    meas = plant.reset(q0)
+    task = build_task(cfg, meas.p_tool.copy(), meas.R_tool.copy())
+    mpc = build_controller(cfg, chain, task)
+    mpc.reset(q0, meas.t)
+    steps = int(round(cfg.duration / cfg.mpc.dt))
+    K, n = steps, chain.n
+    log = {
+        "t": np.empty(K), "q": np.empty((K, n)), "q_d": np.empty((K, n)),
+        "F_true": np.empty((K, 6)), "F_est": np.empty((K, 6)), "tool_pos": np.empty((K, 3)),
+        "solve_ms": np.empty(K), "step_ms": np.empty(K), "fallback": np.zeros(K, bool),
+        "clamped": np.zeros(K, bool),
+    }
+    use_ft = cfg.sensor.use_ft_sensor
+    for k in range(K):
+        F_meas = meas.F_ft if use_ft else meas.F_ext
+        cmd = mpc.step(meas.t, meas.q, F_meas)
+        log["t"][k] = meas.t
+        log["q"][k] = meas.q
+        log["q_d"][k] = cmd.q_d
+        log["F_true"][k] = meas.F_ext_true
+        log["F_est"][k] = F_meas
+        log["tool_pos"][k] = meas.p_tool
+        log["solve_ms"][k] = cmd.solve_time_s * 1e3
+        log["step_ms"][k] = cmd.step_time_s * 1e3
+        log["fallback"][k] = cmd.fallback is not None
+        log["clamped"][k] = cmd.clamped is not None
+        meas = plant.step(cmd.q_d)
+        if progress is not None:
+            progress((k + 1) * cfg.mpc.dt, cfg.duration)
+    log["F_ref"] = task.force_ref(log["t"])
+    log["pos_ref"] = task.position_ref(log["t"])
+    log["F_min"] = np.asarray(cfg.mpc.F_min, dtype=float)
+    log["F_max"] = np.asarray(cfg.mpc.F_max, dtype=float)
+    log["contact_axis"] = contact_axis(cfg)
+    return log
+
+
+def run(cfg: ScenarioConfig, out_dir=None, progress=None):
+    """Simulate ``cfg``, compute its metrics and (if ``out_dir``) write log.npz, config.toml,
+    metrics.json and the plots there. Returns ``(log, metrics)``."""
+    log = simulate(cfg, progress)
+    metrics = compute_metrics(log, cfg)
+    if out_dir is not None:
+        write_outputs(log, cfg, Path(out_dir), metrics)
+    return log, metrics

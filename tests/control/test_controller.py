@@ -1,0 +1,114 @@
+"""InteractionMPC: construction errors, and the run-time safety layer (fallbacks, limits)."""
+
+import logging
+
+import numpy as np
+import pytest
+
+from mpic.control.controller import ContactModel, InteractionMPC
+from mpic.ocp.problem import Constraints, Weights
+from mpic.ocp.references import Constant, PoseReference, References
+from mpic.robot.chain import panda
+from mpic.robot.kinematics import forward_kinematics
+from mpic.robot.panda import Q_READY
+
+KP = np.array([300.0, 300, 300, 300, 50, 50, 50])
+KD = np.array([80.0, 80, 80, 80, 10, 10, 10])
+
+
+@pytest.fixture(scope="module")
+def mpc():
+    chain = panda()
+    pose = forward_kinematics(chain, Q_READY)
+    refs = References(pose=PoseReference(Constant(pose.position + [0.05, 0.0, 0.0]),
+                                         pose.rotation))
+    return InteractionMPC(chain, KP, KD, Weights(7, p=[1e4, 1e4, 1e4, 10, 10, 10], u=0.1),
+                          Constraints(), refs, ContactModel(kind="none"))
+
+
+def test_tracks_a_pose_and_commands_stay_smooth(mpc):
+    """Free motion towards a pose 5 cm away: the command moves, is finite, rate-limited."""
+    mpc.reset(Q_READY)
+    q, prev = Q_READY.copy(), Q_READY.copy()
+    for k in range(30):
+        cmd = mpc.step(0.01 * k, q, np.zeros(6))
+        assert cmd.fallback is None
+        assert np.all(np.isfinite(cmd.q_d))
+        assert np.all(np.abs(cmd.q_d - prev) <= mpc.chain.dq_max * mpc.dt + 1e-12)
+        prev = cmd.q_d
+        q = q + 0.5 * (cmd.q_d - q)  # a crude lagging robot
+    p = forward_kinematics(mpc.chain, cmd.q_d).position
+    p0 = forward_kinematics(mpc.chain, Q_READY).position
+    assert p[0] - p0[0] > 0.01  # moved towards the target in x
+
+
+def test_nan_measurement_falls_back_and_stays_continuous(mpc, caplog):
+    mpc.reset(Q_READY)
+    q = Q_READY.copy()
+    good = [mpc.step(0.01 * k, q, np.zeros(6)) for k in range(5)]
+    bad_q = q.copy()
+    bad_q[3] = np.nan
+    with caplog.at_level(logging.WARNING, logger="mpic.control"):
+        cmd = mpc.step(0.05, bad_q, np.zeros(6))
+    assert cmd.fallback == "non-finite measurement"
+    assert "fallback" in caplog.text
+    assert np.all(np.isfinite(cmd.q_d))
+    # the previous solution carries on: no jump, within the rate limit
+    assert np.all(np.abs(cmd.q_d - good[-1].q_d) <= mpc.chain.dq_max * mpc.dt + 1e-12)
+    cmd2 = mpc.step(0.06, q, np.array([0, 0, np.inf, 0, 0, 0]))
+    assert cmd2.fallback == "non-finite measurement" and np.all(np.isfinite(cmd2.q_d))
+    cmd3 = mpc.step(0.07, q, np.zeros(6))
+    assert cmd3.fallback is None
+
+
+def test_hold_when_no_previous_solution(mpc):
+    mpc.reset(Q_READY)
+    cmd = mpc.step(0.0, np.full(7, np.nan), np.zeros(6))
+    assert cmd.fallback is not None
+    np.testing.assert_array_equal(cmd.q_d, Q_READY)
+    np.testing.assert_array_equal(cmd.dq_d, np.zeros(7))
+
+
+def test_deadline_overrun_is_a_fallback():
+    chain = panda()
+    m = InteractionMPC(chain, KP, KD, Weights(7), Constraints(), References(),
+                       ContactModel(kind="none"), deadline_s=1e-9)
+    m.reset(Q_READY)
+    cmd = m.step(0.0, Q_READY, np.zeros(6))
+    assert cmd.fallback.startswith("deadline overrun")
+    np.testing.assert_array_equal(cmd.q_d, Q_READY)
+
+
+def test_joint_limit_clamp_is_reported(mpc):
+    q = mpc.chain.q_max - 1e-4  # at the limits: any move outward is clamped
+    mpc.reset(np.clip(q, mpc.chain.q_min, mpc.chain.q_max))
+    mpc.q_d = mpc.chain.q_max.copy()
+    cmd = mpc.step(0.0, q, np.zeros(6))
+    assert np.all(cmd.q_d <= mpc.chain.q_max - 1e-3 + 1e-12)
+    assert cmd.clamped is not None and "joint limit" in cmd.clamped
+
+
+def test_bad_construction_and_calls(mpc):
+    chain = panda()
+    with pytest.raises(ValueError, match="positive semi-definite"):
+        Weights(7, F=[0, 0, -1, 0, 0, 0])
+    with pytest.raises(ValueError, match="F_min"):
+        InteractionMPC(chain, KP, KD, Weights(7),
+                       Constraints(F_min=[0, 0, 1, 0, 0, 0], F_max=[0, 0, -1, 0, 0, 0]),
+                       References())
+    with pytest.raises(ValueError, match="dimension 6"):
+        InteractionMPC(chain, KP, KD, Weights(7), Constraints(),
+                       References(F=Constant(np.zeros(3))))
+    with pytest.raises(ValueError, match="kind"):
+        ContactModel(kind="magic")
+    with pytest.raises(ValueError, match="point, normal"):
+        ContactModel(kind="geometric")
+    with pytest.raises(ValueError, match="stiffness"):
+        ContactModel(kind="none", stiffness=[-1, 0, 0, 0, 0, 0])
+    mpc.reset(Q_READY)
+    with pytest.raises(ValueError, match=r"q: expected shape \(7,\)"):
+        mpc.step(0.0, np.zeros(6), np.zeros(6))
+    with pytest.raises(ValueError, match=r"F_ext: expected shape \(6,\)"):
+        mpc.step(0.0, Q_READY, np.zeros(3))
+    with pytest.raises(ValueError, match="outside the joint limits"):
+        mpc.reset(Q_READY + 10.0)

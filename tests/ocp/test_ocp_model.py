@@ -1,0 +1,162 @@
+"""The interaction OCP's compiled functions: every derivative product against central
+differences (the solver's own checker), the layout, and input validation."""
+
+import numpy as np
+import pytest
+
+from mpic.ocp import layout as L
+from mpic.ocp import model
+from mpic.ocp.problem import Constraints, GeometricContact, InteractionOCP, Weights
+from mpic.ocp.references import Constant, Function, PoseReference, References, Sampled
+from mpic.robot.chain import panda
+from mpic.robot.panda import Q_READY
+from mpic.solver.derivatives import check_derivatives
+
+KP = np.array([300.0, 300, 300, 300, 50, 50, 50])
+KD = np.array([80.0, 80, 80, 80, 10, 10, 10])
+TOOL_DOWN = np.diag([1.0, -1.0, -1.0])
+
+
+def _ocp(force_rate="desired", geometric=True, **kw):
+    chain = panda()
+    weights = kw.pop("weights", Weights(7, q=0.3, p=[1e4, 1e4, 5, 10, 10, 10],
+                                        F=[0.5, 0, 1, 0, 0, 0], u=0.1, q_T=0.1, p_T=1.0,
+                                        F_T=0.2, p_free=[0, 0, 30, 0, 0, 0]))
+    refs = References(q=Constant(Q_READY), F=Constant([0, 0, -2.0, 0, 0, 0]),
+                      pose=PoseReference([0.5, 0.0, 0.3], TOOL_DOWN))
+    contact = GeometricContact([0.5, 0.0, 0.3], [0.0, 0.2, 1.0], margin=1e-3, band=0.02) \
+        if geometric else None
+    cons = Constraints(F_min=[-np.inf, -np.inf, -8, -np.inf, -np.inf, -np.inf],
+                       p_min=[0.2, -0.5, 0.1, -np.inf, -np.inf, -np.inf])
+    return InteractionOCP(chain, KP, KD, weights, cons, refs, 0.3, 30, contact=contact,
+                          force_rate=force_rate)
+
+
+@pytest.mark.parametrize("force_rate", ["desired", "actual"])
+@pytest.mark.parametrize("geometric", [True, False])
+def test_every_product_passes_the_derivative_checker(force_rate, geometric):
+    rng = np.random.default_rng(3)
+    ocp = _ocp(force_rate, geometric)
+    lay = ocp.layout
+    for trial in range(4):
+        K = rng.normal(size=(6, 6))
+        q = Q_READY + 0.2 * rng.normal(size=7)
+        ocp.update(0.0, 300 * K @ K.T, np.eye(3), q, np.zeros(6), np.zeros(6))
+        x = 0.3 * rng.normal(size=lay.nx)
+        x[lay.q] = q
+        x[lay.q_d] = q + 0.05 * rng.normal(size=7)
+        # put the predicted tool inside the indicator's band half the time
+        x[2 * 7 + 6 : 2 * 7 + 9] = [0.5, 0.0, 0.3 + (0.005 if trial % 2 else 0.03)]
+        u = rng.normal(size=7)
+        rep = check_derivatives(ocp.problem, x, u, ocp.params[trial], t=0.0)
+        assert rep.ok(1e-6), str(rep)
+
+
+def test_indicator_is_c1_and_matches_its_derivative():
+    depths = np.linspace(-0.03, 0.01, 4001)
+    vals = np.array([model.anticipation_indicator(d, 1e-3, 0.02) for d in depths])
+    s, ds = vals[:, 0], vals[:, 1]
+    assert s[0] == 0.0 and s[-1] == 1.0 and np.all(np.diff(s) >= 0)
+    fd = np.gradient(s, depths)
+    assert np.max(np.abs(fd - ds)) < 1e-2 * np.max(ds)
+
+
+def test_free_motion_dynamics_follow_the_first_order_model():
+    """With K̄ = 0 and F = 0: q' = K_P/D (q_d - q), q_d' = u, F' = 0, p' = J q'."""
+    ocp = _ocp(geometric=False)
+    ocp.update(0.0, np.zeros((6, 6)), np.eye(3), Q_READY, np.zeros(6), np.zeros(6))
+    lay = ocp.layout
+    x = np.zeros(lay.nx)
+    x[lay.q] = Q_READY
+    x[lay.q_d] = Q_READY + 0.01
+    u = np.arange(7.0)
+    out = np.zeros(lay.nx)
+    w = np.zeros(lay.nw)
+    model.f(out, 0.0, x, u, ocp.params[0], w)
+    qdot = KP / KD * 0.01
+    np.testing.assert_allclose(out[lay.q], qdot, rtol=1e-12)
+    np.testing.assert_allclose(out[lay.q_d], u)
+    np.testing.assert_allclose(out[lay.F], 0.0)
+    from mpic.robot.kinematics import jacobian
+
+    np.testing.assert_allclose(out[lay.p], jacobian(panda(), Q_READY) @ qdot, rtol=1e-10)
+
+
+def test_box_constraints_and_labels():
+    ocp = _ocp()
+    labels = ocp.constraint_labels()
+    assert ocp.layout.nh == len(labels) == 14 + 1 + 3
+    assert "F[2] >= -8" in labels and "p[0] >= 0.2" in labels
+    out = np.zeros(ocp.layout.nh)
+    x = np.zeros(ocp.layout.nx)
+    x[2 * 7 + 2] = -9.0  # F_z = -9 N violates F_z >= -8 N by 1 N
+    model.h(out, 0.0, x, np.zeros(7), ocp.params[0], np.zeros(ocp.layout.nw))
+    assert out[labels.index("F[2] >= -8")] == pytest.approx(1.0)
+
+
+def test_layout_header_is_self_describing():
+    lay = L.OcpLayout(7, 5)
+    P = _ocp().params
+    assert P.shape[1] == _ocp().layout.np
+    h = lay.header()
+    assert h[0] == 7 and h[1] == 5
+    assert lay.nx == 26 and lay.nu == 7
+    offs = lay.offsets()
+    assert np.all(np.diff(offs) >= 0) and offs[0] == L.N_HEADER + L.N_FIELDS
+
+
+def test_references_on_the_grid():
+    ocp = _ocp()
+    ref = References(F=Function(lambda t: np.outer(np.sin(t), [0, 0, 1, 0, 0, 0]), 6, "sine"),
+                     pose=PoseReference(Sampled([0.0, 1.0], [[0.5, 0, 0.3], [0.5, 0, 0.2]]),
+                                        TOOL_DOWN))
+    ocp = InteractionOCP(panda(), KP, KD, Weights(7), Constraints(), ref, 0.3, 30)
+    P = ocp.update(0.5, np.zeros((6, 6)), TOOL_DOWN, Q_READY, np.zeros(6), np.zeros(6))
+    lay = ocp.layout
+    t = 0.5 + np.linspace(0, 0.3, 30)
+    np.testing.assert_allclose(P[:, lay.field(L.F_F_REF)][:, 2], np.sin(t))
+    np.testing.assert_allclose(P[:, lay.field(L.F_P_REF)][:, 2], 0.3 - 0.1 * t)
+    np.testing.assert_allclose(P[:, lay.field(L.F_P_REF)][:, 3:], 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"q": -1.0}, "positive semi-definite"),
+        ({"p": np.ones((6, 6))}, "diagonal"),
+        ({"F": [1.0, 2.0]}, "shape"),
+        ({"u": np.nan}, "finite"),
+    ],
+)
+def test_bad_weights(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Weights(7, **kwargs)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"F_min": [0, 0, 5, 0, 0, 0], "F_max": [0, 0, 1, 0, 0, 0]}, r"F_min\[2\] = 5 > F_max"),
+        ({"p_min": [np.nan] * 6}, "NaN"),
+        ({"u_max": -np.ones(7)}, "u_max"),
+        ({"u_scale": 2.0}, "u_scale"),
+    ],
+)
+def test_bad_constraints(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Constraints(**kwargs).resolve(panda())
+
+
+def test_bad_references_and_gains():
+    with pytest.raises(ValueError, match="expected shape"):
+        Function(lambda t: np.zeros((t.shape[0], 5)), 6, "bad")
+    with pytest.raises(ValueError, match="dimension 7"):
+        InteractionOCP(panda(), KP, KD, Weights(7), Constraints(),
+                       References(q=Constant(np.zeros(6))), 0.3, 30)
+    with pytest.raises(ValueError, match="kd"):
+        InteractionOCP(panda(), KP, -KD, Weights(7), Constraints(), References(), 0.3, 30)
+    with pytest.raises(ValueError, match="n_hor"):
+        InteractionOCP(panda(), KP, KD, Weights(7), Constraints(), References(), 0.3, 1)
+    with pytest.raises(ValueError, match="force_rate"):
+        InteractionOCP(panda(), KP, KD, Weights(7), Constraints(), References(), 0.3, 30,
+                       force_rate="fast")
