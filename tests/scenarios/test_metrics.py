@@ -24,6 +24,7 @@ from mpic.scenarios.metrics import (
 )
 
 FOAM = ScenarioConfig(name="force-foam", duration=3.0)
+SINE = ScenarioConfig(name="force-sine", duration=4.0, reference=ReferenceConfig(kind="force_sine"))
 DT = 1e-3  # fine sampling: sampled extremes match the analytic ones closely
 
 
@@ -133,7 +134,7 @@ def test_sine_constraint_violation_and_rms_inside_the_box():
     hi = np.full(6, np.inf)
     wiggle = 0.2 * (-1.0) ** np.arange(t.shape[0])
     F = np.maximum(r, -8.05) + wiggle
-    m = force_metrics(_force_log(F, r, t, F_min=lo, F_max=hi), FOAM)
+    m = force_metrics(_force_log(F, r, t, F_min=lo, F_max=hi), SINE)
     assert m["contact_time_s"] == 0.0
     clipped = r < -8.05
     assert m["constraint_violation_N"] == pytest.approx(
@@ -142,7 +143,7 @@ def test_sine_constraint_violation_and_rms_inside_the_box():
     assert m["rms_force_error_N"] == pytest.approx(0.2)  # only where -8 <= r
     assert m["force_min_N"] == pytest.approx(-8.25)
     # held inside the box: no violation
-    m2 = force_metrics(_force_log(np.maximum(r, -7.9), r, t, F_min=lo, F_max=hi), FOAM)
+    m2 = force_metrics(_force_log(np.maximum(r, -7.9), r, t, F_min=lo, F_max=hi), SINE)
     assert m2["constraint_violation_N"] == 0.0
     # the other components count too
     F6 = np.zeros((t.shape[0], 6))
@@ -268,3 +269,17 @@ def test_bad_logs_are_rejected_naming_the_entry():
         compute_metrics(log, {"name": "x"})
     with pytest.raises(ValueError, match="unknown log entries"):
         make_log(t, 2, F_tru=np.zeros((100, 6)))
+
+
+def test_constant_force_task_is_judged_against_its_setpoint_not_the_ramp():
+    """A force that runs ahead of a ramped reference but never passes the setpoint has no
+    overshoot; settling counts from entering +-5 % of the setpoint."""
+    t = np.arange(0.0, 2.0, 0.01)
+    ramp = -2.0 * np.clip((t - 0.5) / 0.5, 0.0, 1.0)
+    F = np.where(t >= 0.5, -2.0 * np.clip((t - 0.5) / 0.3, 0.0, 1.0), 0.0)  # ahead of the ramp
+    log = _force_log(F, -2.0, t)
+    log["F_ref"][:, 2] = ramp
+    m = force_metrics(log, FOAM)
+    assert m["overshoot_pct"] == 0.0
+    # in contact (|F| > 0.1 N) from 0.52 s, within 5 % of -2 N from 0.79 s
+    assert m["settling_time_after_contact_s"] == pytest.approx(0.27, abs=1e-9)

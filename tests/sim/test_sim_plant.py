@@ -257,3 +257,20 @@ def test_measure_is_repeatable_within_a_period():
     assert np.array_equal(a.F_ext, b.F_ext) and np.array_equal(a.q, b.q)
     c = plant.step(plant.config.q0)
     assert not np.array_equal(a.F_ext, c.F_ext)
+
+
+def test_mass_matrix_is_symmetric_positive_and_matches_the_dynamics():
+    """M(q) from the plant equals MuJoCo's own (mj_step1) M at the same state."""
+    import mujoco
+
+    from mpic.robot.panda import Q_READY
+    from mpic.sim.plant import Plant, PlantConfig
+
+    plant = Plant(PlantConfig())
+    M = plant.mass_matrix(Q_READY)
+    assert np.allclose(M, M.T) and np.all(np.linalg.eigvalsh(M) > 0)
+    plant.reset(Q_READY)
+    full = np.zeros((plant.model.nv, plant.model.nv))
+    mujoco.mj_forward(plant.model, plant.data)
+    mujoco.mj_fullM(plant.model, plant.data, full)
+    np.testing.assert_allclose(M, full[:7, :7], rtol=1e-12, atol=1e-12)

@@ -1,1 +1,5 @@
 """InteractionMPC: measurement -> OCP -> solver -> q_d command stream, with safety fallbacks."""
+
+from mpic.control.controller import TABLE_I, Command, ContactModel, InteractionMPC
+
+__all__ = ["TABLE_I", "Command", "ContactModel", "InteractionMPC"]

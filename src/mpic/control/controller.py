@@ -108,6 +108,41 @@ class ContactModel:
         return GeometricContact(self.point, self.normal, self.margin, self.band)
 
 
+def velocity_lag(J, M, kd, direction=(0.0, 0.0, 1.0)) -> float:
+    """The PD loop's inertial lag along a Cartesian ``direction``, for ``lag_s`` [s].
+
+    ``tau_v = (e^T J D^-1 J^T e) / (e^T J M^-1 J^T e)``: the Cartesian mass along the unit
+    vector e times the Cartesian mobility of the damped robot (7), i.e. the time constant
+    m_e / d_e of the real second-order response that the first-order model neglects.
+
+    Parameters
+    ----------
+    J : (6, n) array
+        Tool Jacobian at the configuration of interest (world frame).
+    M : (n, n) array
+        Joint-space inertia at that configuration, incl. reflected rotor inertia [kg*m^2].
+    kd : (n,) array
+        PD damping D [N*m*s/rad].
+    direction : (3,) array
+        Translational direction (normalised here), e.g. the contact normal.
+    """
+    J = np.asarray(J, dtype=float)
+    n = J.shape[1] if J.ndim == 2 else -1
+    if J.ndim != 2 or J.shape[0] != 6:
+        raise ValueError(f"J: expected shape (6, n), got {J.shape}")
+    M = np.asarray(M, dtype=float)
+    kd = np.asarray(kd, dtype=float)
+    if M.shape != (n, n) or not np.all(np.isfinite(M)):
+        raise ValueError(f"M: expected a finite ({n}, {n}) array, got shape {M.shape}")
+    if kd.shape != (n,) or np.any(kd <= 0):
+        raise ValueError(f"kd: expected shape ({n},) with values > 0, got {kd!r}")
+    e = np.asarray(direction, dtype=float)
+    if e.shape != (3,) or not np.linalg.norm(e) > 0:
+        raise ValueError(f"direction: expected a non-zero (3,) array, got {direction!r}")
+    Je = (e / np.linalg.norm(e)) @ J[:3]
+    return float((Je @ (Je / kd)) / (Je @ np.linalg.solve(M, Je)))
+
+
 def _frame_from_normal(z: np.ndarray) -> np.ndarray:
     hint = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     x = hint - (hint @ z) * z

@@ -1,1 +1,24 @@
 """The interaction OCP: prediction model (19), cost (20), constraints (21)-(22), references."""
+
+from mpic.ocp.problem import Constraints, GeometricContact, InteractionOCP, Weights
+from mpic.ocp.references import (
+    Constant,
+    Function,
+    PoseReference,
+    Reference,
+    References,
+    Sampled,
+)
+
+__all__ = [
+    "Constant",
+    "Constraints",
+    "Function",
+    "GeometricContact",
+    "InteractionOCP",
+    "PoseReference",
+    "Reference",
+    "References",
+    "Sampled",
+    "Weights",
+]

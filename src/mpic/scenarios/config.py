@@ -283,6 +283,8 @@ class EnvironmentConfig(_Section):
     stiffness: float = _fld(500.0, "float", "N/m", "foam stiffness", lo=0.0, allow_inf=True)
     damping: float = _fld(2.0, "float", "N*s/m", "foam damping", lo=0.0)
     friction: float = _fld(0.4, "float", "", "Coulomb friction coefficient", lo=0.0)
+    solref: tuple = _fld((0.004, 1.0), "vec", "s, 1", "rigid kinds: MuJoCo contact time "
+                         "constant and damping ratio", length=2, lo=0.0, lo_open=True)
     size: tuple = _fld((0.1, 0.1), "vec", "m", "surface half extents", length=2, lo=0.0,
                        lo_open=True)
 
@@ -329,7 +331,8 @@ class ModelConfig(_Section):
         Environment stiffness the MPC assumes along the surface normal [N/m], >= 0;
         ``inf`` = rigid (K̄ = K_P,cart).
     margin : float
-        Geometric model: distance to the surface within which contact is full [m], >= 0.
+        Geometric model: distance to the surface within which contact is full [m]; negative
+        (>= -band) moves the indicator's ramp into the object.
     band : float
         Geometric model: decay distance of the contact indicator outside ``margin`` [m], > 0.
     epsilon : float
@@ -337,18 +340,25 @@ class ModelConfig(_Section):
     force_rate : {"desired", "actual"}
         Force model: the paper's Ḟ = K̄ J q̇_d (14) ("desired") or Ḟ = K J q̇ with q̇ the
         predicted joint velocity of (7) ("actual"), see :class:`mpic.control.ContactModel`.
+    lag_s : float or None
+        Robot model: 0 is the paper's first-order model (7); > 0 adds the joint velocity as a
+        state with this inertial lag [s] (:func:`mpic.control.controller.velocity_lag`);
+        None computes it from the robot's inertia at the start configuration.
     """
 
     contact: str = _fld("geometric", "str", doc="MPC contact model",
                         choices=("geometric", "threshold", "none"))
     stiffness: float = _fld(500.0, "float", "N/m", "assumed environment stiffness", lo=0.0,
                             allow_inf=True)
-    margin: float = _fld(1e-3, "float", "m", "geometric contact margin", lo=0.0)
+    margin: float = _fld(1e-3, "float", "m", "geometric contact margin (>= -band)")
     band: float = _fld(0.02, "float", "m", "geometric contact band", lo=0.0, lo_open=True)
     epsilon: float = _fld(0.5, "float", "N", "threshold model switch force", lo=0.0,
                           lo_open=True)
     force_rate: str = _fld("actual", "str", doc="force model driven by q_d or by q",
                            choices=("desired", "actual"))
+    lag_s: float | None = _fld(None, "float", "s", "second-order lag of the robot model "
+                               "(none: from the robot's inertia at the start)", lo=0.0,
+                               optional=True)
 
 
 _POS_INF6 = (_INF,) * 6
@@ -369,6 +379,11 @@ class MPCConfig(_Section):
         Gradient and multiplier iterations per MPC step, >= 1.
     dt : float
         MPC sampling time [s], > 0 (an integer multiple of ``ScenarioConfig.physics_dt``).
+    line_search_type, line_search_init, line_search_max
+        The solver's step-size rule and bounds (GRAMPC's LineSearchType, LineSearchInit,
+        LineSearchMax; defaults GRAMPC's).
+    penalty_min : float
+        The augmented Lagrangian's initial and smallest penalty (GRAMPC's PenaltyMin, 1).
     w_q : (7,) tuple
         Joint position weights Q_q [1/rad^2], >= 0.
     w_p : (6,) tuple
@@ -397,6 +412,13 @@ class MPCConfig(_Section):
     max_grad_iter: int = _fld(4, "int", "", "gradient iterations", lo=1)
     max_mult_iter: int = _fld(1, "int", "", "multiplier iterations", lo=1)
     dt: float = _fld(0.01, "float", "s", "MPC sampling time", lo=0.0, lo_open=True)
+    line_search_type: str = _fld("explicit2", "str", doc="solver step-size rule (GRAMPC)",
+                                 choices=("explicit1", "explicit2", "adaptive"))
+    line_search_init: float = _fld(1e-4, "float", "", "initial / fallback step size", lo=0.0,
+                                   lo_open=True)
+    line_search_max: float = _fld(0.75, "float", "", "largest step size", lo=0.0, lo_open=True)
+    penalty_min: float = _fld(1.0, "float", "", "smallest augmented-Lagrangian penalty", lo=0.0,
+                              lo_open=True)
     w_q: tuple = _fld((0.0,) * 7, "vec", "1/rad^2", "joint weights", length=7, lo=0.0)
     w_p: tuple = _fld((0.0,) * 6, "vec", "1/m^2", "pose weights", length=6, lo=0.0)
     w_F: tuple = _fld((0.0, 0.0, 1.0, 0.0, 0.0, 0.0), "vec", "1/N^2", "wrench weights",
@@ -461,6 +483,10 @@ class ReferenceConfig(_Section):
         pose to the surface point below it, then held), > 0.
     approach_depth : float
         How far beyond the surface the landing point lies, along the inward normal [m], >= 0.
+    force_ramp_s : float
+        Constant-force tasks: the force reference rises from 0 to ``force`` over this time
+        [s] after ``approach_time`` (a quintic); 0 = a step at t = 0. Metrics measure against
+        the setpoint ``force``, not the ramp.
     """
 
     kind: str = _fld("force", "str", doc="reference type",
@@ -480,6 +506,7 @@ class ReferenceConfig(_Section):
                                 lo=0.0, lo_open=True)
     approach_depth: float = _fld(0.002, "float", "m", "landing point beyond the surface",
                                  lo=0.0)
+    force_ramp_s: float = _fld(0.0, "float", "s", "force reference ramp after landing", lo=0.0)
 
     def force_at(self, t):
         """The force reference along the contact axis at times ``t`` (array or float) [N]."""
@@ -518,6 +545,9 @@ class MetricsConfig(_Section):
     steady_window_s : float
         Force scenarios: the steady-state error is the mean |error| over the last
         ``steady_window_s`` of the run [s], > 0.
+    force_rms_from_s : float
+        Force scenarios: ``rms_force_error_N`` counts rows from this time on [s] (the whole run
+        is in ``rms_force_error_all_N``), >= 0.
     """
 
     settle_s: float = _fld(2.0, "float", "s", "chalk metrics start time", lo=0.0)
@@ -527,6 +557,7 @@ class MetricsConfig(_Section):
                                       lo=0.0, lo_open=True)
     contact_lost_N: float = _fld(0.5, "float", "N", "chalk contact-lost threshold", lo=0.0,
                                  lo_open=True)
+    force_rms_from_s: float = _fld(0.0, "float", "s", "force rms error measured from", lo=0.0)
     steady_window_s: float = _fld(1.0, "float", "s", "steady-state window", lo=0.0,
                                   lo_open=True)
 
@@ -626,6 +657,11 @@ def validate(cfg: ScenarioConfig) -> ScenarioConfig:
             f"environment.stiffness: a 'foam' environment needs a finite stiffness > 0 N/m "
             f"(for a rigid surface set environment.kind to 'table', 'board' or 'plane'), "
             f"got {k_e!r}"
+        )
+    if not (-cfg.model.band <= cfg.model.margin < math.inf):
+        raise ValueError(
+            f"model.margin: expected a finite value >= -model.band = {-cfg.model.band!r} m, "
+            f"got {cfg.model.margin!r}"
         )
     if cfg.reference.kind == "lissajous" and cfg.environment.kind == "none":
         raise ValueError(

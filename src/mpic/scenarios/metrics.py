@@ -62,6 +62,7 @@ FORCE_KEYS = (
     "force_max_N",
     "constraint_violation_N",
     "rms_force_error_N",
+    "rms_force_error_all_N",
 )
 CHALK_KEYS = (
     "contact_time_s",
@@ -183,8 +184,13 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
     * ``constraint_violation_N`` -- ``max(0, max_{i,j} F_true[i,j] - F_max[j],
       F_min[j] - F_true[i,j])`` over all rows and the six components with a finite bound: the
       largest excess of the true wrench beyond the force box [N] (0 if none).
-    * ``rms_force_error_N`` -- rms of ``F - r`` over the rows from contact on where the
-      reference lies inside the box, ``F_min[a] <= r <= F_max[a]`` [N].
+    * ``rms_force_error_N`` -- rms of ``F - r`` over the rows from contact on, from
+      ``metrics.force_rms_from_s`` on, where the reference lies inside the box,
+      ``F_min[a] <= r <= F_max[a]`` [N]; ``rms_force_error_all_N`` the same from contact on.
+
+    For a constant-force task (``reference.kind == "force"``) ``r`` is the setpoint, the logged
+    reference's final value, not the ramp towards it the MPC may be given: settling and
+    overshoot are those of the setpoint.
 
     Parameters
     ----------
@@ -205,6 +211,10 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
     F_all = np.asarray(log["F_true"], dtype=float)
     F = F_all[:, a]
     r = np.asarray(log["F_ref"], dtype=float)[:, a]
+    if cfg.reference.kind == "force":
+        # a constant-force task is judged against its setpoint (the reference's final value),
+        # not the ramp towards it the MPC may be given
+        r = np.full_like(r, r[-1])
     F_min = np.asarray(log["F_min"], dtype=float)
     F_max = np.asarray(log["F_max"], dtype=float)
     notes: list[str] = []
@@ -258,8 +268,11 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
 
     inside = (r >= F_min[a]) & (r <= F_max[a])
     inside[:c] = False
+    after = inside & (t >= t[0] + mc.force_rms_from_s)
     if np.any(inside):
-        out["rms_force_error_N"] = float(np.sqrt(np.mean((F[inside] - r[inside]) ** 2)))
+        out["rms_force_error_all_N"] = float(np.sqrt(np.mean((F[inside] - r[inside]) ** 2)))
+    if np.any(after):
+        out["rms_force_error_N"] = float(np.sqrt(np.mean((F[after] - r[after]) ** 2)))
     else:
         notes.append("rms_force_error_N: the reference never lies inside the force box")
     out["notes"] = notes

@@ -37,15 +37,26 @@ TOOL_FORWARD = tuple(
 
 SURFACE = (0.5, 0.0, 0.2)  # foam / table top centre [m]
 BOARD_X = 0.55  # board plane [m]
+#: The table's MuJoCo contact (time constant 20 ms, critically damped): 0.06 mm penetration at
+#: 10 N, i.e. ~1.6e5 N/m -- still four times stiffer than the Panda's own end-effector
+#: compliance from its joint elasticity (~1e4 N*m/rad at a ~0.5 m lever, the paper's Sec. IV-A),
+#: which our rigid-joint plant lacks and which a real table contact always sees in series. The
+#: simulator's default (4 ms, ~6e5 N/m at this arm) turns a 2 mm/s touch into a 3 N spike.
+TABLE_SOLREF = (0.02, 1.0)
 
 #: Force task weights: hold x, y and the orientation, force along z, approach along the pose
-#: reference out of contact.
+#: reference out of contact (w_p_free acts only while the contact indicator is off).
 _FORCE_MPC = MPCConfig(
     w_p=(1e4, 1e4, 0.0, 10.0, 10.0, 10.0),
     w_F=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
     w_u=(0.1,) * 7,
-    w_p_free=(0.0, 0.0, 1e4, 0.0, 0.0, 0.0),
+    w_p_free=(0.0, 0.0, 1e5, 0.0, 0.0, 0.0),
 )
+#: The MPC's contact model for the force tasks: the geometric plane (17) with a 1 mm indicator
+#: ramp centred on the surface, the force driven by the predicted motion, the robot's inertial
+#: lag computed from its M(q) at the start (model.lag_s = None).
+_FORCE_MODEL = ModelConfig(contact="geometric", stiffness=500.0, margin=-0.5e-3, band=1e-3,
+                           force_rate="actual", lag_s=None)
 
 
 def force_foam() -> ScenarioConfig:
@@ -59,12 +70,12 @@ def force_foam() -> ScenarioConfig:
         environment=EnvironmentConfig(kind="foam", point=SURFACE, normal=(0.0, 0.0, 1.0),
                                       stiffness=500.0, damping=5.0, friction=0.5,
                                       size=(0.1, 0.1)),
-        model=ModelConfig(contact="geometric", stiffness=500.0, margin=1e-3, band=2e-3,
-                          force_rate="actual"),
+        model=_FORCE_MODEL,
         mpc=_FORCE_MPC,
-        reference=ReferenceConfig(kind="force", force=-2.0, approach_time=0.5,
-                                  approach_depth=0.002),
-        duration=2.0,
+        # land on the surface at 0.45 s with zero speed, then ramp the force in over 0.4 s
+        reference=ReferenceConfig(kind="force", force=-2.0, approach_time=0.45,
+                                  approach_depth=0.0, force_ramp_s=0.4),
+        duration=2.5,
     )
 
 
@@ -73,8 +84,10 @@ def force_rigid() -> ScenarioConfig:
     base = force_foam()
     return replace(
         base, name="force-rigid", description="-2 N in z on the rigid table",
-        environment=replace(base.environment, kind="table", stiffness=INF, size=(0.3, 0.3)),
+        environment=replace(base.environment, kind="table", stiffness=INF, size=(0.3, 0.3),
+                            solref=TABLE_SOLREF),
         model=replace(base.model, stiffness=INF),
+        reference=replace(base.reference, approach_time=0.42),
     )
 
 
@@ -93,11 +106,16 @@ def force_sine() -> ScenarioConfig:
     return replace(
         base, name="force-sine",
         description="sine force 5 N sin(pi t + 0.1) - 7 N on foam, |F_z| <= 8 N",
-        robot=replace(base.robot, start_position=(SURFACE[0], SURFACE[1], SURFACE[2] - 0.001)),
-        mpc=replace(base.mpc, F_min=(-INF, -INF, -8.0, -INF, -INF, -INF)),
+        # on the surface at the start: the plant cannot start with the foam compressed, so the
+        # first ~0.5 s press from 0 to F(0) = -6.5 N; rms_force_error_N counts from 0.5 s
+        # (the whole run's is rms_force_error_all_N)
+        robot=replace(base.robot, start_position=SURFACE),
+        mpc=replace(base.mpc, F_min=(-INF, -INF, -8.0, -INF, -INF, -INF), penalty_min=1e3,
+                    w_p_free=(0.0,) * 6),
         reference=ReferenceConfig(kind="force_sine", sine_amplitude=5.0, sine_omega=math.pi,
                                   sine_phase=0.1, sine_offset=-7.0, approach_time=0.01,
                                   approach_depth=0.0),
+        metrics=MetricsConfig(force_rms_from_s=0.5),
         duration=4.0,
     )
 
@@ -115,8 +133,10 @@ def chalk() -> ScenarioConfig:
         environment=EnvironmentConfig(kind="board", point=(BOARD_X, 0.0, 0.9),
                                       normal=(-1.0, 0.0, 0.0), stiffness=INF, friction=0.4,
                                       size=(0.4, 0.4)),
+        # the paper's first-order robot model (7) (lag_s = 0): with the inertial lag model the
+        # 4-iteration solve tracks the path worse here (6.6 vs 5.2 mm rms)
         model=ModelConfig(contact="geometric", stiffness=INF, margin=1e-3, band=0.01,
-                          force_rate="actual"),
+                          force_rate="actual", lag_s=0.0),
         mpc=MPCConfig(
             w_p=(0.0, 1e4, 1e4, 10.0, 10.0, 10.0),
             w_F=(0.5, 0.0, 0.0, 0.0, 0.0, 0.0),

@@ -7,7 +7,8 @@ Data flow (ARCHITECTURE.md)::
                   -> q_d for the next period -> Plant.step (1 kHz PD + gravity compensation)
 
 The controller sees only what a real robot would report (:class:`mpic.sim.plant.Measurement`'s
-``q``, ``F_ext`` or the F/T sensor, ``t``); the true contact force is logged beside it.
+``t``, ``q``, ``dq``, and ``F_ext`` or the F/T sensor); the true contact force is logged beside
+it.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mpic.control.controller import ContactModel, InteractionMPC
+from mpic.control.controller import ContactModel, InteractionMPC, velocity_lag
 from mpic.ocp.problem import Constraints, Weights
 from mpic.ocp.references import Function, PoseReference, References
 from mpic.robot.chain import SerialChain, Tool, panda
@@ -29,7 +30,7 @@ from mpic.scenarios.metrics import compute_metrics
 from mpic.scenarios.report import write_outputs
 from mpic.sim.environments import FoamBlock, RigidSurface
 from mpic.sim.plant import ObserverConfig, Plant, PlantConfig
-from mpic.solver.options import SolverOptions
+from mpic.solver.options import LineSearchType, SolverOptions
 
 
 def build_chain(cfg: ScenarioConfig) -> SerialChain:
@@ -78,7 +79,7 @@ def build_environment(cfg: ScenarioConfig):
         return FoamBlock(surface_point=e.point, normal=e.normal, half_size=e.size,
                          stiffness=e.stiffness, damping=e.damping, friction=e.friction)
     return RigidSurface(point=e.point, normal=e.normal, friction=e.friction, half_size=e.size,
-                        name=e.kind)
+                        solref=tuple(e.solref), name=e.kind)
 
 
 def build_plant(cfg: ScenarioConfig, chain: SerialChain, q0: np.ndarray) -> Plant:
@@ -135,16 +136,30 @@ def build_task(cfg: ScenarioConfig, p0: np.ndarray, R0: np.ndarray) -> Task:
             return p0 + s * (p_land - p0)
 
         def force(t):
-            return np.outer(ref.force_at(t), np.concatenate([n, np.zeros(3)]))
+            F = ref.force_at(t)
+            if ref.kind == "force" and ref.force_ramp_s > 0:
+                F = F * _quintic((t - ref.approach_time) / ref.force_ramp_s)
+            return np.outer(F, np.concatenate([n, np.zeros(3)]))
 
     refs = References(F=Function(force, 6, "force"),
                       pose=PoseReference(Function(position, 3, "position"), R0))
     return Task(refs, force, position)
 
 
-def build_controller(cfg: ScenarioConfig, chain: SerialChain, task: Task) -> InteractionMPC:
+def model_lag(cfg: ScenarioConfig, plant: Plant, q0: np.ndarray) -> float:
+    """``model.lag_s``, or (None) the robot's inertial lag along the contact normal at ``q0``
+    from the plant's M(q0) (:func:`~mpic.control.controller.velocity_lag`) [s]."""
+    if cfg.model.lag_s is not None:
+        return float(cfg.model.lag_s)
+    direction = surface_normal(cfg) if cfg.environment.kind != "none" else (0.0, 0.0, 1.0)
+    return velocity_lag(plant.tool_jacobian(q0), plant.mass_matrix(q0),
+                        np.asarray(cfg.robot.kd), direction)
+
+
+def build_controller(cfg: ScenarioConfig, chain: SerialChain, task: Task,
+                     lag_s: float = 0.0) -> InteractionMPC:
     """The InteractionMPC with the scenario's weights, constraints, contact model and Table I
-    solver settings."""
+    solver settings; ``lag_s`` [s] is the robot model's inertial lag (0: first order (7))."""
     m, mo = cfg.mpc, cfg.model
     weights = Weights(chain.n, q=m.w_q, p=m.w_p, F=m.w_F, u=m.w_u, q_T=m.w_q_T, p_T=m.w_p_T,
                       F_T=m.w_F_T, p_free=m.w_p_free)
@@ -153,7 +168,10 @@ def build_controller(cfg: ScenarioConfig, chain: SerialChain, task: Task) -> Int
     bounds = cons.resolve(chain)
     options = SolverOptions(horizon=m.horizon, dt=m.dt, n_hor=m.n_hor,
                             max_grad_iter=m.max_grad_iter, max_mult_iter=m.max_mult_iter,
-                            u_min=tuple(-bounds["u_max"]), u_max=tuple(bounds["u_max"]))
+                            u_min=tuple(-bounds["u_max"]), u_max=tuple(bounds["u_max"]),
+                            line_search_type=LineSearchType[m.line_search_type.upper()],
+                            line_search_init=m.line_search_init,
+                            line_search_max=m.line_search_max, penalty_min=m.penalty_min)
     n = surface_normal(cfg)
     if mo.contact == "none" or cfg.environment.kind == "none":
         contact = ContactModel(kind="none")
@@ -167,7 +185,7 @@ def build_controller(cfg: ScenarioConfig, chain: SerialChain, task: Task) -> Int
                                margin=mo.margin, band=mo.band, epsilon=eps,
                                hysteresis=0.4 * eps, force_rate=mo.force_rate)
     return InteractionMPC(chain, np.asarray(cfg.robot.kp), np.asarray(cfg.robot.kd), weights,
-                          cons, task.references, contact, options)
+                          cons, task.references, contact, options, lag_s=lag_s)
 
 
 def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | None = None
@@ -179,7 +197,7 @@ def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | Non
     plant = build_plant(cfg, chain, q0)
     meas = plant.reset(q0)
     task = build_task(cfg, meas.p_tool.copy(), meas.R_tool.copy())
-    mpc = build_controller(cfg, chain, task)
+    mpc = build_controller(cfg, chain, task, model_lag(cfg, plant, q0))
     mpc.reset(q0, meas.t)
     steps = int(round(cfg.duration / cfg.mpc.dt))
     K, n = steps, chain.n
@@ -192,7 +210,7 @@ def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | Non
     use_ft = cfg.sensor.use_ft_sensor
     for k in range(K):
         F_meas = meas.F_ft if use_ft else meas.F_ext
-        cmd = mpc.step(meas.t, meas.q, F_meas)
+        cmd = mpc.step(meas.t, meas.q, F_meas, dq=meas.dq)
         log["t"][k] = meas.t
         log["q"][k] = meas.q
         log["q_d"][k] = cmd.q_d

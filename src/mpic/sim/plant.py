@@ -405,6 +405,17 @@ class Plant:
         self._kinematics_scratch(q)
         return np.vstack([self._jacp[:, : self.n], self._jacr[:, : self.n]])
 
+    def mass_matrix(self, q) -> np.ndarray:
+        """Joint-space inertia M(q) (n, n) [kg*m^2] of the robot, reflected rotor inertia
+        (armature) included, from MuJoCo's composite rigid body algorithm."""
+        q = self.config.chain.check_q(q, limits=False)
+        m, s = self._model, self._scratch
+        self._kinematics_scratch(q)
+        mujoco.mj_crb(m, s)
+        full = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, s, full)
+        return full[: self.n, : self.n].copy()
+
     def tool_pose(self, q):
         """Tool-frame position (3,) [m] and rotation (3, 3), world frame, from MuJoCo's
         kinematics at ``q`` (n,) [rad]."""
