@@ -16,7 +16,7 @@ from mpic.ocp import layout as L
 from mpic.ocp import model
 from mpic.ocp.references import References
 from mpic.robot.chain import SerialChain
-from mpic.robot.kinematics import forward_kinematics, jacobian, orientation_error
+from mpic.robot.kinematics import forward_kinematics, jacobian, orientation_error_kernel
 from mpic.solver.problem import Problem
 
 
@@ -289,6 +289,10 @@ class InteractionOCP:
         P[:, lay.field(L.F_H_SIGN)] = np.asarray(sign, dtype=float)
         P[:, lay.field(L.F_H_BOUND)] = np.asarray(bound, dtype=float)
         self.params = P
+        self._pref = np.empty((n_hor, 6))
+        self._e3 = np.empty(3)
+        self._R_const = (None if references.pose is None or callable(references.pose.rotation)
+                         else np.ascontiguousarray(references.pose.rotation, dtype=np.float64))
         self._s_kbar = lay.field(L.F_KBAR)
         self._s_qref = lay.field(L.F_Q_REF)
         self._s_pref = lay.field(L.F_P_REF)
@@ -331,11 +335,17 @@ class InteractionOCP:
         if refs.pose is None:
             P[:, self._s_pref] = p_now
         else:
-            pref = np.empty((self.n_hor, 6))
+            pref = self._pref
             pref[:, :3] = refs.pose.position(t)
-            R = refs.pose.rotations(t)
-            for i in range(self.n_hor):
-                pref[i, 3:] = orientation_error(R[i], R_anchor)
+            Ra = np.ascontiguousarray(R_anchor, dtype=np.float64)
+            if callable(refs.pose.rotation):
+                R = np.ascontiguousarray(refs.pose.rotations(t), dtype=np.float64)
+                for i in range(self.n_hor):
+                    orientation_error_kernel(self._e3, R[i], Ra)
+                    pref[i, 3:] = self._e3
+            else:  # a constant orientation: one error for the whole horizon
+                orientation_error_kernel(self._e3, self._R_const, Ra)
+                pref[:, 3:] = self._e3
             P[:, self._s_pref] = pref
         return P
 
@@ -364,7 +374,9 @@ class InteractionOCP:
         x[lay.F] = F_ext
         i = 2 * lay.n + 6
         x[i : i + 3] = pos
-        x[i + 3 : i + 6] = orientation_error(R, R_anchor)
+        orientation_error_kernel(self._e3, np.ascontiguousarray(R, dtype=np.float64),
+                                 np.ascontiguousarray(R_anchor, dtype=np.float64))
+        x[i + 3 : i + 6] = self._e3
         if lay.lag:
             if dq is None:
                 J = jacobian(self.chain, q)
