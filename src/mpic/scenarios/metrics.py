@@ -266,6 +266,11 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
     else:
         notes.append("overshoot_pct: the reference is zero after contact")
 
+    if cfg.reference.kind == "force_sine":
+        for key in ("settling_time_after_contact_s", "overshoot_pct", "steady_state_error_N"):
+            out[key] = None
+        notes.append("settling, overshoot and steady-state error are those of a setpoint; the "
+                     "sine reference has none (see constraint_violation_N, rms_force_error_N)")
     inside = (r >= F_min[a]) & (r <= F_max[a])
     inside[:c] = False
     after = inside & (t >= t[0] + mc.force_rms_from_s)
