@@ -29,13 +29,17 @@ KNOWN_UNMET: dict[tuple[str, str], str] = {
 
 pytestmark = pytest.mark.slow
 
+#: Timing bounds (solve_ms_*) are judged by `mpic reproduce` / `mpic bench`, not by a unit test:
+#: these shared machines make wall-clock assertions flaky.
+CHECKED = tuple(b for b in BOUNDS if not b.metric.startswith("solve_ms"))
+
 
 @pytest.fixture(scope="session")
 def paper_runs():
     return {name: run(factory())[1] for name, factory in SCENARIOS.items()}
 
 
-@pytest.mark.parametrize("bound", BOUNDS, ids=[f"{b.scenario}: {b.text}" for b in BOUNDS])
+@pytest.mark.parametrize("bound", CHECKED, ids=[f"{b.scenario}: {b.text}" for b in CHECKED])
 def test_bound(paper_runs, bound):
     (result,) = evaluate_bounds(paper_runs, bounds=(bound,))
     reason = KNOWN_UNMET.get((bound.scenario, bound.text))
