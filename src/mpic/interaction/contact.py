@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from mpic._checks import finite_array
+
 __all__ = [
     "Box",
     "ContactQuery",
@@ -46,14 +48,7 @@ __all__ = [
 
 
 def _finite(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
-    arr = np.asarray(value, dtype=np.float64)
-    if arr.shape != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected finite values, got {arr!r}")
-    arr = np.ascontiguousarray(arr).copy()
-    arr.setflags(write=False)
-    return arr
+    return finite_array(name, value, shape, frozen=True)
 
 
 def _stiffness_value(name: str, k) -> float:

@@ -48,6 +48,8 @@ import math
 import numpy as np
 from numba import njit
 
+from mpic._checks import finite_array as _finite
+
 __all__ = [
     "cartesian_stiffness",
     "cartesian_stiffness_kernel",
@@ -60,15 +62,6 @@ _NB = {"cache": True, "fastmath": False}
 
 #: Relative cut-off for small singular values in the pseudo-inverses.
 RCOND = 1e-10
-
-
-def _finite(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
-    arr = np.asarray(value, dtype=np.float64)
-    if arr.shape != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected finite values, got {arr!r}")
-    return np.ascontiguousarray(arr)
 
 
 def _check_sym_psd(name: str, K: np.ndarray, unit: str) -> None:

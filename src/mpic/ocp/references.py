@@ -17,14 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-
-def _finite(name: str, value, shape=None) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if shape is not None and arr.shape != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected finite values, got {arr!r}")
-    return arr
+from mpic._checks import finite_array as _finite
 
 
 class Reference:

@@ -14,16 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mpic._checks import finite_array as _as_array
 from mpic.robot import panda as _panda
-
-
-def _as_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected finite values, got {arr!r}")
-    return arr
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:

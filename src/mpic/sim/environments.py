@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mpic._checks import finite_array
+
 #: Stiff contact: time constant 4 ms, critically damped, impedance 0.9 -> 0.95 over 1 mm of
 #: penetration. A 2 ms time constant (MuJoCo's minimum at a 1 ms step) with impedance 0.99
 #: made a sliding frictional contact chatter (contact on/off, force std ~ 4 N at 7 N mean);
@@ -40,14 +42,7 @@ FRICTION_SOLREF = (0.1, 1.0)
 
 
 def _vec(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected finite values, got {arr!r}")
-    arr = arr.copy()
-    arr.setflags(write=False)
-    return arr
+    return finite_array(name, value, shape, frozen=True)
 
 
 def _positive(name: str, value: float, allow_zero: bool = False) -> float:
