@@ -17,6 +17,7 @@ a clamp is reported in :attr:`Command.clamped`, never silent.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -27,7 +28,7 @@ from mpic.interaction.stiffness import cartesian_stiffness, equivalent_stiffness
 from mpic.ocp.problem import Constraints, GeometricContact, InteractionOCP, Weights
 from mpic.ocp.references import References
 from mpic.robot.chain import SerialChain
-from mpic.robot.kinematics import KinematicsData
+from mpic.robot.kinematics import KinematicsData, fk_jacobian_kernel
 from mpic.solver.options import SolverOptions, Status
 from mpic.solver.solver import Solver
 
@@ -251,6 +252,12 @@ class InteractionMPC:
         self._rate = chain.dq_max * self.dt
         lay = self.ocp.layout
         self._sq_d = lay.q_d
+        # constants of the per-step path
+        self._R6 = np.zeros((6, 6))
+        self._R6[:3, :3] = self._R6[3:, 3:] = self.contact.R_world_obj
+        self._inv_kd = 1.0 / self.ocp.kd
+        self._dtau = self.ocp.horizon / (self.ocp.n_hor - 1)
+        self._bad_bits = int(Status.NONFINITE | Status.INFEASIBLE)
         self.q_d: np.ndarray | None = None
         self._prev_u: np.ndarray | None = None  # last good input trajectory (n_hor, nu)
         self._prev_t = 0.0
@@ -300,14 +307,12 @@ class InteractionMPC:
         if c.force_rate == "desired":
             K_cart = cartesian_stiffness(self._kin.J, self.ocp.kp)
             return equivalent_stiffness(np.diag(k), K_cart, c.R_world_obj)
-        R6 = np.zeros((6, 6))
-        R6[:3, :3] = R6[3:, 3:] = c.R_world_obj
+        R6 = self._R6
         Jt = R6.T @ self._kin.J  # task-frame Jacobian
-        mobility = np.einsum("ij,j,ij->i", Jt, 1.0 / self.ocp.kd, Jt)
-        dtau = self.ocp.horizon / (self.ocp.n_hor - 1)
-        cap = 1.0 / (dtau * np.maximum(mobility, 1e-12))
+        mobility = np.einsum("ij,j,ij->i", Jt, self._inv_kd, Jt)
+        cap = 1.0 / (self._dtau * np.maximum(mobility, 1e-12))
         k = np.minimum(k, cap)
-        return R6 @ np.diag(k) @ R6.T
+        return (R6 * k) @ R6.T  # R6 diag(k) R6^T
 
     def step(self, t: float, q, F_ext, dq=None) -> Command:
         """One MPC step.
@@ -352,31 +357,41 @@ class InteractionMPC:
         solve_time = 0.0
         kzz = float("nan")
         q_d_next = None
-        finite = np.all(np.isfinite(q)) and np.all(np.isfinite(F)) and np.isfinite(t)
-        if use_dq and not np.all(np.isfinite(dq)):
+        finite = np.isfinite(q).all() and np.isfinite(F).all() and math.isfinite(t)
+        if use_dq and not np.isfinite(dq).all():
             finite = False
         if not finite:
             fallback = "non-finite measurement"
         else:
-            self._kin.update(q)
+            # KinematicsData.update without re-validating q (shape and finiteness checked above)
+            kin = self._kin
+            kin.q[:] = q
+            fk_jacobian_kernel(kin.T, kin.J, kin.frames, kin.joint_T, kin.tool_T, kin.base_T,
+                               kin.q)
+            kin.tool_pos[:] = kin.T[:3, 3]
             K_bar = self._stiffness(q, F)
             kzz = float(K_bar[2, 2])
             anchor = self.ocp.anchor(t, self._kin.rotation)
             x_k = self.ocp.initial_state(q, self.q_d, F, anchor, self._kin.T,
                                          dq if use_dq else None)
             P = self.ocp.update(t, K_bar, anchor, q, F, x_k[self.ocp.layout.p])
-            res = self.solver.step(x_k, P, t)
-            solve_time, status, cost = res.solve_time_s, res.status, res.cost
-            q_d_sol = res.xnext[self._sq_d]
-            if not res.ok or not np.all(np.isfinite(q_d_sol)):
+            # the compiled step without the result object (x_k and P are the OCP's own
+            # contiguous float64 arrays); only the command and the warm-start input are copied
+            solver = self.solver
+            t_solve = time.perf_counter()
+            bits = solver.step_raw(x_k, P, float(t))
+            solve_time = time.perf_counter() - t_solve
+            status, cost = Status(bits), solver.last_cost
+            q_d_sol = solver.workspace.xnext[self._sq_d].copy()
+            if bits & self._bad_bits or not np.isfinite(q_d_sol).all():
                 fallback = f"solver failed (status {status!r})"
-                self.solver.reset()
+                solver.reset()
             elif solve_time > self.deadline_s:
                 fallback = f"deadline overrun ({solve_time * 1e3:.2f} ms > "
                 fallback += f"{self.deadline_s * 1e3:.2f} ms)"
             else:
                 q_d_next = q_d_sol
-                self._prev_u = res.u
+                self._prev_u = solver.workspace.u.copy()
                 self._prev_t = t
         if fallback is not None:
             q_d_next = self._fallback_command(t)
@@ -407,12 +422,12 @@ class InteractionMPC:
         reasons = []
         step = q_d_next - self.q_d
         over = np.abs(step) > self._rate
-        if np.any(over):
+        if over.any():
             step = np.clip(step, -self._rate, self._rate)
             reasons.append(f"rate limit on joints {np.flatnonzero(over).tolist()}")
         out = self.q_d + step
-        lo, hi = out < self._q_lo, out > self._q_hi
-        if np.any(lo | hi):
+        bad = (out < self._q_lo) | (out > self._q_hi)
+        if bad.any():
             out = np.clip(out, self._q_lo, self._q_hi)
-            reasons.append(f"joint limit on joints {np.flatnonzero(lo | hi).tolist()}")
+            reasons.append(f"joint limit on joints {np.flatnonzero(bad).tolist()}")
         return out, ("; ".join(reasons) or None)

@@ -62,9 +62,11 @@ N_FIELDS = 22
 
 N_CONTACT = 10
 
-# Scratch row (per grid point), filled by ``f`` at a grid state and read by the products.
+# Scratch row (per grid point), filled by ``f`` at a grid state and read by the products, all
+# row-major and read by index (no reshape in the compiled functions):
 W_T = 0  # (4, 4) tool pose
-W_J = 16  # (6, n) Jacobian, then frames (n, 4, 4), then qdot (n,), s, ds (3,), temporaries
+W_J = 16  # (6, n) Jacobian (rows 3-5: the joint axes); then, from W_J + 6n: qdot (n,),
+#           s, ds/dp (3,), the force-rate vector r (6,), and dfdx_vec's temporaries (5n + 12)
 
 
 def field_sizes(n: int, nh: int) -> list[int]:
@@ -153,9 +155,9 @@ class OcpLayout:
 
     @property
     def nw(self) -> int:
-        """Scratch row length: pose, Jacobian, joint frames, qdot, indicator and temporaries."""
+        """Scratch row length: pose, Jacobian, qdot, indicator, rate and temporaries."""
         n = self.n
-        return 16 + 6 * n + 16 * n + n + 4 + (3 * n + 18)
+        return 16 + 6 * n + n + 4 + 6 + (5 * n + 12)
 
     def header(self) -> np.ndarray:
         """The header every parameter row starts with."""

@@ -38,7 +38,8 @@ and ``c = b∘ṽ``
     (\partial f/\partial t)^T v = (v_F^T \bar K J u)\,∂s/∂t \\
     (\partial f/\partial u)^T v &= v_{qd} + s\,J^T \bar K^T v_F
 
-where ``∇_q(w^T J v)`` is :func:`mpic.robot.kinematics.grad_wjv_kernel` (frames cached by ``f``).
+where ``∇_q(w^T J v)`` is :func:`mpic.robot.kinematics.grad_wjv_kernel` (evaluated from the
+Jacobian ``f`` caches in the scratch row, two of them in one sweep).
 
 Cost (20) with diagonal weights and ``‖e‖²_A = ½ eᵀAe``:
 ``l = ½Σ W_q (q-q_ref)² + ½Σ (W_p + (1-s) W_p,free) (p-p_ref)² + ½Σ W_F (F-F_ref)² + ½Σ W_u u²``,
@@ -47,6 +48,19 @@ pose only out of contact, as the contact indicator ``s`` sees it: with it a task
 along a pose reference and hand the contact direction over to the force term on touching -- a
 hybrid force/motion selection switched by the environment model (17) instead of fixed.
 Box constraints: ``h_k = sign_k (x[idx_k] - bound_k) ≤ 0``.
+
+Implementation notes (speed; an MPC step calls f ~300 and dfdx_vec ~230 times): the functions
+read the parameter and scratch rows by index (numba's ``reshape`` of a slice costs a C call),
+call the flat kinematics kernels (:func:`~mpic.robot.kinematics.fk_jacobian_flat_kernel`, one
+``sincos`` per joint; :func:`~mpic.robot.kinematics.grad_wjv2_flat_kernel`, both gradients of
+the q block in one sweep), which are inlined, and are compiled without numba's reference
+counting (``_nrt=False``: they allocate nothing). The arithmetic is the straightforward
+formulas' in their order, so the results are bit-identical to a plain implementation: the
+closed loop is sensitive to last-bit changes (a 1-ulp sin/cos change alters the 2000-step chalk
+run's inputs by 20 %), so "faster" here never means "slightly different". Editing
+:mod:`mpic.robot.kinematics` alone does not invalidate numba's cache of this module (inlined
+code): clear the caches (``mpic.solver._build.clear_cache()`` and ``__pycache__``) after such
+an edit.
 """
 
 from __future__ import annotations
@@ -54,12 +68,16 @@ from __future__ import annotations
 from numba import njit
 
 from mpic.ocp import layout as L
-from mpic.robot.kinematics import fk_jacobian_kernel, grad_wjv_kernel
+from mpic.robot.kinematics import (
+    fk_jacobian_flat_kernel,
+    grad_wjv2_flat_kernel,
+    grad_wjv_flat_kernel,
+)
 
-_NB = {"cache": True, "fastmath": False, "error_model": "numpy"}
+_NB = {"cache": True, "fastmath": False, "error_model": "numpy", "_nrt": False}
 
 
-@njit(**_NB)
+@njit(inline="always", **_NB)
 def anticipation_indicator(depth, margin, band):
     """Contact indicator of the geometric model (17) along the prediction, and its derivative.
 
@@ -77,32 +95,31 @@ def anticipation_indicator(depth, margin, band):
     return r * r * (3.0 - 2.0 * r), 6.0 * r * (1.0 - r) / band
 
 
+# Scratch row (see :mod:`mpic.ocp.layout`): offsets for an n-joint chain.
+@njit(inline="always", **_NB)
+def _w_qdot(n):
+    return L.W_J + 6 * n
+
+
+@njit(inline="always", **_NB)
+def _w_s(n):
+    return L.W_J + 7 * n
+
+
 @njit(**_NB)
 def f(out, t, x, u, p, w):
     n = int(p[0])
-    oj = int(p[L.N_HEADER + L.F_JOINT_T])
-    ot = int(p[L.N_HEADER + L.F_TOOL_T])
-    ob = int(p[L.N_HEADER + L.F_BASE_T])
-    oa = int(p[L.N_HEADER + L.F_A])
-    obb = int(p[L.N_HEADER + L.F_B])
-    ok = int(p[L.N_HEADER + L.F_KBAR])
-    oc = int(p[L.N_HEADER + L.F_CONTACT])
-    wj = 16
-    wf = 16 + 6 * n
-    wq = 16 + 22 * n
-    ws = 16 + 23 * n
-    T = w[0:16].reshape(4, 4)
-    J = w[wj : wj + 6 * n].reshape(6, n)
-    frames = w[wf : wf + 16 * n].reshape(n, 4, 4)
-    fk_jacobian_kernel(
-        T,
-        J,
-        frames,
-        p[oj : oj + 16 * n].reshape(n, 4, 4),
-        p[ot : ot + 16].reshape(4, 4),
-        p[ob : ob + 16].reshape(4, 4),
-        x[0:n],
-    )
+    H = L.N_HEADER
+    oa = int(p[H + L.F_A])
+    obb = int(p[H + L.F_B])
+    ok = int(p[H + L.F_KBAR])
+    oc = int(p[H + L.F_CONTACT])
+    wj = L.W_J
+    wq = _w_qdot(n)
+    ws = _w_s(n)
+    wr = ws + 4
+    fk_jacobian_flat_kernel(w, L.W_T, wj, p, int(p[H + L.F_JOINT_T]), int(p[H + L.F_TOOL_T]),
+                            int(p[H + L.F_BASE_T]), x, n)
     iF = 2 * n
     ip = 2 * n + 6
     # contact indicator
@@ -128,12 +145,22 @@ def f(out, t, x, u, p, w):
     w[ws + 2] = dsy
     w[ws + 3] = dsz
     # q dynamics (7) and q_d; with the lag (tau > 0) (7) sets the velocity the state v follows
-    tau = p[int(p[L.N_HEADER + L.F_LAG])]
+    tau = p[int(p[H + L.F_LAG])]
     iv = 2 * n + 12
+    F0 = x[iF]
+    F1 = x[iF + 1]
+    F2 = x[iF + 2]
+    F3 = x[iF + 3]
+    F4 = x[iF + 4]
+    F5 = x[iF + 5]
     for i in range(n):
         jtf = 0.0
-        for k in range(6):
-            jtf += J[k, i] * x[iF + k]
+        jtf += w[wj + i] * F0
+        jtf += w[wj + n + i] * F1
+        jtf += w[wj + 2 * n + i] * F2
+        jtf += w[wj + 3 * n + i] * F3
+        jtf += w[wj + 4 * n + i] * F4
+        jtf += w[wj + 5 * n + i] * F5
         qd_i = p[oa + i] * (x[n + i] - x[i]) - p[obb + i] * jtf
         if tau > 0.0:
             out[iv + i] = (qd_i - x[iv + i]) / tau
@@ -142,98 +169,169 @@ def f(out, t, x, u, p, w):
         out[i] = qd_i
         out[n + i] = u[i]
     # force (14) and pose (15); the force rate follows J u (mode 0) or J q̇ (mode 1)
-    mode = p[oc + 9]
+    actual = p[oc + 9] > 0.5
+    # J q̇ (six independent sums in one pass, each in the order of i)
+    a0 = 0.0
+    a1 = 0.0
+    a2 = 0.0
+    a3 = 0.0
+    a4 = 0.0
+    a5 = 0.0
+    for i in range(n):
+        qi = w[wq + i]
+        a0 += w[wj + i] * qi
+        a1 += w[wj + n + i] * qi
+        a2 += w[wj + 2 * n + i] * qi
+        a3 += w[wj + 3 * n + i] * qi
+        a4 += w[wj + 4 * n + i] * qi
+        a5 += w[wj + 5 * n + i] * qi
+    out[ip] = a0
+    out[ip + 1] = a1
+    out[ip + 2] = a2
+    out[ip + 3] = a3
+    out[ip + 4] = a4
+    out[ip + 5] = a5
     for k in range(6):
-        ju = 0.0
-        jq = 0.0
-        for i in range(n):
-            ju += J[k, i] * u[i]
-            jq += J[k, i] * w[wq + i]
-        out[ip + k] = jq
-        w[ws + 4 + k] = jq if mode > 0.5 else ju  # the rate vector r, read by dfdx_vec
+        if actual:
+            w[wr + k] = out[ip + k]  # the rate vector r, read by dfdx_vec
+        else:
+            row = wj + k * n
+            ju = 0.0
+            for i in range(n):
+                ju += w[row + i] * u[i]
+            w[wr + k] = ju
+    r0 = w[wr]
+    r1 = w[wr + 1]
+    r2 = w[wr + 2]
+    r3 = w[wr + 3]
+    r4 = w[wr + 4]
+    r5 = w[wr + 5]
     for r in range(6):
+        o = ok + 6 * r
         acc = 0.0
-        for k in range(6):
-            acc += p[ok + 6 * r + k] * w[ws + 4 + k]
+        acc += p[o] * r0
+        acc += p[o + 1] * r1
+        acc += p[o + 2] * r2
+        acc += p[o + 3] * r3
+        acc += p[o + 4] * r4
+        acc += p[o + 5] * r5
         out[iF + r] = s * acc
 
 
 @njit(**_NB)
 def dfdx_vec(out, t, x, u, p, w, vec):
     n = int(p[0])
-    oa = int(p[L.N_HEADER + L.F_A])
-    obb = int(p[L.N_HEADER + L.F_B])
-    ok = int(p[L.N_HEADER + L.F_KBAR])
-    oc = int(p[L.N_HEADER + L.F_CONTACT])
-    mode = p[oc + 9]
-    wj = 16
-    wf = 16 + 6 * n
-    wq = 16 + 22 * n
-    ws = 16 + 23 * n
-    tmp = ws + 4
-    J = w[wj : wj + 6 * n].reshape(6, n)
-    frames = w[wf : wf + 16 * n].reshape(n, 4, 4)
-    tool_pos = w[0:16].reshape(4, 4)[0:3, 3]
+    H = L.N_HEADER
+    oa = int(p[H + L.F_A])
+    obb = int(p[H + L.F_B])
+    ok = int(p[H + L.F_KBAR])
+    oc = int(p[H + L.F_CONTACT])
+    actual = p[oc + 9] > 0.5
+    wj = L.W_J
+    wq = _w_qdot(n)
+    ws = _w_s(n)
+    wr = ws + 4
     s = w[ws]
     iF = 2 * n
     ip = 2 * n + 6
-    # temporaries in the scratch row after the rate vector r (6): vt, c, g (n each), kv, vpe (6)
-    vt = w[tmp + 6 : tmp + 6 + n]
-    c = w[tmp + 6 + n : tmp + 6 + 2 * n]
-    g = w[tmp + 6 + 2 * n : tmp + 6 + 3 * n]
-    kv = w[tmp + 6 + 3 * n : tmp + 12 + 3 * n]
-    vpe = w[tmp + 12 + 3 * n : tmp + 18 + 3 * n]
+    # temporaries in the scratch row after the rate vector r (6): vt, c, g_a, g_b, g_c (n each),
+    # kv, vpe (6 each)
+    tmp = wr + 6
+    vt = w[tmp : tmp + n]
+    c = w[tmp + n : tmp + 2 * n]
+    ga = w[tmp + 2 * n : tmp + 3 * n]
+    gb = w[tmp + 3 * n : tmp + 4 * n]
+    gc = w[tmp + 4 * n : tmp + 5 * n]
+    kv = w[tmp + 5 * n : tmp + 5 * n + 6]
+    vpe = w[tmp + 5 * n + 6 : tmp + 5 * n + 12]
     qdot = w[wq : wq + n]
-    vF = vec[iF : iF + 6]
     # kv = K̄^T v_F and ktv = v_F^T K̄ r
+    v0 = vec[iF]
+    v1 = vec[iF + 1]
+    v2 = vec[iF + 2]
+    v3 = vec[iF + 3]
+    v4 = vec[iF + 4]
+    v5 = vec[iF + 5]
     ktv = 0.0
     for r in range(6):
         acc = 0.0
-        for k in range(6):
-            acc += p[ok + 6 * k + r] * vF[k]
+        acc += p[ok + r] * v0
+        acc += p[ok + 6 + r] * v1
+        acc += p[ok + 12 + r] * v2
+        acc += p[ok + 18 + r] * v3
+        acc += p[ok + 24 + r] * v4
+        acc += p[ok + 30 + r] * v5
         kv[r] = acc
-        ktv += acc * w[tmp + r]
+        ktv += acc * w[wr + r]
     # mode 1: f_F = s K̄ f_p, so v_F enters like an extra v_p = s kv
     for k in range(6):
-        vpe[k] = vec[ip + k] + (s * kv[k] if mode > 0.5 else 0.0)
-    tau = p[int(p[L.N_HEADER + L.F_LAG])]
+        vpe[k] = vec[ip + k] + (s * kv[k] if actual else 0.0)
+    tau = p[int(p[H + L.F_LAG])]
     iv = 2 * n + 12
+    e0 = vpe[0]
+    e1 = vpe[1]
+    e2 = vpe[2]
+    e3 = vpe[3]
+    e4 = vpe[4]
+    e5 = vpe[5]
     for i in range(n):
         if tau > 0.0:
             acc = vec[iv + i] / tau
         else:
             acc = vec[i]
-            for k in range(6):
-                acc += J[k, i] * vpe[k]
+            acc += w[wj + i] * e0
+            acc += w[wj + n + i] * e1
+            acc += w[wj + 2 * n + i] * e2
+            acc += w[wj + 3 * n + i] * e3
+            acc += w[wj + 4 * n + i] * e4
+            acc += w[wj + 5 * n + i] * e5
         vt[i] = acc
         c[i] = p[obb + i] * acc
     # v block (lagged model): v enters q' = v, v' = -v / tau and the rates J v
     if tau > 0.0:
         for i in range(n):
             acc = vec[i] - vt[i]
-            for k in range(6):
-                acc += J[k, i] * vpe[k]
+            acc += w[wj + i] * e0
+            acc += w[wj + n + i] * e1
+            acc += w[wj + 2 * n + i] * e2
+            acc += w[wj + 3 * n + i] * e3
+            acc += w[wj + 4 * n + i] * e4
+            acc += w[wj + 5 * n + i] * e5
             out[iv + i] = acc
-    # q block
-    grad_wjv_kernel(g, J, frames, tool_pos, c, x[iF : iF + 6])
+    # q block: -a∘ṽ - ∇(F^T J c) + ∇(v_pe^T J q̇) [+ s ∇((K̄^T v_F)^T J u)], one sweep over J
+    grad_wjv2_flat_kernel(ga, gb, w, wj, n, c, x[iF : iF + 6], qdot, vpe)
     for i in range(n):
-        out[i] = -p[oa + i] * vt[i] - g[i]
-    grad_wjv_kernel(g, J, frames, tool_pos, qdot, vpe)
+        out[i] = -p[oa + i] * vt[i] - ga[i]
     for i in range(n):
-        out[i] += g[i]
-    if mode <= 0.5 and s != 0.0:
-        grad_wjv_kernel(g, J, frames, tool_pos, u, kv)
+        out[i] += gb[i]
+    if not actual and s != 0.0:
+        grad_wjv_flat_kernel(gc, w, wj, n, u, kv)
         for i in range(n):
-            out[i] += s * g[i]
+            out[i] += s * gc[i]
     # q_d block
     for i in range(n):
         out[n + i] = p[oa + i] * vt[i]
-    # F block: -J c
-    for k in range(6):
-        acc = 0.0
-        for i in range(n):
-            acc += J[k, i] * c[i]
-        out[iF + k] = -acc
+    # F block: -J c (six independent sums in one pass, each in the order of i)
+    a0 = 0.0
+    a1 = 0.0
+    a2 = 0.0
+    a3 = 0.0
+    a4 = 0.0
+    a5 = 0.0
+    for i in range(n):
+        ci = c[i]
+        a0 += w[wj + i] * ci
+        a1 += w[wj + n + i] * ci
+        a2 += w[wj + 2 * n + i] * ci
+        a3 += w[wj + 3 * n + i] * ci
+        a4 += w[wj + 4 * n + i] * ci
+        a5 += w[wj + 5 * n + i] * ci
+    out[iF] = -a0
+    out[iF + 1] = -a1
+    out[iF + 2] = -a2
+    out[iF + 3] = -a3
+    out[iF + 4] = -a4
+    out[iF + 5] = -a5
     # p block: only the position, through the indicator
     out[ip] = w[ws + 1] * ktv
     out[ip + 1] = w[ws + 2] * ktv
@@ -247,12 +345,9 @@ def dfdx_vec(out, t, x, u, p, w, vec):
 def dfdu_vec(out, t, x, u, p, w, vec):
     n = int(p[0])
     ok = int(p[L.N_HEADER + L.F_KBAR])
-    wj = 16
-    ws = 16 + 23 * n
-    J = w[wj : wj + 6 * n].reshape(6, n)
-    s = w[ws]
+    wj = L.W_J
+    s = w[_w_s(n)]
     iF = 2 * n
-    kv0 = 0.0
     for i in range(n):
         out[i] = vec[n + i]
     if s != 0.0 and p[int(p[L.N_HEADER + L.F_CONTACT]) + 9] <= 0.5:
@@ -261,8 +356,9 @@ def dfdu_vec(out, t, x, u, p, w, vec):
             for k in range(6):
                 kv0 += p[ok + 6 * k + r] * vec[iF + k]
             kv0 *= s
+            row = wj + r * n
             for i in range(n):
-                out[i] += J[r, i] * kv0
+                out[i] += w[row + i] * kv0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -279,7 +375,7 @@ def l(t, x, u, p, w):
     wF = int(p[L.N_HEADER + L.F_W_F])
     wu = int(p[L.N_HEADER + L.F_W_U])
     wpf = int(p[L.N_HEADER + L.F_W_PFREE])
-    free = 1.0 - w[16 + 23 * n]
+    free = 1.0 - w[_w_s(n)]
     acc = 0.0
     for i in range(n):
         e = x[i] - p[oq + i]
@@ -302,7 +398,7 @@ def dldx(out, t, x, u, p, w):
     wp = int(p[L.N_HEADER + L.F_W_P])
     wF = int(p[L.N_HEADER + L.F_W_F])
     wpf = int(p[L.N_HEADER + L.F_W_PFREE])
-    ws = 16 + 23 * n
+    ws = _w_s(n)
     free = 1.0 - w[ws]
     half = 0.0
     for i in range(n):

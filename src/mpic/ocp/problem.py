@@ -353,6 +353,8 @@ class InteractionOCP:
         """The orientation anchor at ``t_k``: the reference's rotation (or the current one)."""
         if self.references.pose is None:
             return R_now
+        if self._R_const is not None:
+            return self._R_const
         return self.references.pose.rotations(np.array([t_k]))[0]
 
     def initial_state(self, q, q_d, F_ext, R_anchor, T_tool=None, dq=None) -> np.ndarray:

@@ -51,18 +51,25 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import llvmlite.binding as llvm_binding
 import numpy as np
-from numba import njit
+from llvmlite import ir as llvm_ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic, overload
 
 from mpic.robot.chain import SerialChain
 
 __all__ = [
     "KinematicsData",
     "Pose",
+    "fk_jacobian_flat_kernel",
     "fk_jacobian_kernel",
     "fk_kernel",
     "forward_kinematics",
     "grad_wjv",
+    "grad_wjv2_flat_kernel",
+    "grad_wjv_flat_kernel",
     "grad_wjv_kernel",
     "jacobian",
     "jacobian_transpose_derivative",
@@ -77,9 +84,59 @@ __all__ = [
     "so3_left_jacobian_inverse_kernel",
     "so3_log",
     "so3_log_kernel",
+    "sincos",
 ]
 
 _NB = {"cache": True, "fastmath": False, "nogil": True}
+
+
+# --------------------------------------------------------------------------------------------
+# sin and cos of one angle in one library call
+# --------------------------------------------------------------------------------------------
+def sincos(x: float) -> tuple[float, float]:
+    """``(sin x, cos x)``; in compiled code one call of the C library's ``sincos``.
+
+    glibc's ``sincos`` shares its argument reduction and polynomial kernels with ``sin`` and
+    ``cos`` and returns bit-identical values (checked on millions of arguments, incl. ±0, huge
+    values, inf and NaN) at ~60 % of the two calls' cost. Where the C library has no ``sincos``
+    symbol the compiled version falls back to ``sin`` and ``cos``.
+    """
+    return math.sin(x), math.cos(x)
+
+
+def _have_sincos() -> bool:
+    """Whether the JIT can link the C library's ``sincos`` (asked once numba's JIT is up)."""
+    from numba.core.registry import cpu_target
+
+    cpu_target.target_context  # noqa: B018  (initialises numba's JIT and its symbol lookup)
+    return llvm_binding.address_of_symbol("sincos") is not None
+
+
+@intrinsic
+def _libm_sincos(typingctx, x):
+    sig = types.UniTuple(types.float64, 2)(types.float64)
+
+    def codegen(context, builder, signature, args):
+        dbl = llvm_ir.DoubleType()
+        fnty = llvm_ir.FunctionType(llvm_ir.VoidType(), [dbl, dbl.as_pointer(), dbl.as_pointer()])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "sincos")
+        p_sin = cgutils.alloca_once(builder, dbl)
+        p_cos = cgutils.alloca_once(builder, dbl)
+        builder.call(fn, [args[0], p_sin, p_cos])
+        return context.make_tuple(builder, signature.return_type,
+                                  [builder.load(p_sin), builder.load(p_cos)])
+
+    return sig, codegen
+
+
+@overload(sincos, inline="always")
+def _sincos_overload(x):
+    if not isinstance(x, types.Float):
+        return None
+    if _have_sincos():
+        return lambda x: _libm_sincos(float(x))
+    return lambda x: (math.sin(x), math.cos(x))
+_NB_FLAT = {"cache": True, "fastmath": False, "nogil": True, "_nrt": False}
 
 
 # --------------------------------------------------------------------------------------------
@@ -111,8 +168,7 @@ def _rmul44_inplace(A, B):
 @njit(**_NB)
 def _rot_z_inplace(A, angle):
     """A <- A @ RotZ(angle): only the first two columns change."""
-    c = math.cos(angle)
-    s = math.sin(angle)
+    s, c = sincos(angle)
     for r in range(3):
         x = A[r, 0]
         y = A[r, 1]
@@ -354,6 +410,262 @@ def grad_wjv_kernel(out, J, work_frames, tool_pos, v, w):
         Ay += v[j] * zy
         Az += v[j] * zz
 
+
+# --------------------------------------------------------------------------------------------
+# numba kernels: flat-buffer variants (for callers that keep everything in 1-D rows)
+# --------------------------------------------------------------------------------------------
+# numba's ``reshape`` of a slice calls a C helper (~15 ns); an MPC step evaluates FK ~300 times,
+# so the OCP's rows are read and written by index instead. Same arithmetic, in the same order,
+# as the array kernels above: the results are bit-identical (tests pin that). They only read
+# and write their arguments, so they are compiled without numba's reference counting (an atomic
+# increment/decrement per array argument and call otherwise) and inlined into their callers.
+# (numba's disk cache does not see a change here in a cached caller: clear the caches.)
+@njit(inline="always", **_NB_FLAT)
+def fk_jacobian_flat_kernel(out, o_T, o_J, chain, o_joint, o_tool, o_base, q, n):
+    """:func:`fk_jacobian_kernel` on flat row-major buffers, without the joint frames.
+
+    Parameters
+    ----------
+    out : (>= o_T + 16, >= o_J + 6n) 1-D float64 array, written
+        ``out[o_T : o_T + 16]`` the world -> tool transform (4, 4) [m], row-major;
+        ``out[o_J : o_J + 6n]`` the geometric Jacobian (6, n), row-major: ``J[k, i]`` at
+        ``o_J + k n + i`` (rows 3-5 are the joint axes ``z_i``, which is all the derivative
+        products need of the frames).
+    o_T, o_J : int
+        Offsets of the two outputs in ``out`` (non-overlapping).
+    chain : 1-D float64 array
+        ``chain[o_joint : o_joint + 16n]`` the constant joint transforms (n, 4, 4),
+        ``chain[o_tool : o_tool + 16]`` last joint -> tool, ``chain[o_base : o_base + 16]``
+        world -> base, all row-major.
+    o_joint, o_tool, o_base : int
+    q : (>= n,) float64 array
+        Joint positions [rad] in ``q[0:n]``.
+    n : int
+        Number of joints.
+    """
+    # cos, sin of every joint first (one sincos each), parked in the Jacobian's first two rows
+    # (each slot is read before the sweep overwrites it)
+    for i in range(n):
+        sn, cs = sincos(q[i])
+        out[o_J + i] = cs
+        out[o_J + n + i] = sn
+    # running frame wT_i (3 x 4 part) in registers
+    a00 = chain[o_base]
+    a01 = chain[o_base + 1]
+    a02 = chain[o_base + 2]
+    a03 = chain[o_base + 3]
+    a10 = chain[o_base + 4]
+    a11 = chain[o_base + 5]
+    a12 = chain[o_base + 6]
+    a13 = chain[o_base + 7]
+    a20 = chain[o_base + 8]
+    a21 = chain[o_base + 9]
+    a22 = chain[o_base + 10]
+    a23 = chain[o_base + 11]
+    for i in range(n):
+        b = o_joint + 16 * i
+        b00 = chain[b]
+        b01 = chain[b + 1]
+        b02 = chain[b + 2]
+        b03 = chain[b + 3]
+        b10 = chain[b + 4]
+        b11 = chain[b + 5]
+        b12 = chain[b + 6]
+        b13 = chain[b + 7]
+        b20 = chain[b + 8]
+        b21 = chain[b + 9]
+        b22 = chain[b + 10]
+        b23 = chain[b + 11]
+        # (wT_{i-1} C_i), as _matmul44
+        m00 = a00 * b00 + a01 * b10 + a02 * b20
+        m01 = a00 * b01 + a01 * b11 + a02 * b21
+        m02 = a00 * b02 + a01 * b12 + a02 * b22
+        m03 = a00 * b03 + a01 * b13 + a02 * b23 + a03
+        m10 = a10 * b00 + a11 * b10 + a12 * b20
+        m11 = a10 * b01 + a11 * b11 + a12 * b21
+        m12 = a10 * b02 + a11 * b12 + a12 * b22
+        m13 = a10 * b03 + a11 * b13 + a12 * b23 + a13
+        m20 = a20 * b00 + a21 * b10 + a22 * b20
+        m21 = a20 * b01 + a21 * b11 + a22 * b21
+        m22 = a20 * b02 + a21 * b12 + a22 * b22
+        m23 = a20 * b03 + a21 * b13 + a22 * b23 + a23
+        # ... Rz(q_i), as _rot_z_inplace
+        c = out[o_J + i]
+        s = out[o_J + n + i]
+        a00 = c * m00 + s * m01
+        a01 = -s * m00 + c * m01
+        a10 = c * m10 + s * m11
+        a11 = -s * m10 + c * m11
+        a20 = c * m20 + s * m21
+        a21 = -s * m20 + c * m21
+        a02 = m02
+        a12 = m12
+        a22 = m22
+        a03 = m03
+        a13 = m13
+        a23 = m23
+        # axis z_i into the Jacobian's angular rows, origin o_i parked in its linear rows
+        out[o_J + i] = a03
+        out[o_J + n + i] = a13
+        out[o_J + 2 * n + i] = a23
+        out[o_J + 3 * n + i] = a02
+        out[o_J + 4 * n + i] = a12
+        out[o_J + 5 * n + i] = a22
+    # tool = wT_{n-1} T_tool, as _matmul44
+    t = o_tool
+    for r in range(3):
+        if r == 0:
+            x0, x1, x2, x3 = a00, a01, a02, a03
+        elif r == 1:
+            x0, x1, x2, x3 = a10, a11, a12, a13
+        else:
+            x0, x1, x2, x3 = a20, a21, a22, a23
+        for col in range(4):
+            out[o_T + 4 * r + col] = (x0 * chain[t + col] + x1 * chain[t + 4 + col]
+                                      + x2 * chain[t + 8 + col])
+        out[o_T + 4 * r + 3] += x3
+    out[o_T + 12] = 0.0
+    out[o_T + 13] = 0.0
+    out[o_T + 14] = 0.0
+    out[o_T + 15] = 1.0
+    px = out[o_T + 3]
+    py = out[o_T + 7]
+    pz = out[o_T + 11]
+    for i in range(n):
+        zx = out[o_J + 3 * n + i]
+        zy = out[o_J + 4 * n + i]
+        zz = out[o_J + 5 * n + i]
+        rx = px - out[o_J + i]
+        ry = py - out[o_J + n + i]
+        rz = pz - out[o_J + 2 * n + i]
+        out[o_J + i] = zy * rz - zz * ry
+        out[o_J + n + i] = zz * rx - zx * rz
+        out[o_J + 2 * n + i] = zx * ry - zy * rx
+
+
+@njit(inline="always", **_NB_FLAT)
+def grad_wjv_flat_kernel(out, buf, o_J, n, v, w):
+    """:func:`grad_wjv_kernel` with the Jacobian read from a flat row-major buffer.
+
+    ``out`` (n,) = ``grad_q (w^T J(q) v)``; ``buf[o_J : o_J + 6n]`` the Jacobian as written by
+    :func:`fk_jacobian_flat_kernel` (its rows 3-5 are the joint axes); ``v`` (n,), ``w`` (6,).
+    """
+    fx, fy, fz = w[0], w[1], w[2]
+    mx, my, mz = w[3], w[4], w[5]
+    Px = 0.0
+    Py = 0.0
+    Pz = 0.0
+    for j in range(n):
+        J0 = buf[o_J + j]
+        J1 = buf[o_J + n + j]
+        J2 = buf[o_J + 2 * n + j]
+        Px += v[j] * buf[o_J + 3 * n + j]
+        Py += v[j] * buf[o_J + 4 * n + j]
+        Pz += v[j] * buf[o_J + 5 * n + j]
+        out[j] = fx * (Py * J2 - Pz * J1) + fy * (Pz * J0 - Px * J2) + fz * (Px * J1 - Py * J0)
+    Sx = 0.0
+    Sy = 0.0
+    Sz = 0.0
+    Ax = 0.0
+    Ay = 0.0
+    Az = 0.0
+    for j in range(n - 1, -1, -1):
+        zx = buf[o_J + 3 * n + j]
+        zy = buf[o_J + 4 * n + j]
+        zz = buf[o_J + 5 * n + j]
+        out[j] += (
+            fx * (zy * Sz - zz * Sy)
+            + fy * (zz * Sx - zx * Sz)
+            + fz * (zx * Sy - zy * Sx)
+            + mx * (zy * Az - zz * Ay)
+            + my * (zz * Ax - zx * Az)
+            + mz * (zx * Ay - zy * Ax)
+        )
+        Sx += v[j] * buf[o_J + j]
+        Sy += v[j] * buf[o_J + n + j]
+        Sz += v[j] * buf[o_J + 2 * n + j]
+        Ax += v[j] * zx
+        Ay += v[j] * zy
+        Az += v[j] * zz
+
+
+@njit(inline="always", **_NB_FLAT)
+def grad_wjv2_flat_kernel(out_a, out_b, buf, o_J, n, va, wa, vb, wb):
+    """Two gradients in one sweep over the Jacobian: ``out_a = grad_q(wa^T J va)``,
+    ``out_b = grad_q(wb^T J vb)`` (each (n,), bit-identical to two
+    :func:`grad_wjv_flat_kernel` calls; J read once)."""
+    fx, fy, fz = wa[0], wa[1], wa[2]
+    mx, my, mz = wa[3], wa[4], wa[5]
+    gx, gy, gz = wb[0], wb[1], wb[2]
+    nx_, ny_, nz_ = wb[3], wb[4], wb[5]
+    Px = 0.0
+    Py = 0.0
+    Pz = 0.0
+    Qx = 0.0
+    Qy = 0.0
+    Qz = 0.0
+    for j in range(n):
+        J0 = buf[o_J + j]
+        J1 = buf[o_J + n + j]
+        J2 = buf[o_J + 2 * n + j]
+        zx = buf[o_J + 3 * n + j]
+        zy = buf[o_J + 4 * n + j]
+        zz = buf[o_J + 5 * n + j]
+        Px += va[j] * zx
+        Py += va[j] * zy
+        Pz += va[j] * zz
+        Qx += vb[j] * zx
+        Qy += vb[j] * zy
+        Qz += vb[j] * zz
+        out_a[j] = fx * (Py * J2 - Pz * J1) + fy * (Pz * J0 - Px * J2) + fz * (Px * J1 - Py * J0)
+        out_b[j] = gx * (Qy * J2 - Qz * J1) + gy * (Qz * J0 - Qx * J2) + gz * (Qx * J1 - Qy * J0)
+    Sx = 0.0
+    Sy = 0.0
+    Sz = 0.0
+    Ax = 0.0
+    Ay = 0.0
+    Az = 0.0
+    Tx = 0.0
+    Ty = 0.0
+    Tz = 0.0
+    Bx = 0.0
+    By = 0.0
+    Bz = 0.0
+    for j in range(n - 1, -1, -1):
+        J0 = buf[o_J + j]
+        J1 = buf[o_J + n + j]
+        J2 = buf[o_J + 2 * n + j]
+        zx = buf[o_J + 3 * n + j]
+        zy = buf[o_J + 4 * n + j]
+        zz = buf[o_J + 5 * n + j]
+        out_a[j] += (
+            fx * (zy * Sz - zz * Sy)
+            + fy * (zz * Sx - zx * Sz)
+            + fz * (zx * Sy - zy * Sx)
+            + mx * (zy * Az - zz * Ay)
+            + my * (zz * Ax - zx * Az)
+            + mz * (zx * Ay - zy * Ax)
+        )
+        out_b[j] += (
+            gx * (zy * Tz - zz * Ty)
+            + gy * (zz * Tx - zx * Tz)
+            + gz * (zx * Ty - zy * Tx)
+            + nx_ * (zy * Bz - zz * By)
+            + ny_ * (zz * Bx - zx * Bz)
+            + nz_ * (zx * By - zy * Bx)
+        )
+        Sx += va[j] * J0
+        Sy += va[j] * J1
+        Sz += va[j] * J2
+        Ax += va[j] * zx
+        Ay += va[j] * zy
+        Az += va[j] * zz
+        Tx += vb[j] * J0
+        Ty += vb[j] * J1
+        Tz += vb[j] * J2
+        Bx += vb[j] * zx
+        By += vb[j] * zy
+        Bz += vb[j] * zz
 
 # --------------------------------------------------------------------------------------------
 # numba kernels: SO(3)

@@ -91,6 +91,8 @@ def _hash_function(h, disp, seen: set) -> None:
         return
     seen.add(id(py))
     h.update(f"{py.__module__}.{py.__qualname__}".encode())
+    # decorator options (fastmath, inline, _nrt, ...) change the compiled code too
+    h.update(repr(sorted(getattr(disp, "targetoptions", {}).items())).encode())
     _hash_code(h, py.__code__, seen)
     names = py.__code__.co_names
     modules = [py.__globals__[n] for n in names if isinstance(py.__globals__.get(n), ModuleType)]

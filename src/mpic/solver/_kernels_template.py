@@ -151,6 +151,10 @@ LS_ADAPTIVE = 2
 
 _JIT = {"cache": True, "error_model": "numpy",
         "fastmath": {"reassoc", "contract", "arcp", "nsz"}}  # never nnan/ninf
+# The passes over the grid allocate nothing and create views only of their arguments: compiled
+# without numba's reference counting (each array argument or view otherwise costs an atomic
+# increment and decrement per call, ~1000 per pass).
+_HOT = dict(_JIT, _nrt=False)
 
 
 @nb.njit(**_JIT)
@@ -168,13 +172,15 @@ def _v3(ws, offs, k, a, b, c):
     return ws[offs[k]:offs[k + 1]].reshape((a, b, c))
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_HOT)
 def _ineq_bar(hv, mu, c):
-    """h̄ = max(h, -μ/c)."""
+    """h̄ = max(h, -μ/c); no division for μ = 0 (c > 0: -0/c is -0), the usual case."""
+    if mu == 0.0:
+        return max(hv, -mu)
     return max(hv, -mu / c)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_HOT)
 def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
              mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, trial):
     """Integrate x over the grid with input u; return (cost, augmented cost).
@@ -235,7 +241,7 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
     return J, J + Ja
 
 
-@nb.njit(inline="always", **_JIT)
+@nb.njit(inline="always", **_HOT)
 def _local(i, t, xi, ui, p, wi, wt, lam_i, d_i, do_x, v_nx, v_nu, c_vec,
            gv, hv, mu_g, c_g, mu_h, c_h):
     """Add the running-cost and path-constraint terms of grid point i (weight wt)."""
@@ -274,7 +280,7 @@ def _local(i, t, xi, ui, p, wi, wt, lam_i, d_i, do_x, v_nx, v_nu, c_vec,
                 lam_i[j] += wt * v_nx[j]
 
 
-@nb.njit(inline="always", **_JIT)
+@nb.njit(inline="always", **_HOT)
 def _stage_adjoint(i, s, h, t, xs, us, p, ws, lam, d, kap, nu_st, v_nu):
     """Adjoint of stage s of interval i: κ_s, ν_s = (∂f/∂y)ᵀκ_s, and the input terms."""
     for j in range(NX):
@@ -292,7 +298,7 @@ def _stage_adjoint(i, s, h, t, xs, us, p, ws, lam, d, kap, nu_st, v_nu):
         d[i + 1, j] += cs * v_nu[j]
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_HOT)
 def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
               gv, hv, gTv, hTv, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT):
     """Exact discrete adjoint of the forward pass; d becomes ∂J_aug/∂u_i / (w_i Δτ)."""
@@ -338,7 +344,7 @@ def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec
             d[i, j] *= inv
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_HOT)
 def _project(out, u, alpha, d, umin, umax):
     N = u.shape[0]
     for i in range(N):
@@ -351,7 +357,7 @@ def _project(out, u, alpha, d, umin, umax):
             out[i, j] = v
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_HOT)
 def _alpha_fallback(d, umin, umax, opt):
     bounded = True
     for j in range(NU):
@@ -370,7 +376,7 @@ def _alpha_fallback(d, umin, umax, opt):
     return a
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_HOT)
 def _alpha_explicit(u, u_prev, d, d_prev, umin, umax, has_prev, ls_type, opt):
     ok = False
     a = 0.0
@@ -398,7 +404,7 @@ def _alpha_explicit(u, u_prev, d, d_prev, umin, umax, has_prev, ls_type, opt):
     return a
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_HOT)
 def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0, h,
                     g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT,
                     mu_hT, c_hT, umin, umax, ls, ls_J, opt):
@@ -438,7 +444,7 @@ def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0
     return alpha
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_HOT)
 def _shift_rows(A, sh):
     """A[i] <- A(t_i + sh·Δτ) by linear interpolation on the grid; the tail repeats A[N-1]."""
     N = A.shape[0]
@@ -457,7 +463,7 @@ def _shift_rows(A, sh):
                 A[i, j] = (1.0 - fr) * A[k, j] + fr * A[k + 1, j]
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_HOT)
 def _update_eq(gv, mu, c, gprev, eta, opt):
     """Multiplier/penalty update of equality constraints (flat arrays); returns flags."""
     eps = opt[O_EPS]
@@ -480,7 +486,7 @@ def _update_eq(gv, mu, c, gprev, eta, opt):
     return flags
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_HOT)
 def _update_ineq(hv, mu, c, hprev, eta, opt):
     """Multiplier/penalty update of inequality constraints with h̄ = max(h, -μ/c)."""
     eps = opt[O_EPS]
@@ -505,7 +511,7 @@ def _update_ineq(hv, mu, c, hprev, eta, opt):
     return flags
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_HOT)
 def _violation(gv, hv, gTv, hTv):
     v = 0.0
     for k in range(gv.size):

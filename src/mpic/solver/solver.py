@@ -124,6 +124,7 @@ class Solver:
         self._opt = np.array([float(getattr(options, n)) for n in L.OPT_FLOATS])
         self._iopt = np.array([int(getattr(options, n)) for n in L.OPT_INTS], dtype=np.int64)
         self.workspace = Workspace(self._ws, offs, shapes)
+        self._ws_out = self.workspace.out
         self.workspace.u_min[:] = umin
         self.workspace.u_max[:] = umax
         self._zero_params = np.zeros((N, problem.np))
@@ -208,6 +209,11 @@ class Solver:
         """
         self._kern.step(self._ws, self._offs, self._ist, self._opt, self._iopt, x_k, params, t0)
         return int(self._ist[L.I_STATUS])
+
+    @property
+    def last_cost(self) -> float:
+        """J of the last step (as ``SolverResult.cost``), read from the workspace."""
+        return float(self._ws_out[L.OUT_COST])
 
     def _result(self, solve_time: float) -> SolverResult:
         ws = self.workspace

@@ -1,0 +1,389 @@
+"""Time the MPC step on the paper's chalk problem: the compiled solve, the controller step, and
+where the time goes.
+
+The problem is ``mpic bench``'s (:func:`mpic.scenarios.bench.run_bench`): the chalk scenario
+(Table I weights, N_hor = 30, T = 0.3 s, Heun, 4 gradient + 1 multiplier iterations, 26 states,
+7 inputs, 16 box constraints: the joint limits and 0 <= F_x <= 20 N).
+
+1. **closed loop**: the scenario runs on the MuJoCo plant for ``--steps`` MPC periods, exactly as
+   ``mpic bench`` does; the controller's own timings (``Command.solve_time_s``,
+   ``Command.step_time_s``) are reported, and the measurements are recorded.
+2. **controller replay**: a fresh controller steps through the recorded measurements
+   (deterministic, so it reproduces the closed loop's commands bit for bit; no simulator
+   between the steps); the whole ``InteractionMPC.step`` is timed, and the solver's inputs
+   (x_k, the per-step parameter fields, t) are captured.
+3. **solver replay**: the cold-started solver steps through the captured inputs with
+   ``Solver.step_raw`` (the compiled call alone, no wrapper).
+4. **breakdown**: each OCP kernel timed inside one compiled loop over a solved step's grid
+   (per-call ns, dispatch overhead subtracted), multiplied by the calls per step (Heun, N = 30,
+   4 gradient + 1 multiplier iterations: 5 forward passes of 30 + 29 f, 4 adjoints of 2 x 29
+   dfdx_vec/dfdu_vec, ...). The kernels are passed to the loop as first-class functions, i.e.
+   called, not inlined as in the solver: an upper bound. Then the solver's two phases in situ
+   (``evaluate`` without / with the adjoint), whose sum is close to the whole step.
+
+Results of steps 2 and 3 can be saved (``--save PATH.npz``) and compared with a saved run
+(``--compare PATH.npz``): the largest relative difference of the commands, the input
+trajectories and the costs is printed (0 for a bit-identical optimisation).
+
+    /tmp/venv/bin/python benchmarks/control_step.py [--steps 2000] [--save F] [--compare F]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+from numba import njit
+
+from mpic.ocp import layout as OL
+from mpic.ocp import model
+from mpic.robot import kinematics as kin
+from mpic.scenarios.config import validate
+from mpic.scenarios.registry import chalk
+from mpic.scenarios.runner import (
+    build_chain,
+    build_controller,
+    build_plant,
+    build_task,
+    model_lag,
+    start_configuration,
+)
+from mpic.solver import _layout as SL
+
+
+# ---------------------------------------------------------------------------------------------
+# set-up
+# ---------------------------------------------------------------------------------------------
+def chalk_bench_config(steps: int):
+    """``mpic bench``'s problem: the chalk scenario with the force box 0 <= F_x <= 20 N."""
+    cfg = chalk()
+    inf = math.inf
+    return replace(cfg, duration=steps * cfg.mpc.dt,
+                   mpc=replace(cfg.mpc, F_min=(0.0, -inf, -inf, -inf, -inf, -inf),
+                               F_max=(20.0, inf, inf, inf, inf, inf)))
+
+
+def build(steps: int):
+    """Config, plant, controller, q0 and the first measurement, as the runner builds them."""
+    cfg = chalk_bench_config(steps)
+    validate(cfg)
+    chain = build_chain(cfg)
+    q0 = start_configuration(cfg, chain)
+    plant = build_plant(cfg, chain, q0)
+    meas = plant.reset(q0)
+    task = build_task(cfg, meas.p_tool.copy(), meas.R_tool.copy())
+    mpc = build_controller(cfg, chain, task, model_lag(cfg, plant, q0))
+    return cfg, plant, mpc, q0, meas
+
+
+def stats_ms(samples_ms: np.ndarray) -> str:
+    s = np.asarray(samples_ms)
+    return (f"median {np.median(s):6.3f} ms  p99 {np.percentile(s, 99):6.3f} ms  "
+            f"max {np.max(s):6.3f} ms  (n={s.size})")
+
+
+# ---------------------------------------------------------------------------------------------
+# 1. closed loop on the plant
+# ---------------------------------------------------------------------------------------------
+def closed_loop(steps: int):
+    cfg, plant, mpc, q0, meas = build(steps)
+    mpc.reset(q0, meas.t)
+    rec = {"t": np.empty(steps), "q": np.empty((steps, 7)), "F": np.empty((steps, 6)),
+           "dq": np.empty((steps, 7)), "q_d": np.empty((steps, 7)),
+           "solve_ms": np.empty(steps), "step_ms": np.empty(steps)}
+    for k in range(steps):
+        cmd = mpc.step(meas.t, meas.q, meas.F_ext, dq=meas.dq)
+        rec["t"][k], rec["q"][k], rec["F"][k], rec["dq"][k] = meas.t, meas.q, meas.F_ext, meas.dq
+        rec["q_d"][k] = cmd.q_d
+        rec["solve_ms"][k] = cmd.solve_time_s * 1e3
+        rec["step_ms"][k] = cmd.step_time_s * 1e3
+        meas = plant.step(cmd.q_d)
+    return mpc, q0, rec
+
+
+# ---------------------------------------------------------------------------------------------
+# 2. controller replay (captures the solver's inputs)
+# ---------------------------------------------------------------------------------------------
+def _varying_fields(mpc) -> list[slice]:
+    lay = mpc.ocp.layout
+    return [lay.field(k) for k in (OL.F_KBAR, OL.F_Q_REF, OL.F_P_REF, OL.F_F_REF)]
+
+
+def replay_controller(mpc, q0, rec):
+    steps = rec["t"].shape[0]
+    solver = mpc.solver
+    fields = _varying_fields(mpc)
+    cap = {"x": np.empty((steps, solver.problem.nx)), "t": np.empty(steps),
+           "pv": np.empty((steps, mpc.options.n_hor, sum(s.stop - s.start for s in fields)))}
+    k_box = [0]
+    raw_step, wrapped_step = solver.step_raw, solver.step
+
+    def capture(x_k, P, t0):
+        k = k_box[0]
+        cap["x"][k] = x_k
+        cap["t"][k] = t0
+        cap["pv"][k] = np.concatenate([P[:, s] for s in fields], axis=1)
+
+    def step_capture(x_k, params=None, t0=0.0):
+        capture(x_k, params, t0)
+        return wrapped_step(x_k, params, t0)
+
+    def raw_capture(x_k, params, t0=0.0):
+        capture(x_k, params, t0)
+        return raw_step(x_k, params, t0)
+
+    out = {"q_d": np.empty((steps, 7)), "wall_ms": np.empty(steps),
+           "step_ms": np.empty(steps), "solve_ms": np.empty(steps)}
+    for capturing in (False, True):
+        mpc.reset(q0, rec["t"][0])
+        if capturing:
+            solver.step, solver.step_raw = step_capture, raw_capture
+        try:
+            for k in range(steps):
+                k_box[0] = k
+                t = time.perf_counter()
+                cmd = mpc.step(rec["t"][k], rec["q"][k], rec["F"][k], dq=rec["dq"][k])
+                wall = time.perf_counter() - t
+                if not capturing:
+                    out["wall_ms"][k] = wall * 1e3
+                    out["step_ms"][k] = cmd.step_time_s * 1e3
+                    out["solve_ms"][k] = cmd.solve_time_s * 1e3
+                    out["q_d"][k] = cmd.q_d
+        finally:
+            if capturing:
+                del solver.step, solver.step_raw
+    return out, cap
+
+
+# ---------------------------------------------------------------------------------------------
+# 3. solver replay
+# ---------------------------------------------------------------------------------------------
+def replay_solver(mpc, cap):
+    solver = mpc.solver
+    fields = _varying_fields(mpc)
+    P = mpc.ocp.params.copy()
+    steps = cap["t"].shape[0]
+    N = mpc.options.n_hor
+    res = {"ms": np.empty(steps), "u": np.empty((steps, N, solver.problem.nu)),
+           "xnext": np.empty((steps, solver.problem.nx)), "cost": np.empty(steps),
+           "status": np.empty(steps, dtype=np.int64)}
+    solver.reset()
+    ws = solver.workspace
+    for k in range(steps):
+        col = 0
+        for s in fields:
+            m = s.stop - s.start
+            P[:, s] = cap["pv"][k, :, col:col + m]
+            col += m
+        x = cap["x"][k]
+        t0 = float(cap["t"][k])
+        t = time.perf_counter()
+        st = solver.step_raw(x, P, t0)
+        res["ms"][k] = (time.perf_counter() - t) * 1e3
+        res["u"][k] = ws.u
+        res["xnext"][k] = ws.xnext
+        res["cost"][k] = ws.out[SL.OUT_COST]
+        res["status"][k] = st
+    return res, P
+
+
+# ---------------------------------------------------------------------------------------------
+# 4. per-kernel breakdown
+# ---------------------------------------------------------------------------------------------
+@njit
+def _loop_vec(fn, inner, out, x, u, P, w, vecs):
+    N = x.shape[0]
+    for k in range(inner):
+        i = k % N
+        fn(out, 0.0, x[i], u[i], P[i], w[i], vecs[i])
+    return out[0]
+
+
+@njit
+def _loop_out(fn, inner, out, x, u, P, w):
+    N = x.shape[0]
+    for k in range(inner):
+        i = k % N
+        fn(out, 0.0, x[i], u[i], P[i], w[i])
+    return out[0]
+
+
+@njit
+def _loop_scalar(fn, inner, x, u, P, w):
+    N = x.shape[0]
+    acc = 0.0
+    for k in range(inner):
+        i = k % N
+        acc += fn(0.0, x[i], u[i], P[i], w[i])
+    return acc
+
+
+@njit
+def _loop_fkjac(inner, x, P, w):
+    N = x.shape[0]
+    n = int(P[0, 0])
+    H = OL.N_HEADER
+    for k in range(inner):
+        i = k % N
+        p = P[i]
+        kin.fk_jacobian_flat_kernel(w[i], OL.W_T, OL.W_J, p, int(p[H + OL.F_JOINT_T]),
+                                    int(p[H + OL.F_TOOL_T]), int(p[H + OL.F_BASE_T]), x[i], n)
+    return w[0, OL.W_J]
+
+
+@njit
+def _loop_grad2(inner, x, u, w, vecs):
+    N = x.shape[0]
+    n = u.shape[1]
+    ga = np.empty(n)
+    gb = np.empty(n)
+    acc = 0.0
+    for k in range(inner):
+        i = k % N
+        kin.grad_wjv2_flat_kernel(ga, gb, w[i], OL.W_J, n, u[i], vecs[i, 2 * n:2 * n + 6],
+                                  x[i, 0:n], vecs[i, 2 * n + 6:2 * n + 12])
+        acc += ga[0] + gb[0]
+    return acc
+
+
+def _time(call, inner: int, repeats: int) -> tuple[float, float]:
+    """(median, p99) ns per call of ``call(inner)`` minus ``call(0)``."""
+    call(inner)
+    call(0)
+    samples = np.empty(repeats)
+    for r in range(repeats):
+        t0 = time.perf_counter()
+        call(0)
+        t1 = time.perf_counter()
+        call(inner)
+        t2 = time.perf_counter()
+        samples[r] = ((t2 - t1) - (t1 - t0)) / inner
+    return float(np.median(samples) * 1e9), float(np.percentile(samples, 99) * 1e9)
+
+
+def breakdown(mpc, P, inner: int = 300, repeats: int = 300) -> None:
+    """Per-call ns of every OCP kernel at the last solved step's grid, times calls per step."""
+    solver = mpc.solver
+    ws = solver.workspace
+    N = mpc.options.n_hor
+    S = ws.y_st.shape[1]
+    G, M = mpc.options.max_grad_iter, mpc.options.max_mult_iter
+    x, u, w, lam = ws.x.copy(), ws.u.copy(), ws.w.copy(), ws.lam.copy()
+    nx, nu, nh = solver.problem.nx, solver.problem.nu, solver.problem.nh
+    out_x, out_u, out_h = np.empty(nx), np.empty(nu), np.empty(nh)
+    cvec = np.abs(np.random.default_rng(0).standard_normal((N, nh)))
+    n_fwd = G * M + M  # forward passes per step
+    n_f = n_fwd * (N + (S - 1) * (N - 1))
+    n_adj = G * M * S * (N - 1)
+    rows = [
+        ("f", lambda k: _loop_out(model.f, k, out_x, x, u, P, w), n_f),
+        ("  fk_jacobian_flat_kernel (in f)", lambda k: _loop_fkjac(k, x, P, w.copy()), n_f),
+        ("dfdx_vec", lambda k: _loop_vec(model.dfdx_vec, k, out_x, x, u, P, w, lam), n_adj),
+        ("  grad_wjv2_flat_kernel (in dfdx_vec)", lambda k: _loop_grad2(k, x, u, w, lam),
+         n_adj),
+        ("dfdu_vec", lambda k: _loop_vec(model.dfdu_vec, k, out_u, x, u, P, w, lam), n_adj),
+        ("l", lambda k: _loop_scalar(model.l, k, x, u, P, w), n_fwd * N),
+        ("dldx", lambda k: _loop_out(model.dldx, k, out_x, x, u, P, w), G * M * (N - 1)),
+        ("dldu", lambda k: _loop_out(model.dldu, k, out_u, x, u, P, w), G * M * N),
+        ("h", lambda k: _loop_out(model.h, k, out_h, x, u, P, w), n_fwd * N),
+        ("dhdx_vec (when active)", lambda k: _loop_vec(model.dhdx_vec, k, out_x, x, u, P, w,
+                                                       cvec), G * M * N),
+        ("dhdu_vec (when active)", lambda k: _loop_vec(model.dhdu_vec, k, out_u, x, u, P, w,
+                                                       cvec), G * M * N),
+    ]
+    print(f"per-call cost at a solved grid (njit loop of {inner} calls, {repeats} repeats; "
+          "dispatch subtracted; called, not inlined), times calls per MPC step:")
+    total = 0.0
+    for name, call, calls in rows:
+        med, p99 = _time(call, inner, repeats)
+        share = med * calls / 1e3
+        if not name.startswith("  "):
+            total += share
+        print(f"  {name:36s} {med:7.1f} ns (p99 {p99:7.1f})  x {calls:4d} = {share:7.1f} us")
+    print(f"  {'sum of the OCP kernels':36s} {'':33s} = {total:7.1f} us")
+    # solver phases, from Python (one call each; ~1 us of dispatch included)
+    kern = solver._kern
+    saved = solver._ws.copy()
+    xk = ws.x[0].copy()
+    args = (solver._ws, solver._offs, solver._opt, xk, P, 0.0)
+
+    def phase(grad: bool, calls: int = 2000) -> float:
+        kern.evaluate(*args, grad)
+        samples = np.empty(calls)
+        for r in range(calls):
+            solver._ws[:] = saved
+            t0 = time.perf_counter()
+            kern.evaluate(*args, grad)
+            samples[r] = time.perf_counter() - t0
+        return float(np.median(samples) * 1e6)
+
+    fwd = phase(False)
+    both = phase(True)
+    solver._ws[:] = saved
+    print("solver phases (evaluate(), one call from Python):")
+    print(f"  forward pass (f, l, h on the grid)   {fwd:7.1f} us  x {n_fwd}")
+    print(f"  adjoint pass (dfdx/dfdu, dl, dh)     {both - fwd:7.1f} us  x {G * M}")
+    print(f"  = {n_fwd * fwd + G * M * (both - fwd):7.1f} us per step; the rest of the step is "
+          "line search, projection, shift and the multiplier update")
+    return n_fwd * fwd + G * M * (both - fwd)
+
+
+# ---------------------------------------------------------------------------------------------
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    """max |a - b| relative to max |b| (the array's scale)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(b))), 1e-300))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=2000, help="MPC steps (>= 2000 for the p99)")
+    ap.add_argument("--save", help="write the replayed results to this .npz")
+    ap.add_argument("--compare", help="compare the replayed results with this .npz")
+    ap.add_argument("--no-breakdown", action="store_true")
+    a = ap.parse_args(argv)
+
+    t = time.perf_counter()
+    mpc, q0, rec = closed_loop(a.steps)
+    print(f"chalk problem (mpic bench): nx={mpc.solver.problem.nx}, nu={mpc.solver.problem.nu}, "
+          f"nh={mpc.solver.problem.nh}, n_hor={mpc.options.n_hor}, "
+          f"{mpc.options.max_grad_iter}+{mpc.options.max_mult_iter} iterations, "
+          f"{mpc.options.integrator.name}; {a.steps} steps "
+          f"(closed loop {time.perf_counter() - t:.1f} s)")
+    print("1. closed loop on the plant (as mpic bench):")
+    print(f"   solve (compiled call)   {stats_ms(rec['solve_ms'])}")
+    print(f"   controller step         {stats_ms(rec['step_ms'])}")
+    ctl, cap = replay_controller(mpc, q0, rec)
+    same = np.array_equal(ctl["q_d"], rec["q_d"])
+    print(f"2. controller replay (commands {'identical to' if same else 'DIFFER from'} the "
+          "closed loop's):")
+    print(f"   solve (compiled call)   {stats_ms(ctl['solve_ms'])}")
+    print(f"   controller step         {stats_ms(ctl['step_ms'])}")
+    print(f"   step() wall incl. call  {stats_ms(ctl['wall_ms'])}")
+    sol, P = replay_solver(mpc, cap)
+    print("3. solver replay (step_raw):")
+    print(f"   compiled step           {stats_ms(sol['ms'])}")
+    print(f"   status bits seen: {sorted(set(int(s) for s in sol['status']))}")
+    if not a.no_breakdown:
+        print("4. breakdown")
+        breakdown(mpc, P)
+    result = {"q_d": ctl["q_d"], "u": sol["u"], "xnext": sol["xnext"], "cost": sol["cost"],
+              "status": sol["status"]}
+    if a.save:
+        np.savez_compressed(a.save, **result)
+        print(f"saved results to {a.save}")
+    if a.compare:
+        ref = np.load(a.compare)
+        print(f"compared with {a.compare}: max relative difference")
+        for key in ("q_d", "u", "xnext", "cost"):
+            print(f"   {key:6s} {_rel(result[key], ref[key]):.3e}   "
+                  f"(max abs {np.max(np.abs(result[key] - ref[key])):.3e})")
+        print(f"   status identical: {np.array_equal(result['status'], ref['status'])}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
