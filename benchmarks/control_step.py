@@ -31,9 +31,7 @@ trajectories and the costs is printed (0 for a bit-identical optimisation).
 from __future__ import annotations
 
 import argparse
-import math
 import time
-from dataclasses import replace
 
 import numpy as np
 from numba import njit
@@ -41,42 +39,19 @@ from numba import njit
 from mpic.ocp import layout as OL
 from mpic.ocp import model
 from mpic.robot import kinematics as kin
-from mpic.scenarios.config import validate
-from mpic.scenarios.registry import chalk
-from mpic.scenarios.runner import (
-    build_chain,
-    build_controller,
-    build_plant,
-    build_task,
-    model_lag,
-    start_configuration,
-)
+from mpic.scenarios.bench import bench_config
+from mpic.scenarios.runner import build as runner_build
 from mpic.solver import _layout as SL
 
 
 # ---------------------------------------------------------------------------------------------
 # set-up
 # ---------------------------------------------------------------------------------------------
-def chalk_bench_config(steps: int):
-    """``mpic bench``'s problem: the chalk scenario with the force box 0 <= F_x <= 20 N."""
-    cfg = chalk()
-    inf = math.inf
-    return replace(cfg, duration=steps * cfg.mpc.dt,
-                   mpc=replace(cfg.mpc, F_min=(0.0, -inf, -inf, -inf, -inf, -inf),
-                               F_max=(20.0, inf, inf, inf, inf, inf)))
-
-
 def build(steps: int):
-    """Config, plant, controller, q0 and the first measurement, as the runner builds them."""
-    cfg = chalk_bench_config(steps)
-    validate(cfg)
-    chain = build_chain(cfg)
-    q0 = start_configuration(cfg, chain)
-    plant = build_plant(cfg, chain, q0)
-    meas = plant.reset(q0)
-    task = build_task(cfg, meas.p_tool.copy(), meas.R_tool.copy())
-    mpc = build_controller(cfg, chain, task, model_lag(cfg, plant, q0))
-    return cfg, plant, mpc, q0, meas
+    """Config, plant, controller, q0 and the first measurement, exactly as `mpic bench` builds
+    them (:func:`mpic.scenarios.runner.build` on :func:`mpic.scenarios.bench.bench_config`)."""
+    st = runner_build(bench_config(steps))
+    return st.cfg, st.plant, st.mpc, st.q0, st.meas
 
 
 def stats_ms(samples_ms: np.ndarray) -> str:

@@ -23,14 +23,8 @@ pytestmark = pytest.mark.slow
 def test_prediction_matches_the_plant_in_quasi_static_contact(lag):
     cfg = force_foam()
     cfg = replace(cfg, model=replace(cfg.model, lag_s=lag))
-    chain = R.build_chain(cfg)
-    q0 = R.start_configuration(cfg, chain)
-    plant = R.build_plant(cfg, chain, q0)
-    meas = plant.reset(q0)
-    lag_s = R.model_lag(cfg, plant, q0)
-    mpc = R.build_controller(cfg, chain, R.build_task(cfg, meas.p_tool.copy(),
-                                                      meas.R_tool.copy()), lag_s)
-    mpc.reset(q0, meas.t)
+    st = R.build(cfg)
+    plant, mpc, meas = st.plant, st.mpc, st.meas
     for _ in range(150):  # closed loop into steady contact at -2 N
         meas = plant.step(mpc.step(meas.t, meas.q, meas.F_ext, dq=meas.dq).q_d)
     assert meas.F_ext_true[2] == pytest.approx(-2.0, abs=0.01)
@@ -39,7 +33,7 @@ def test_prediction_matches_the_plant_in_quasi_static_contact(lag):
     ocp = mpc.ocp
     mpc._kin.update(meas.q)
     anchor = ocp.anchor(meas.t, mpc._kin.rotation)
-    extra = {"dq": meas.dq} if lag_s > 0 else {}
+    extra = {"dq": meas.dq} if ocp.layout.lag else {}
     x = ocp.initial_state(meas.q, mpc.q_d, meas.F_ext, anchor, mpc._kin.T, **extra)
     P = ocp.update(meas.t, mpc._stiffness(meas.q, meas.F_ext), anchor, meas.q, meas.F_ext,
                    x[ocp.layout.p])

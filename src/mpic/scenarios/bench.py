@@ -21,6 +21,16 @@ from mpic.scenarios.registry import chalk
 from mpic.scenarios.runner import simulate
 
 
+def bench_config(steps: int):
+    """The timed problem: the chalk scenario (Table I) with the force box 0 <= F_x <= 20 N, run
+    for ``steps`` MPC steps."""
+    cfg = chalk()
+    inf = math.inf
+    return replace(cfg, duration=steps * cfg.mpc.dt,
+                   mpc=replace(cfg.mpc, F_min=(0.0, -inf, -inf, -inf, -inf, -inf),
+                               F_max=(20.0, inf, inf, inf, inf, inf)))
+
+
 def run_bench(steps: int = 2000, json_path=None) -> dict:
     """Time ``steps`` closed-loop MPC steps of the chalk problem; optionally write JSON.
 
@@ -33,12 +43,7 @@ def run_bench(steps: int = 2000, json_path=None) -> dict:
     """
     if not isinstance(steps, int) or steps < 1:
         raise ValueError(f"steps: expected an integer >= 1, got {steps!r}")
-    cfg = chalk()
-    # the F box is part of the timed problem (Table I's chalk task plus a force constraint)
-    cfg = replace(cfg, duration=steps * cfg.mpc.dt,
-                  mpc=replace(cfg.mpc, F_min=(0.0, -math.inf, -math.inf, -math.inf, -math.inf,
-                                              -math.inf),
-                              F_max=(20.0, math.inf, math.inf, math.inf, math.inf, math.inf)))
+    cfg = bench_config(steps)
     log = simulate(cfg)
     solve, step = log["solve_ms"], log["step_ms"]
     m = cfg.mpc

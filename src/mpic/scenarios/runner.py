@@ -188,9 +188,22 @@ def build_controller(cfg: ScenarioConfig, chain: SerialChain, task: Task,
                           cons, task.references, contact, options, lag_s=lag_s)
 
 
-def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | None = None
-             ) -> dict[str, np.ndarray]:
-    """Run the closed loop and return the log (:data:`mpic.scenarios.metrics.LOG_KEYS`)."""
+@dataclass(frozen=True)
+class Setup:
+    """Everything a closed-loop run of ``cfg`` is made of, reset and ready for step 0."""
+
+    cfg: ScenarioConfig
+    chain: SerialChain
+    q0: np.ndarray
+    plant: Plant
+    meas: object  # mpic.sim.plant.Measurement at t = 0
+    task: Task
+    mpc: InteractionMPC
+
+
+def build(cfg: ScenarioConfig) -> Setup:
+    """Validate ``cfg`` and build its chain, start configuration, plant (reset at q0), task and
+    controller (reset at q0)."""
     validate(cfg)
     chain = build_chain(cfg)
     q0 = start_configuration(cfg, chain)
@@ -199,6 +212,14 @@ def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | Non
     task = build_task(cfg, meas.p_tool.copy(), meas.R_tool.copy())
     mpc = build_controller(cfg, chain, task, model_lag(cfg, plant, q0))
     mpc.reset(q0, meas.t)
+    return Setup(cfg, chain, q0, plant, meas, task, mpc)
+
+
+def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | None = None
+             ) -> dict[str, np.ndarray]:
+    """Run the closed loop and return the log (:data:`mpic.scenarios.metrics.LOG_KEYS`)."""
+    setup = build(cfg)
+    chain, plant, meas, task, mpc = setup.chain, setup.plant, setup.meas, setup.task, setup.mpc
     steps = int(round(cfg.duration / cfg.mpc.dt))
     K, n = steps, chain.n
     log = {
