@@ -364,42 +364,51 @@ def dfdu_vec(out, t, x, u, p, w, vec):
 # ---------------------------------------------------------------------------------------------
 # cost (20)
 # ---------------------------------------------------------------------------------------------
-@njit(**_NB)
-def l(t, x, u, p, w):
+@njit(inline="always", **_NB)
+def _tracking_cost(x, u, p, w, running):
+    """½ Σ weighted squared tracking errors of q, F_ext and p (+ ½ Σ W_u u² and the
+    out-of-contact pose weights when ``running``; the terminal weights otherwise)."""
     n = int(p[0])
     oq = int(p[L.N_HEADER + L.F_Q_REF])
     opr = int(p[L.N_HEADER + L.F_P_REF])
     ofr = int(p[L.N_HEADER + L.F_F_REF])
-    wq = int(p[L.N_HEADER + L.F_W_Q])
-    wp = int(p[L.N_HEADER + L.F_W_P])
-    wF = int(p[L.N_HEADER + L.F_W_F])
+    wq = int(p[L.N_HEADER + (L.F_W_Q if running else L.F_WT_Q)])
+    wp = int(p[L.N_HEADER + (L.F_W_P if running else L.F_WT_P)])
+    wF = int(p[L.N_HEADER + (L.F_W_F if running else L.F_WT_F)])
     wu = int(p[L.N_HEADER + L.F_W_U])
     wpf = int(p[L.N_HEADER + L.F_W_PFREE])
-    free = 1.0 - w[_w_s(n)]
+    free = 1.0 - w[_w_s(n)] if running else 0.0
     acc = 0.0
     for i in range(n):
         e = x[i] - p[oq + i]
-        acc += p[wq + i] * e * e + p[wu + i] * u[i] * u[i]
+        if running:
+            acc += p[wq + i] * e * e + p[wu + i] * u[i] * u[i]
+        else:
+            acc += p[wq + i] * e * e
     for k in range(6):
         e = x[2 * n + k] - p[ofr + k]
         acc += p[wF + k] * e * e
         e = x[2 * n + 6 + k] - p[opr + k]
-        acc += (p[wp + k] + free * p[wpf + k]) * e * e
+        if running:
+            acc += (p[wp + k] + free * p[wpf + k]) * e * e
+        else:
+            acc += p[wp + k] * e * e
     return 0.5 * acc
 
 
-@njit(**_NB)
-def dldx(out, t, x, u, p, w):
+@njit(inline="always", **_NB)
+def _tracking_grad(out, x, p, w, running):
+    """∂/∂x of :func:`_tracking_cost` (the input term has none)."""
     n = int(p[0])
     oq = int(p[L.N_HEADER + L.F_Q_REF])
     opr = int(p[L.N_HEADER + L.F_P_REF])
     ofr = int(p[L.N_HEADER + L.F_F_REF])
-    wq = int(p[L.N_HEADER + L.F_W_Q])
-    wp = int(p[L.N_HEADER + L.F_W_P])
-    wF = int(p[L.N_HEADER + L.F_W_F])
+    wq = int(p[L.N_HEADER + (L.F_W_Q if running else L.F_WT_Q)])
+    wp = int(p[L.N_HEADER + (L.F_W_P if running else L.F_WT_P)])
+    wF = int(p[L.N_HEADER + (L.F_W_F if running else L.F_WT_F)])
     wpf = int(p[L.N_HEADER + L.F_W_PFREE])
     ws = _w_s(n)
-    free = 1.0 - w[ws]
+    free = 1.0 - w[ws] if running else 0.0
     half = 0.0
     for i in range(n):
         out[i] = p[wq + i] * (x[i] - p[oq + i])
@@ -409,11 +418,25 @@ def dldx(out, t, x, u, p, w):
     for k in range(6):
         out[2 * n + k] = p[wF + k] * (x[2 * n + k] - p[ofr + k])
         e = x[2 * n + 6 + k] - p[opr + k]
-        out[2 * n + 6 + k] = (p[wp + k] + free * p[wpf + k]) * e
-        half += 0.5 * p[wpf + k] * e * e
-    # d(1 - s)/dp_t = -ds/dp_t (stored by f)
-    for k in range(3):
-        out[2 * n + 6 + k] -= w[ws + 1 + k] * half
+        if running:
+            out[2 * n + 6 + k] = (p[wp + k] + free * p[wpf + k]) * e
+            half += 0.5 * p[wpf + k] * e * e
+        else:
+            out[2 * n + 6 + k] = p[wp + k] * e
+    if running:
+        # d(1 - s)/dp_t = -ds/dp_t (stored by f)
+        for k in range(3):
+            out[2 * n + 6 + k] -= w[ws + 1 + k] * half
+
+
+@njit(**_NB)
+def l(t, x, u, p, w):
+    return _tracking_cost(x, u, p, w, True)
+
+
+@njit(**_NB)
+def dldx(out, t, x, u, p, w):
+    _tracking_grad(out, x, p, w, True)
 
 
 @njit(**_NB)
@@ -426,42 +449,12 @@ def dldu(out, t, x, u, p, w):
 
 @njit(**_NB)
 def V(t, x, p, w):
-    n = int(p[0])
-    oq = int(p[L.N_HEADER + L.F_Q_REF])
-    opr = int(p[L.N_HEADER + L.F_P_REF])
-    ofr = int(p[L.N_HEADER + L.F_F_REF])
-    wq = int(p[L.N_HEADER + L.F_WT_Q])
-    wp = int(p[L.N_HEADER + L.F_WT_P])
-    wF = int(p[L.N_HEADER + L.F_WT_F])
-    acc = 0.0
-    for i in range(n):
-        e = x[i] - p[oq + i]
-        acc += p[wq + i] * e * e
-    for k in range(6):
-        e = x[2 * n + k] - p[ofr + k]
-        acc += p[wF + k] * e * e
-        e = x[2 * n + 6 + k] - p[opr + k]
-        acc += p[wp + k] * e * e
-    return 0.5 * acc
+    return _tracking_cost(x, x, p, w, False)
 
 
 @njit(**_NB)
 def dVdx(out, t, x, p, w):
-    n = int(p[0])
-    oq = int(p[L.N_HEADER + L.F_Q_REF])
-    opr = int(p[L.N_HEADER + L.F_P_REF])
-    ofr = int(p[L.N_HEADER + L.F_F_REF])
-    wq = int(p[L.N_HEADER + L.F_WT_Q])
-    wp = int(p[L.N_HEADER + L.F_WT_P])
-    wF = int(p[L.N_HEADER + L.F_WT_F])
-    for i in range(n):
-        out[i] = p[wq + i] * (x[i] - p[oq + i])
-        out[n + i] = 0.0
-    for j in range(2 * n + 12, out.shape[0]):
-        out[j] = 0.0
-    for k in range(6):
-        out[2 * n + k] = p[wF + k] * (x[2 * n + k] - p[ofr + k])
-        out[2 * n + 6 + k] = p[wp + k] * (x[2 * n + 6 + k] - p[opr + k])
+    _tracking_grad(out, x, p, w, False)
 
 
 # ---------------------------------------------------------------------------------------------
