@@ -14,7 +14,7 @@ import numpy as np
 
 from mpic._checks import finite_array
 from mpic.ocp import layout as L
-from mpic.ocp import model
+from mpic.ocp.chain_model import chain_model
 from mpic.ocp.references import Function, References
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import forward_kinematics, jacobian, orientation_error_kernel
@@ -486,6 +486,7 @@ class InteractionOCP:
         self._s_qref = lay.field(L.F_Q_REF)
         self._s_pref = lay.field(L.F_P_REF)
         self._s_fref = lay.field(L.F_F_REF)
+        model = chain_model(chain)  # the OCP's functions with the chain's generated kinematics
         self.problem = Problem(
             nx=lay.nx, nu=lay.nu, np=lay.np, nw=lay.nw, nh=lay.nh,
             f=model.f, dfdx_vec=model.dfdx_vec, dfdu_vec=model.dfdu_vec,

@@ -36,6 +36,7 @@ from types import ModuleType
 import numba as nb
 import numpy as np
 
+from mpic import _cache
 from mpic.solver.options import Integrator
 from mpic.solver.problem import FUNCTION_NAMES, Problem
 
@@ -68,8 +69,7 @@ def current_build() -> tuple[Problem, tuple]:
 
 def cache_dir() -> Path:
     """Directory of the generated kernel modules and numba's cache files."""
-    env = os.environ.get("MPIC_CACHE_DIR")
-    return Path(env) if env else Path.home() / ".cache" / "mpic" / "solver"
+    return _cache.cache_dir()
 
 
 def clear_cache() -> None:

@@ -1,0 +1,48 @@
+"""The OCP's compiled functions specialised to one chain: :mod:`mpic.ocp.model` with the chain's
+generated FK/Jacobian kernel (:func:`mpic.robot.codegen.chain_kernels`) in place of the generic
+one that reads the chain from the parameter row.
+
+:mod:`mpic.ocp.model` calls its kinematics through the module global ``fk_jacobian_flat_kernel``
+(only ``f`` evaluates kinematics; the products read ``f``'s Jacobian from the scratch row). A
+copy of its source is imported per chain as ``mpic_ocp_model_<key>`` from the code cache
+(:func:`mpic._cache.import_generated`) and that one global is rebound before anything is
+compiled; numba links globals statically, so the copy's functions inline the generated kernel.
+``<key>`` hashes model.py's text and the generated module's name (itself a hash of the chain's
+generated source and the kinematics module), so the copy's numba cache can never hold another
+chain's code, and the solver's cache key (which hashes the problem functions' globals) differs
+per chain too. The parameter row keeps the chain's transforms (the generic functions, the
+derivative checker and the tests read them).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from types import ModuleType
+
+from mpic import _cache
+from mpic.ocp import model as _model
+from mpic.robot.chain import SerialChain
+from mpic.robot.codegen import chain_kernels
+
+__all__ = ["KINEMATICS_GLOBAL", "chain_model"]
+
+KINEMATICS_GLOBAL = "fk_jacobian_flat_kernel"
+"""The name of :mod:`mpic.ocp.model`'s kinematics kernel, rebound in each chain's copy."""
+
+
+def chain_model(chain: SerialChain) -> ModuleType:
+    """:mod:`mpic.ocp.model`'s functions (``f``, ``dfdx_vec``, ..., same signatures) compiled
+    with ``chain``'s generated kinematics; one module per chain and process."""
+    if not isinstance(chain, SerialChain):
+        raise ValueError(f"chain: expected a SerialChain, got {type(chain).__name__}")
+    kernels = chain_kernels(chain)
+    source = Path(_model.__file__).read_text()
+    if KINEMATICS_GLOBAL not in source:
+        raise RuntimeError(f"mpic.ocp.model no longer calls {KINEMATICS_GLOBAL}: update "
+                           "mpic.ocp.chain_model")
+    key = hashlib.sha256((source + kernels.__name__).encode()).hexdigest()[:20]
+    mod = _cache.import_generated("ocp", f"ocp_model_{key}", source)
+    if getattr(mod, KINEMATICS_GLOBAL) is not kernels.fk_jacobian:
+        setattr(mod, KINEMATICS_GLOBAL, kernels.fk_jacobian)
+    return mod

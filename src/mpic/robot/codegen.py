@@ -1,0 +1,224 @@
+r"""Per-chain generated kinematics kernels: the chain's parameters as compile-time constants.
+
+:func:`chain_kernels` writes the source text of
+:func:`~mpic.robot.kinematics.fk_jacobian_flat_kernel` specialised to one
+:class:`~mpic.robot.chain.SerialChain` -- every joint transform, the tool and the base as
+literals, the loops over the joints unrolled -- and compiles it with numba (the on-disk cache
+of the generated file makes later processes load it). In the straight-line code
+
+- **structural zeros are exact**: an entry within :data:`SNAP_TOL` of 0 or ±1 (the modified-DH
+  ``cos(±π/2) = 6.1e-17`` entries, ``d sin(±π/2)`` offsets of 1e-17 m) is taken as exactly 0 or
+  ±1, so its product disappears or becomes a copy/sign change;
+- **common subexpressions are shared**: every frame entry is computed once into a local, a
+  product with ±1 is a renamed (or negated) local, not a new one;
+- sums keep the generic kernel's order with the zero terms left out, so the results equal the
+  generic kernel's up to the snapped entries (relative differences ~1e-16, tested to 1e-12).
+
+The generated kernel has the generic kernel's signature (the chain buffer and its offsets are
+accepted and ignored; ``n`` must be the chain's), so it is a drop-in replacement in compiled
+callers such as the OCP's dynamics (:func:`mpic.ocp.model.f`).
+
+The module is named ``chain_kinematics_<key>`` in ``<MPIC_CACHE_DIR>/kinematics``; ``<key>``
+hashes the generated text and :mod:`mpic.robot.kinematics`' source (the ``sincos`` it calls), so
+a different chain, tool or base, or an edited generator or kernel module, gives a new file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+
+from mpic import _cache
+from mpic.robot import kinematics as _kin
+from mpic.robot.chain import SerialChain
+
+__all__ = ["SNAP_TOL", "chain_kernels", "chain_kernels_source"]
+
+SNAP_TOL = 1e-14
+"""Entries of the chain's transforms within this of 0, +1 or -1 are taken as exactly that
+(rotation entries are dimensionless, offsets in m: 1e-14 m is far below any modelled length)."""
+
+# ---------------------------------------------------------------------------------------------
+# a tiny straight-line code emitter
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Val:
+    """A value in the generated code: a constant (``name`` None, ``coef`` its value) or
+    ``coef * name`` with ``coef`` = ±1 (a local of the generated function)."""
+
+    name: str | None
+    coef: float
+
+    @property
+    def is_zero(self) -> bool:
+        return self.name is None and self.coef == 0.0
+
+    def neg(self) -> _Val:
+        return _Val(self.name, -self.coef)
+
+    def text(self) -> str:
+        if self.name is None:
+            return repr(float(self.coef))
+        return self.name if self.coef > 0 else f"-{self.name}"
+
+
+def _snap(v: float) -> float:
+    if abs(v) <= SNAP_TOL:
+        return 0.0
+    if abs(abs(v) - 1.0) <= SNAP_TOL:
+        return math.copysign(1.0, v)
+    return float(v)
+
+
+def _const(v: float) -> _Val:
+    return _Val(None, _snap(v))
+
+
+class _Emitter:
+    """Collects statements; :meth:`sum_of_products` returns a :class:`_Val`, emitting a new
+    local only where the value is not a constant or a (signed) existing local."""
+
+    def __init__(self):
+        self.lines: list[str] = []
+        self._memo: dict[str, _Val] = {}  # expression text -> its local (shared subexpressions)
+
+    def local(self, expr: str) -> _Val:
+        val = self._memo.get(expr)
+        if val is None:
+            val = _Val(f"t{len(self._memo)}", 1.0)
+            self._memo[expr] = val
+            self.lines.append(f"{val.name} = {expr}")
+        return val
+
+    def sum_of_products(self, pairs: list[tuple[_Val, _Val]], add: _Val | None = None) -> _Val:
+        """``sum_k a_k * b_k (+ add)``, left to right as written, zero terms left out."""
+        terms: list[tuple[float, list[str]]] = []  # (coefficient, factor names)
+        for a, b in [*pairs, *([(add, _Val(None, 1.0))] if add is not None else [])]:
+            if a.is_zero or b.is_zero:
+                continue
+            coef = a.coef * b.coef
+            names = [v.name for v in (a, b) if v.name is not None]
+            if not names:  # constant * constant: fold (the generic kernel does this at run time)
+                terms.append((coef, []))
+            else:
+                terms.append((coef, names))
+        if not terms:
+            return _Val(None, 0.0)
+        if all(not names for _, names in terms):
+            return _Val(None, sum(c for c, _ in terms))
+        if len(terms) == 1 and len(terms[0][1]) == 1 and abs(terms[0][0]) == 1.0:
+            return _Val(terms[0][1][0], terms[0][0])
+        parts = []
+        for k, (coef, names) in enumerate(terms):
+            factors = ([] if abs(coef) == 1.0 and names else [repr(abs(float(coef)))]) + names
+            body = " * ".join(factors)
+            if k == 0:
+                parts.append(body if coef > 0 else f"-{body}")
+            else:
+                parts.append(f"+ {body}" if coef > 0 else f"- {body}")
+        return self.local(" ".join(parts))
+
+
+# ---------------------------------------------------------------------------------------------
+# the generator
+# ---------------------------------------------------------------------------------------------
+def _matrix(T: np.ndarray) -> list[list[_Val]]:
+    return [[_const(T[r, c]) for c in range(4)] for r in range(3)]
+
+
+def _fk_jacobian_body(chain: SerialChain) -> list[str]:
+    n = chain.n
+    em = _Emitter()
+    for i in range(n):
+        em.lines.append(f"s{i}, c{i} = sincos(q[{i}])")
+    A = _matrix(chain.base_transform)
+    origins: list[list[_Val]] = []
+    axes: list[list[_Val]] = []
+    for i in range(n):
+        B = _matrix(chain.joint_transforms[i])
+        # M = A C_i (3 x 4 part), as the generic kernel's product, zero terms left out
+        M = [[em.sum_of_products([(A[r][0], B[0][c]), (A[r][1], B[1][c]), (A[r][2], B[2][c])],
+                                 add=A[r][3] if c == 3 else None)
+              for c in range(4)] for r in range(3)]
+        # A = M Rz(q_i): columns 0, 1 rotate, 2 and 3 are M's
+        c, s = _Val(f"c{i}", 1.0), _Val(f"s{i}", 1.0)
+        A = [[em.sum_of_products([(c, M[r][0]), (s, M[r][1])]),
+              em.sum_of_products([(s.neg(), M[r][0]), (c, M[r][1])]),
+              M[r][2], M[r][3]] for r in range(3)]
+        axes.append([A[r][2] for r in range(3)])
+        origins.append([A[r][3] for r in range(3)])
+    # tool = A T_tool
+    Tt = _matrix(chain.tool_transform)
+    tool = [[em.sum_of_products([(A[r][0], Tt[0][c]), (A[r][1], Tt[1][c]), (A[r][2], Tt[2][c])],
+                                add=A[r][3] if c == 3 else None)
+             for c in range(4)] for r in range(3)]
+    body = list(em.lines)
+    for r in range(3):
+        for col in range(4):
+            body.append(f"out[o_T + {4 * r + col}] = {tool[r][col].text()}")
+    body += ["out[o_T + 12] = 0.0", "out[o_T + 13] = 0.0", "out[o_T + 14] = 0.0",
+             "out[o_T + 15] = 1.0"]
+    # Jacobian: J_i = [z_i x (p - o_i); z_i]
+    em.lines = []
+    p = [tool[r][3] for r in range(3)]
+    one = _Val(None, 1.0)
+    for i in range(n):
+        z = axes[i]
+        rr = [em.sum_of_products([(p[k], one), (origins[i][k].neg(), one)]) for k in range(3)]
+        lin = [em.sum_of_products([(z[1], rr[2]), (z[2].neg(), rr[1])]),
+               em.sum_of_products([(z[2], rr[0]), (z[0].neg(), rr[2])]),
+               em.sum_of_products([(z[0], rr[1]), (z[1].neg(), rr[0])])]
+        body += em.lines
+        em.lines = []
+        for k in range(3):
+            body.append(f"out[o_J + {k * n + i}] = {lin[k].text()}")
+            body.append(f"out[o_J + {(3 + k) * n + i}] = {z[k].text()}")
+    return body
+
+
+def chain_kernels_source(chain: SerialChain) -> str:
+    """The generated module's source text for ``chain`` (deterministic: same chain, same text)."""
+    if not isinstance(chain, SerialChain):
+        raise ValueError(f"chain: expected a SerialChain, got {type(chain).__name__}")
+    n = chain.n
+    body = "\n".join(f"    {line}" for line in _fk_jacobian_body(chain))
+    return f'''"""Generated by mpic.robot.codegen for the {n}-joint chain {chain.name!r}.
+
+Do not edit: regenerated from the chain.
+"""
+
+from numba import njit
+
+from mpic.robot.kinematics import sincos
+
+N_JOINTS = {n}
+
+
+@njit(inline="always", cache=True, fastmath=False, nogil=True, _nrt=False)
+def fk_jacobian(out, o_T, o_J, chain, o_joint, o_tool, o_base, q, n):
+    """mpic.robot.kinematics.fk_jacobian_flat_kernel for this chain (chain buffer, offsets and
+    n are ignored: the chain is compiled in, n is {n})."""
+{body}
+'''
+
+
+def _key(source: str) -> str:
+    h = hashlib.sha256(source.encode())
+    h.update(Path(_kin.__file__).read_bytes())
+    h.update(Path(__file__).read_bytes())
+    return h.hexdigest()[:20]
+
+
+def chain_kernels(chain: SerialChain) -> ModuleType:
+    """The generated kernel module of ``chain`` (built once per process, numba-cached on disk).
+
+    The module has ``N_JOINTS`` and ``fk_jacobian`` (the signature and outputs of
+    :func:`~mpic.robot.kinematics.fk_jacobian_flat_kernel`, ``n`` fixed to the chain's).
+    """
+    source = chain_kernels_source(chain)
+    return _cache.import_generated("kinematics", f"chain_kinematics_{_key(source)}", source)

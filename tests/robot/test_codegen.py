@@ -1,0 +1,101 @@
+"""The per-chain generated FK/Jacobian kernel: the generic flat kernel's outputs to 1e-12 (and
+MuJoCo's), only its own slots written, structural zeros exact, one module per chain."""
+
+import mujoco
+import numpy as np
+import pytest
+from robot_models import mujoco_fk_jac, mujoco_model_of_chain, random_q, urdf_chain
+
+from mpic.robot import codegen
+from mpic.robot import kinematics as kin
+from mpic.robot.chain import Tool, homogeneous, iiwa14, panda, rot_z, ur5e
+
+O_T, O_J = 5, 29  # deliberately unaligned offsets into a larger buffer
+
+CHAINS = {
+    "panda": panda(),
+    "panda-chalk": panda(Tool.chalk(length=0.12)),
+    "iiwa14": iiwa14(),
+    "ur5e": ur5e(),
+    "urdf": urdf_chain(),
+}
+
+
+def _generic(chain, q):
+    row = np.concatenate([chain.joint_transforms.ravel(), chain.tool_transform.ravel(),
+                          chain.base_transform.ravel()])
+    n = chain.n
+    buf = np.full(O_J + 6 * n + 4, -7.0)
+    kin.fk_jacobian_flat_kernel(buf, O_T, O_J, row, 0, 16 * n, 16 * n + 16, q, n)
+    return buf
+
+
+def _generated(chain, q):
+    n = chain.n
+    buf = np.full(O_J + 6 * n + 4, -7.0)
+    empty = np.empty(0)
+    codegen.chain_kernels(chain).fk_jacobian(buf, O_T, O_J, empty, 0, 0, 0, q, n)
+    return buf
+
+
+@pytest.mark.parametrize("name", list(CHAINS))
+def test_generated_fk_equals_the_generic_kernel_and_mujoco(name):
+    chain = CHAINS[name]
+    n = chain.n
+    model = mujoco_model_of_chain(chain)
+    data = mujoco.MjData(model)
+    worst = 0.0
+    for q in random_q(chain, np.random.default_rng(3), 40):
+        gen, ref = _generated(chain, q), _generic(chain, q)
+        worst = max(worst, float(np.max(np.abs(gen - ref))))
+        untouched = np.r_[0:O_T, O_T + 16:O_J, O_J + 6 * n:gen.size]
+        assert np.all(gen[untouched] == -7.0)
+        T = gen[O_T:O_T + 16].reshape(4, 4)
+        J = gen[O_J:O_J + 6 * n].reshape(6, n)
+        p_mj, R_mj, J_mj = mujoco_fk_jac(model, data, q)
+        assert np.allclose(T[:3, 3], p_mj, rtol=0, atol=1e-12)
+        assert np.allclose(T[:3, :3], R_mj, rtol=0, atol=1e-12)
+        assert np.allclose(J, J_mj, rtol=0, atol=1e-12)
+        assert np.array_equal(T[3], [0.0, 0.0, 0.0, 1.0])
+    assert worst <= 1e-12
+
+
+def test_structural_zeros_are_exact_in_the_generated_kernel():
+    chain = panda()
+    # the DH cos(+-pi/2) entries are 6e-17, not 0, in the chain's transforms ...
+    assert 0 < abs(chain.joint_transforms[1][1, 1]) < 1e-15
+    # ... and exactly 0 in the generated code: at q = 0 joint 1's axis is exactly +-y
+    gen = _generated(chain, np.zeros(7))
+    n = chain.n
+    z1 = [abs(gen[O_J + (3 + k) * n + 1]) for k in range(3)]
+    assert z1 == [0.0, 1.0, 0.0]
+    ref = _generic(chain, np.zeros(7))
+    assert ref[O_J + 3 * n + 1] != 0.0 or ref[O_J + 5 * n + 1] != 0.0
+    src = codegen.chain_kernels_source(chain)
+    assert "e-17" not in src and "e-16" not in src
+
+
+def test_the_generated_kernel_is_cheaper_in_operations():
+    """Fewer multiplications than the generic product (n * (36 + 12) + 36 + 3 n * 2)."""
+    chain = panda(Tool.chalk())
+    src = codegen.chain_kernels_source(chain)
+    body = src.split("def fk_jacobian", 1)[1]
+    generic = chain.n * (36 + 12) + 36 + chain.n * 6
+    assert body.count(" * ") < 0.5 * generic
+
+
+def test_one_module_per_chain_and_same_chain_same_module():
+    a = codegen.chain_kernels(panda())
+    assert codegen.chain_kernels(panda()) is a
+    moved = panda()
+    from dataclasses import replace
+    moved = replace(moved, base_transform=homogeneous(rot_z(0.3), [0.1, 0.0, 0.0]))
+    b = codegen.chain_kernels(moved)
+    assert b is not a and b.__name__ != a.__name__
+    q = random_q(moved, np.random.default_rng(1), 1)[0]
+    assert np.max(np.abs(_generated(moved, q) - _generic(moved, q))) <= 1e-12
+
+
+def test_rejects_a_non_chain():
+    with pytest.raises(ValueError, match="chain: expected a SerialChain"):
+        codegen.chain_kernels_source("panda")
