@@ -34,12 +34,10 @@ import argparse
 import time
 
 import numpy as np
-from numba import njit
 
 from mpic.ocp import layout as OL
-from mpic.ocp import model
-from mpic.robot import kinematics as kin
 from mpic.scenarios.bench import bench_config
+from mpic.scenarios.kernel_timing import kernel_breakdown
 from mpic.scenarios.runner import build as runner_build
 from mpic.solver import _layout as SL
 
@@ -174,117 +172,25 @@ def replay_solver(mpc, cap):
 # ---------------------------------------------------------------------------------------------
 # 4. per-kernel breakdown
 # ---------------------------------------------------------------------------------------------
-@njit
-def _loop_vec(fn, inner, out, x, u, P, w, vecs):
-    N = x.shape[0]
-    for k in range(inner):
-        i = k % N
-        fn(out, 0.0, x[i], u[i], P[i], w[i], vecs[i])
-    return out[0]
-
-
-@njit
-def _loop_out(fn, inner, out, x, u, P, w):
-    N = x.shape[0]
-    for k in range(inner):
-        i = k % N
-        fn(out, 0.0, x[i], u[i], P[i], w[i])
-    return out[0]
-
-
-@njit
-def _loop_scalar(fn, inner, x, u, P, w):
-    N = x.shape[0]
-    acc = 0.0
-    for k in range(inner):
-        i = k % N
-        acc += fn(0.0, x[i], u[i], P[i], w[i])
-    return acc
-
-
-@njit
-def _loop_fkjac(inner, x, P, w):
-    N = x.shape[0]
-    n = int(P[0, 0])
-    H = OL.N_HEADER
-    for k in range(inner):
-        i = k % N
-        p = P[i]
-        kin.fk_jacobian_flat_kernel(w[i], OL.W_T, OL.W_J, p, int(p[H + OL.F_JOINT_T]),
-                                    int(p[H + OL.F_TOOL_T]), int(p[H + OL.F_BASE_T]), x[i], n)
-    return w[0, OL.W_J]
-
-
-@njit
-def _loop_grad2(inner, x, u, w, vecs):
-    N = x.shape[0]
-    n = u.shape[1]
-    ga = np.empty(n)
-    gb = np.empty(n)
-    acc = 0.0
-    for k in range(inner):
-        i = k % N
-        kin.grad_wjv2_flat_kernel(ga, gb, w[i], OL.W_J, n, u[i], vecs[i, 2 * n:2 * n + 6],
-                                  x[i, 0:n], vecs[i, 2 * n + 6:2 * n + 12])
-        acc += ga[0] + gb[0]
-    return acc
-
-
-def _time(call, inner: int, repeats: int) -> tuple[float, float]:
-    """(median, p99) ns per call of ``call(inner)`` minus ``call(0)``."""
-    call(inner)
-    call(0)
-    samples = np.empty(repeats)
-    for r in range(repeats):
-        t0 = time.perf_counter()
-        call(0)
-        t1 = time.perf_counter()
-        call(inner)
-        t2 = time.perf_counter()
-        samples[r] = ((t2 - t1) - (t1 - t0)) / inner
-    return float(np.median(samples) * 1e9), float(np.percentile(samples, 99) * 1e9)
-
-
 def breakdown(mpc, P, inner: int = 300, repeats: int = 300) -> None:
-    """Per-call ns of every OCP kernel at the last solved step's grid, times calls per step."""
+    """Per-call ns of every OCP kernel at the last solved step's grid, times calls per step
+    (:func:`mpic.scenarios.kernel_timing.kernel_breakdown`, as in `mpic bench --json`), then
+    the solver's two phases in situ."""
     solver = mpc.solver
     ws = solver.workspace
-    N = mpc.options.n_hor
-    S = ws.y_st.shape[1]
     G, M = mpc.options.max_grad_iter, mpc.options.max_mult_iter
-    x, u, w, lam = ws.x.copy(), ws.u.copy(), ws.w.copy(), ws.lam.copy()
-    nx, nu, nh = solver.problem.nx, solver.problem.nu, solver.problem.nh
-    out_x, out_u, out_h = np.empty(nx), np.empty(nu), np.empty(nh)
-    cvec = np.abs(np.random.default_rng(0).standard_normal((N, nh)))
-    n_fwd = G * M + M  # forward passes per step
-    n_f = n_fwd * (N + (S - 1) * (N - 1))
-    n_adj = G * M * S * (N - 1)
-    rows = [
-        ("f", lambda k: _loop_out(model.f, k, out_x, x, u, P, w), n_f),
-        ("  fk_jacobian_flat_kernel (in f)", lambda k: _loop_fkjac(k, x, P, w.copy()), n_f),
-        ("dfdx_vec", lambda k: _loop_vec(model.dfdx_vec, k, out_x, x, u, P, w, lam), n_adj),
-        ("  grad_wjv2_flat_kernel (in dfdx_vec)", lambda k: _loop_grad2(k, x, u, w, lam),
-         n_adj),
-        ("dfdu_vec", lambda k: _loop_vec(model.dfdu_vec, k, out_u, x, u, P, w, lam), n_adj),
-        ("l", lambda k: _loop_scalar(model.l, k, x, u, P, w), n_fwd * N),
-        ("dldx", lambda k: _loop_out(model.dldx, k, out_x, x, u, P, w), G * M * (N - 1)),
-        ("dldu", lambda k: _loop_out(model.dldu, k, out_u, x, u, P, w), G * M * N),
-        ("h", lambda k: _loop_out(model.h, k, out_h, x, u, P, w), n_fwd * N),
-        ("dhdx_vec (when active)", lambda k: _loop_vec(model.dhdx_vec, k, out_x, x, u, P, w,
-                                                       cvec), G * M * N),
-        ("dhdu_vec (when active)", lambda k: _loop_vec(model.dhdu_vec, k, out_u, x, u, P, w,
-                                                       cvec), G * M * N),
-    ]
+    n_fwd = G * M + M
+    mpc.ocp.params[:] = P
+    rows = kernel_breakdown(mpc, inner, repeats)
     print(f"per-call cost at a solved grid (njit loop of {inner} calls, {repeats} repeats; "
           "dispatch subtracted; called, not inlined), times calls per MPC step:")
-    total = 0.0
-    for name, call, calls in rows:
-        med, p99 = _time(call, inner, repeats)
-        share = med * calls / 1e3
-        if not name.startswith("  "):
-            total += share
-        print(f"  {name:36s} {med:7.1f} ns (p99 {p99:7.1f})  x {calls:4d} = {share:7.1f} us")
-    print(f"  {'sum of the OCP kernels':36s} {'':33s} = {total:7.1f} us")
+    for name, r in rows.items():
+        if name == "sum_us_per_step":
+            continue
+        label = f"  {name}" if "." in name else name
+        print(f"  {label:36s} {r['ns_median']:7.1f} ns (p99 {r['ns_p99']:7.1f})  "
+              f"x {r['calls_per_step']:4d} = {r['us_per_step']:7.1f} us")
+    print(f"  {'sum of the OCP kernels':36s} {'':33s} = {rows['sum_us_per_step']:7.1f} us")
     # solver phases, from Python (one call each; ~1 us of dispatch included)
     kern = solver._kern
     saved = solver._ws.copy()

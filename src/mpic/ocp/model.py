@@ -61,6 +61,11 @@ run's inputs by 20 %), so "faster" here never means "slightly different". Editin
 :mod:`mpic.robot.kinematics` alone does not invalidate numba's cache of this module (inlined
 code): clear the caches (``mpic.solver._build.clear_cache()`` and ``__pycache__``) after such
 an edit.
+
+The OCP solves with a per-chain copy of this module (:mod:`mpic.ocp.chain_model`) in which the
+global ``fk_jacobian_flat_kernel`` is rebound to the chain's generated kernel
+(:mod:`mpic.robot.codegen`: the chain's constants compiled in); keep the kinematics call
+through that one name.
 """
 
 from __future__ import annotations

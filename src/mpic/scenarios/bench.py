@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mpic.scenarios.kernel_timing import kernel_breakdown
 from mpic.scenarios.registry import chalk
 from mpic.scenarios.runner import simulate
 
@@ -31,24 +32,47 @@ def bench_config(steps: int):
                                F_max=(20.0, inf, inf, inf, inf, inf)))
 
 
-def run_bench(steps: int = 2000, json_path=None, progress=None) -> dict:
+class _SetupProbe:
+    """Keeps the closed loop's setup (the :func:`~mpic.scenarios.runner.simulate` fault-injector
+    hooks, injecting nothing), so the kernels can be timed at the run's last solved grid."""
+
+    setup = None
+
+    def controller_kw(self) -> dict:
+        return {}
+
+    def attach(self, setup) -> None:
+        self.setup = setup
+
+    def sense(self, k, t, q, dq, F):
+        return t, q, dq, F
+
+    def act(self, k, plant) -> None:
+        pass
+
+
+def run_bench(steps: int = 2000, json_path=None, progress=None, kernels: bool = True) -> dict:
     """Time ``steps`` closed-loop MPC steps of the chalk problem; optionally write JSON.
 
     ``progress``: called as ``progress(t, duration)`` [s simulated] after each step (see
-    :func:`~mpic.scenarios.runner.simulate`). The scenarios and this benchmark share one
-    compiled solver (neither the force box nor the state dimension is compiled into it).
+    :func:`~mpic.scenarios.runner.simulate`). ``kernels``: also time each OCP kernel at the
+    last step's grid (:func:`~mpic.scenarios.kernel_timing.kernel_breakdown`, a few seconds).
+    The scenarios and this benchmark share one compiled solver (neither the force box nor the
+    state dimension is compiled into it).
 
     Returns
     -------
     dict
         ``solve_ms_median``, ``solve_ms_p99``, ``solve_ms_max``, ``step_ms_median``,
         ``step_ms_p99``, ``step_ms_max``, ``deadline_overruns`` (steps whose solve exceeded the
-        MPC period), ``steps`` and ``settings``.
+        MPC period), ``steps``, ``settings`` and (``kernels``) ``kernels``: per kernel
+        ``ns_median``, ``ns_p99``, ``calls_per_step``, ``us_per_step``.
     """
     if not isinstance(steps, int) or steps < 1:
         raise ValueError(f"steps: expected an integer >= 1, got {steps!r}")
     cfg = bench_config(steps)
-    log = simulate(cfg, progress)
+    probe = _SetupProbe()
+    log = simulate(cfg, progress, faults=probe)
     solve, step = log["solve_ms"], log["step_ms"]
     m = cfg.mpc
     out = {
@@ -69,6 +93,8 @@ def run_bench(steps: int = 2000, json_path=None, progress=None) -> dict:
                        f"{platform.python_version()}",
         },
     }
+    if kernels:
+        out["kernels"] = kernel_breakdown(probe.setup.mpc)
     if json_path is not None:
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
         Path(json_path).write_text(json.dumps(out, indent=2) + "\n")

@@ -1,0 +1,150 @@
+"""Per-kernel timing of one MPC step: where the compiled solve spends its time.
+
+Each of the OCP's problem functions (the ones the controller's solver really calls, i.e. the
+chain-specialised :mod:`mpic.ocp.chain_model`) and the kinematics kernels inside them is timed in
+one compiled loop over a solved step's grid (the solver workspace's states, inputs, adjoints and
+scratch rows): per-call ns with the loop's own cost (a call with 0 iterations) subtracted, median
+and p99 over repeats, then multiplied by the calls per MPC step (explicit schemes, ``S`` stages:
+``G M + M`` forward passes of ``N + (S-1)(N-1)`` ``f`` calls, ``G M`` adjoints of ``S (N-1)``
+``dfdx_vec``/``dfdu_vec`` calls, ...). The kernels are passed to the loop as first-class
+functions, i.e. called, not inlined as in the solver: the sum is an upper bound of the OCP's
+share of the solve (the box-constraint products are counted at every grid point, as if every
+row were active).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numba import njit
+
+from mpic.ocp import layout as OL
+from mpic.robot import kinematics as kin
+from mpic.robot.codegen import chain_kernels
+
+__all__ = ["kernel_breakdown"]
+
+
+@njit
+def _loop_vec(fn, inner, out, x, u, P, w, vecs):
+    N = x.shape[0]
+    for k in range(inner):
+        i = k % N
+        fn(out, 0.0, x[i], u[i], P[i], w[i], vecs[i])
+    return out[0]
+
+
+@njit
+def _loop_out(fn, inner, out, x, u, P, w):
+    N = x.shape[0]
+    for k in range(inner):
+        i = k % N
+        fn(out, 0.0, x[i], u[i], P[i], w[i])
+    return out[0]
+
+
+@njit
+def _loop_scalar(fn, inner, x, u, P, w):
+    N = x.shape[0]
+    acc = 0.0
+    for k in range(inner):
+        i = k % N
+        acc += fn(0.0, x[i], u[i], P[i], w[i])
+    return acc
+
+
+@njit
+def _loop_fk(fk, inner, x, P, w):
+    N = x.shape[0]
+    n = int(P[0, 0])
+    H = OL.N_HEADER
+    for k in range(inner):
+        i = k % N
+        p = P[i]
+        fk(w[i], OL.W_T, OL.W_J, p, int(p[H + OL.F_JOINT_T]), int(p[H + OL.F_TOOL_T]),
+           int(p[H + OL.F_BASE_T]), x[i], n)
+    return w[0, OL.W_J]
+
+
+@njit
+def _loop_grad2(inner, x, u, w, vecs):
+    N = x.shape[0]
+    n = u.shape[1]
+    ga = np.empty(n)
+    gb = np.empty(n)
+    acc = 0.0
+    for k in range(inner):
+        i = k % N
+        kin.grad_wjv2_flat_kernel(ga, gb, w[i], OL.W_J, n, u[i], vecs[i, 2 * n:2 * n + 6],
+                                  x[i, 0:n], vecs[i, 2 * n + 6:2 * n + 12])
+        acc += ga[0] + gb[0]
+    return acc
+
+
+def _time(call, inner: int, repeats: int) -> tuple[float, float]:
+    """(median, p99) ns per call of ``call(inner)`` minus ``call(0)``."""
+    call(inner)
+    call(0)
+    samples = np.empty(repeats)
+    for r in range(repeats):
+        t0 = time.perf_counter()
+        call(0)
+        t1 = time.perf_counter()
+        call(inner)
+        t2 = time.perf_counter()
+        samples[r] = ((t2 - t1) - (t1 - t0)) / inner
+    return float(np.median(samples) * 1e9), float(np.percentile(samples, 99) * 1e9)
+
+
+def kernel_breakdown(mpc, inner: int = 300, repeats: int = 200) -> dict[str, dict]:
+    """Per-call cost of every OCP kernel of ``mpc`` (an :class:`~mpic.control.InteractionMPC`
+    that has solved at least one step) at its solver's current grid.
+
+    Returns ``{name: {"ns_median", "ns_p99", "calls_per_step", "us_per_step"}}`` with the
+    problem functions (``f``, ``dfdx_vec``, ``dfdu_vec``, ``l``, ``dldx``, ``dldu``, ``h``,
+    ``dhdx_vec``, ``dhdu_vec``), the kinematics inside them (``f.fk_jacobian``: the chain's
+    generated kernel, ``f.fk_jacobian_generic``: the generic one it replaces,
+    ``dfdx_vec.grad_wjv2``) and ``"sum_us_per_step"`` (the problem functions only).
+    """
+    solver = mpc.solver
+    prob = solver.problem
+    ws = solver.workspace
+    P = mpc.ocp.params
+    opt = mpc.options
+    N = opt.n_hor
+    S = ws.y_st.shape[1]
+    G, M = opt.max_grad_iter, opt.max_mult_iter
+    x, u, w, lam = ws.x.copy(), ws.u.copy(), ws.w.copy(), ws.lam.copy()
+    out_x, out_u, out_h = np.empty(prob.nx), np.empty(prob.nu), np.empty(prob.nh)
+    cvec = np.abs(np.random.default_rng(0).standard_normal((N, prob.nh)))
+    n_fwd = G * M + M  # forward passes per step
+    n_f = n_fwd * (N + (S - 1) * (N - 1))
+    n_adj = G * M * S * (N - 1)
+    fk = chain_kernels(mpc.chain).fk_jacobian
+    rows = [
+        ("f", lambda k: _loop_out(prob.f, k, out_x, x, u, P, w), n_f),
+        ("f.fk_jacobian", lambda k: _loop_fk(fk, k, x, P, w.copy()), n_f),
+        ("f.fk_jacobian_generic", lambda k: _loop_fk(kin.fk_jacobian_flat_kernel, k, x, P,
+                                                     w.copy()), n_f),
+        ("dfdx_vec", lambda k: _loop_vec(prob.dfdx_vec, k, out_x, x, u, P, w, lam), n_adj),
+        ("dfdx_vec.grad_wjv2", lambda k: _loop_grad2(k, x, u, w, lam), n_adj),
+        ("dfdu_vec", lambda k: _loop_vec(prob.dfdu_vec, k, out_u, x, u, P, w, lam), n_adj),
+        ("l", lambda k: _loop_scalar(prob.l, k, x, u, P, w), n_fwd * N),
+        ("dldx", lambda k: _loop_out(prob.dldx, k, out_x, x, u, P, w), G * M * (N - 1)),
+        ("dldu", lambda k: _loop_out(prob.dldu, k, out_u, x, u, P, w), G * M * N),
+        ("h", lambda k: _loop_out(prob.h, k, out_h, x, u, P, w), n_fwd * N),
+        ("dhdx_vec", lambda k: _loop_vec(prob.dhdx_vec, k, out_x, x, u, P, w, cvec), G * M * N),
+        ("dhdu_vec", lambda k: _loop_vec(prob.dhdu_vec, k, out_u, x, u, P, w, cvec), G * M * N),
+    ]
+    result: dict = {}
+    total = 0.0
+    for name, call, calls in rows:
+        med, p99 = _time(call, inner, repeats)
+        share = med * calls / 1e3
+        if "." not in name:
+            total += share
+        result[name] = {"ns_median": med, "ns_p99": p99, "calls_per_step": int(calls),
+                        "us_per_step": share}
+    result["sum_us_per_step"] = total
+    return result

@@ -1,0 +1,82 @@
+"""The OCP's functions specialised to the chain: the generic model's values to 1e-12, the
+generated kinematics compiled in, one module (and one solver cache key) per chain."""
+
+import numpy as np
+import pytest
+
+from mpic.ocp import model as generic
+from mpic.ocp.chain_model import KINEMATICS_GLOBAL, chain_model
+from mpic.ocp.problem import Constraints, GeometricContact, InteractionOCP, Weights
+from mpic.ocp.references import Constant, PoseReference, References
+from mpic.robot.chain import Tool, panda
+from mpic.robot.codegen import chain_kernels
+from mpic.robot.panda import Q_READY
+from mpic.solver._build import build_key
+from mpic.solver.options import Integrator
+
+KP = np.array([300.0, 300, 300, 300, 50, 50, 50])
+KD = np.array([80.0, 80, 80, 80, 10, 10, 10])
+
+
+def _ocp(chain, force_rate="desired"):
+    refs = References(q=Constant(Q_READY), F=Constant([0, 0, -2.0, 0, 0, 0]),
+                      pose=PoseReference([0.5, 0.0, 0.3], np.diag([1.0, -1.0, -1.0])))
+    contact = GeometricContact([0.5, 0.0, 0.3], [0.0, 0.2, 1.0], margin=1e-3, band=0.02)
+    w = Weights(7, q=0.3, p=[1e4, 1e4, 5, 10, 10, 10], F=[0.5, 0, 1, 0, 0, 0], u=0.1,
+                q_T=0.1, p_T=1.0, F_T=0.2, p_free=[0, 0, 30, 0, 0, 0])
+    return InteractionOCP(chain, KP, KD, w, Constraints(), refs, 0.3, 30, contact=contact,
+                          force_rate=force_rate)
+
+
+def test_the_ocp_uses_the_chains_generated_kinematics():
+    chain = panda(Tool.chalk())
+    ocp = _ocp(chain)
+    mod = chain_model(chain)
+    assert ocp.problem.f is mod.f and mod.f is not generic.f
+    assert getattr(mod, KINEMATICS_GLOBAL) is chain_kernels(chain).fk_jacobian
+    assert chain_model(chain) is mod
+
+
+@pytest.mark.parametrize("force_rate", ["desired", "actual"])
+def test_specialised_functions_equal_the_generic_ones(force_rate):
+    chain = panda(Tool.chalk())
+    ocp = _ocp(chain, force_rate)
+    mod = chain_model(chain)
+    lay = ocp.layout
+    rng = np.random.default_rng(4)
+    worst = 0.0
+    for trial in range(20):
+        K = rng.normal(size=(6, 6))
+        q = Q_READY + 0.3 * rng.normal(size=7)
+        ocp.update(0.0, 300 * K @ K.T, np.eye(3), q, np.zeros(6), np.zeros(6))
+        x = 0.3 * rng.normal(size=lay.nx)
+        x[lay.q] = q
+        x[2 * 7 + 6:2 * 7 + 9] = [0.5, 0.0, 0.3 + 0.01 * rng.uniform(-1, 2)]
+        u, vec = rng.normal(size=7), rng.normal(size=lay.nx)
+        p = ocp.params[trial % 30]
+        res = []
+        for m in (mod, generic):
+            w = np.zeros(lay.nw)
+            fx, gx, gu, lx = (np.empty(lay.nx), np.empty(lay.nx), np.empty(7),
+                              np.empty(lay.nx))
+            m.f(fx, 0.0, x, u, p, w)
+            m.dfdx_vec(gx, 0.0, x, u, p, w, vec)
+            m.dfdu_vec(gu, 0.0, x, u, p, w, vec)
+            m.dldx(lx, 0.0, x, u, p, w)
+            res.append([fx, gx, gu, lx, np.array([m.l(0.0, x, u, p, w)]), w])
+        for got, ref in zip(*res, strict=True):  # each output relative to its own scale
+            worst = max(worst, float(np.max(np.abs(got - ref)) / max(np.max(np.abs(ref)), 1.0)))
+    assert worst <= 1e-12
+
+
+def test_each_chain_has_its_own_module_and_solver_cache_key():
+    a, b = panda(Tool.chalk()), panda(Tool.pushing_tip())
+    oa, ob = _ocp(a), _ocp(b)
+    assert chain_model(a) is not chain_model(b)
+    assert (build_key(oa.problem, Integrator.HEUN) != build_key(ob.problem, Integrator.HEUN))
+    assert build_key(oa.problem, Integrator.HEUN) == build_key(_ocp(a).problem, Integrator.HEUN)
+
+
+def test_rejects_a_non_chain():
+    with pytest.raises(ValueError, match="chain: expected a SerialChain"):
+        chain_model(None)
