@@ -1,6 +1,8 @@
 """The OCP's functions specialised to the chain: the generic model's values to 1e-12, the
 generated kinematics compiled in, one module (and one solver cache key) per chain."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -8,7 +10,7 @@ from mpic.ocp import model as generic
 from mpic.ocp.chain_model import KINEMATICS_GLOBAL, chain_model
 from mpic.ocp.problem import Constraints, GeometricContact, InteractionOCP, Weights
 from mpic.ocp.references import Constant, PoseReference, References
-from mpic.robot.chain import Tool, panda
+from mpic.robot.chain import Tool, homogeneous, panda, rot_z
 from mpic.robot.codegen import chain_kernels
 from mpic.robot.panda import Q_READY
 from mpic.solver._build import build_key
@@ -69,12 +71,17 @@ def test_specialised_functions_equal_the_generic_ones(force_rate):
     assert worst <= 1e-12
 
 
-def test_each_chain_has_its_own_module_and_solver_cache_key():
+def _key(chain):
+    return build_key(_ocp(chain).problem, Integrator.HEUN)
+
+
+def test_one_module_and_solver_cache_key_per_arm_shared_by_its_tools():
     a, b = panda(Tool.chalk()), panda(Tool.pushing_tip())
-    oa, ob = _ocp(a), _ocp(b)
-    assert chain_model(a) is not chain_model(b)
-    assert (build_key(oa.problem, Integrator.HEUN) != build_key(ob.problem, Integrator.HEUN))
-    assert build_key(oa.problem, Integrator.HEUN) == build_key(_ocp(a).problem, Integrator.HEUN)
+    assert chain_model(a) is chain_model(b)  # the tool is a run-time value
+    assert _key(a) == _key(b)
+    moved = replace(a, base_transform=homogeneous(rot_z(0.3), [0.1, 0.0, 0.0]))
+    assert chain_model(moved) is not chain_model(a)
+    assert _key(moved) != _key(a)
 
 
 def test_rejects_a_non_chain():

@@ -1,6 +1,8 @@
 """The per-chain generated FK/Jacobian kernel: the generic flat kernel's outputs to 1e-12 (and
 MuJoCo's), only its own slots written, structural zeros exact, one module per chain."""
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 import pytest
@@ -21,20 +23,24 @@ CHAINS = {
 }
 
 
+def _row(chain):
+    return np.concatenate([chain.joint_transforms.ravel(), chain.tool_transform.ravel(),
+                           chain.base_transform.ravel()])
+
+
 def _generic(chain, q):
-    row = np.concatenate([chain.joint_transforms.ravel(), chain.tool_transform.ravel(),
-                          chain.base_transform.ravel()])
     n = chain.n
     buf = np.full(O_J + 6 * n + 4, -7.0)
-    kin.fk_jacobian_flat_kernel(buf, O_T, O_J, row, 0, 16 * n, 16 * n + 16, q, n)
+    kin.fk_jacobian_flat_kernel(buf, O_T, O_J, _row(chain), 0, 16 * n, 16 * n + 16, q, n)
     return buf
 
 
 def _generated(chain, q):
+    """The generated kernel, given only the tool (the joints and the base are compiled in)."""
     n = chain.n
     buf = np.full(O_J + 6 * n + 4, -7.0)
-    empty = np.empty(0)
-    codegen.chain_kernels(chain).fk_jacobian(buf, O_T, O_J, empty, 0, 0, 0, q, n)
+    row = np.concatenate([np.full(3, np.nan), chain.tool_transform.ravel()])
+    codegen.chain_kernels(chain).fk_jacobian(buf, O_T, O_J, row, -1, 3, -1, q, n)
     return buf
 
 
@@ -76,7 +82,7 @@ def test_structural_zeros_are_exact_in_the_generated_kernel():
 
 
 def test_the_generated_kernel_is_cheaper_in_operations():
-    """Fewer multiplications than the generic product (n * (36 + 12) + 36 + 3 n * 2)."""
+    """Under half the generic kernel's multiplications (n (36 + 12) + 36 + 6 n)."""
     chain = panda(Tool.chalk())
     src = codegen.chain_kernels_source(chain)
     body = src.split("def fk_jacobian", 1)[1]
@@ -84,14 +90,14 @@ def test_the_generated_kernel_is_cheaper_in_operations():
     assert body.count(" * ") < 0.5 * generic
 
 
-def test_one_module_per_chain_and_same_chain_same_module():
+def test_one_module_per_arm_and_base_shared_by_its_tools():
     a = codegen.chain_kernels(panda())
     assert codegen.chain_kernels(panda()) is a
-    moved = panda()
-    from dataclasses import replace
-    moved = replace(moved, base_transform=homogeneous(rot_z(0.3), [0.1, 0.0, 0.0]))
+    assert codegen.chain_kernels(panda(Tool.chalk())) is a  # the tool is a run-time value
+    moved = replace(panda(), base_transform=homogeneous(rot_z(0.3), [0.1, 0.0, 0.0]))
     b = codegen.chain_kernels(moved)
     assert b is not a and b.__name__ != a.__name__
+    assert codegen.chain_kernels(iiwa14()) is not a
     q = random_q(moved, np.random.default_rng(1), 1)[0]
     assert np.max(np.abs(_generated(moved, q) - _generic(moved, q))) <= 1e-12
 

@@ -2,8 +2,8 @@ r"""Per-chain generated kinematics kernels: the chain's parameters as compile-ti
 
 :func:`chain_kernels` writes the source text of
 :func:`~mpic.robot.kinematics.fk_jacobian_flat_kernel` specialised to one
-:class:`~mpic.robot.chain.SerialChain` -- every joint transform, the tool and the base as
-literals, the loops over the joints unrolled -- and compiles it with numba (the on-disk cache
+:class:`~mpic.robot.chain.SerialChain`'s arm -- every joint transform and the base as literals,
+the loops over the joints unrolled -- and compiles it with numba (the on-disk cache
 of the generated file makes later processes load it). In the straight-line code
 
 - **structural zeros are exact**: an entry within :data:`SNAP_TOL` of 0 or ±1 (the modified-DH
@@ -14,13 +14,15 @@ of the generated file makes later processes load it). In the straight-line code
 - sums keep the generic kernel's order with the zero terms left out, so the results equal the
   generic kernel's up to the snapped entries (relative differences ~1e-16, tested to 1e-12).
 
-The generated kernel has the generic kernel's signature (the chain buffer and its offsets are
-accepted and ignored; ``n`` must be the chain's), so it is a drop-in replacement in compiled
-callers such as the OCP's dynamics (:func:`mpic.ocp.model.f`).
+The tool transform stays a run-time value, read from the chain buffer at ``o_tool`` as in the
+generic kernel: the scenarios of one arm with different tools share one compiled kernel (and one
+compiled solver). Otherwise the generated kernel has the generic kernel's signature (``o_joint``
+and ``o_base`` are accepted and ignored; ``n`` must be the chain's), so it is a drop-in
+replacement in compiled callers such as the OCP's dynamics (:func:`mpic.ocp.model.f`).
 
 The module is named ``chain_kinematics_<key>`` in ``<MPIC_CACHE_DIR>/kinematics``; ``<key>``
 hashes the generated text and :mod:`mpic.robot.kinematics`' source (the ``sincos`` it calls), so
-a different chain, tool or base, or an edited generator or kernel module, gives a new file.
+a different arm or base, or an edited generator or kernel module, gives a new file.
 """
 
 from __future__ import annotations
@@ -152,8 +154,11 @@ def _fk_jacobian_body(chain: SerialChain) -> list[str]:
               M[r][2], M[r][3]] for r in range(3)]
         axes.append([A[r][2] for r in range(3)])
         origins.append([A[r][3] for r in range(3)])
-    # tool = A T_tool
-    Tt = _matrix(chain.tool_transform)
+    # tool = A T_tool, T_tool read from the chain buffer (a run-time value: one compiled kernel
+    # serves every tool of the arm)
+    for k in range(12):
+        em.lines.append(f"tool{k} = chain[o_tool + {k}]")
+    Tt = [[_Val(f"tool{4 * r + c}", 1.0) for c in range(4)] for r in range(3)]
     tool = [[em.sum_of_products([(A[r][0], Tt[0][c]), (A[r][1], Tt[1][c]), (A[r][2], Tt[2][c])],
                                 add=A[r][3] if c == 3 else None)
              for c in range(4)] for r in range(3)]
@@ -201,8 +206,8 @@ N_JOINTS = {n}
 
 @njit(inline="always", cache=True, fastmath=False, nogil=True, _nrt=False)
 def fk_jacobian(out, o_T, o_J, chain, o_joint, o_tool, o_base, q, n):
-    """mpic.robot.kinematics.fk_jacobian_flat_kernel for this chain (chain buffer, offsets and
-    n are ignored: the chain is compiled in, n is {n})."""
+    """mpic.robot.kinematics.fk_jacobian_flat_kernel for this arm: the joints and the base are
+    compiled in (o_joint, o_base and n are ignored; n is {n}), the tool is read at o_tool."""
 {body}
 '''
 
@@ -218,7 +223,8 @@ def chain_kernels(chain: SerialChain) -> ModuleType:
     """The generated kernel module of ``chain`` (built once per process, numba-cached on disk).
 
     The module has ``N_JOINTS`` and ``fk_jacobian`` (the signature and outputs of
-    :func:`~mpic.robot.kinematics.fk_jacobian_flat_kernel`, ``n`` fixed to the chain's).
+    :func:`~mpic.robot.kinematics.fk_jacobian_flat_kernel`, ``n`` fixed to the chain's; the
+    tool read from the chain buffer). Chains that differ only in the tool share the module.
     """
     source = chain_kernels_source(chain)
     return _cache.import_generated("kinematics", f"chain_kinematics_{_key(source)}", source)
