@@ -1,4 +1,5 @@
-"""Per-call time of the robot-layer kernels (FK + Jacobian and the derivative products).
+"""Per-call time of the robot-layer kernels (FK + Jacobian, generic and generated, and the
+derivative products).
 
 Two measurements per kernel:
 
@@ -24,50 +25,51 @@ from numba import njit
 
 from mpic.robot import kinematics as kin
 from mpic.robot.chain import panda
+from mpic.robot.codegen import chain_kernels
 from mpic.robot.panda import Q_READY
 
 
 @njit(cache=True)
-def _loop_fk_jac(inner, T, J, F, jT, tT, bT, qs):
+def _loop_fk_jac(inner, buf, row, o_tool, o_base, qs, n):
     acc = 0.0
     for k in range(inner):
-        kin.fk_jacobian_kernel(T, J, F, jT, tT, bT, qs[k % qs.shape[0]])
-        acc += J[0, 0]
+        kin.fk_jacobian_flat_kernel(buf, 0, 16, row, 0, o_tool, o_base, qs[k % qs.shape[0]], n)
+        acc += buf[16]
     return acc
 
 
 @njit(cache=True)
-def _loop_fk(inner, T, jT, tT, bT, qs):
+def _loop_fk_jac_generated(fk, inner, buf, row, o_tool, o_base, qs, n):
     acc = 0.0
     for k in range(inner):
-        kin.fk_kernel(T, jT, tT, bT, qs[k % qs.shape[0]])
-        acc += T[0, 3]
+        fk(buf, 0, 16, row, 0, o_tool, o_base, qs[k % qs.shape[0]], n)
+        acc += buf[16]
     return acc
 
 
 @njit(cache=True)
-def _loop_jv(inner, out, J, F, p, vs):
+def _loop_jv(inner, out, buf, n, vs):
     acc = 0.0
     for k in range(inner):
-        kin.jv_dq_kernel(out, J, F, p, vs[k % vs.shape[0]])
+        kin.jv_dq_flat_kernel(out, buf, 16, n, vs[k % vs.shape[0]])
         acc += out[0, 0]
     return acc
 
 
 @njit(cache=True)
-def _loop_jtw(inner, out, J, F, p, ws):
+def _loop_jtw(inner, out, buf, n, ws):
     acc = 0.0
     for k in range(inner):
-        kin.jtw_dq_kernel(out, J, F, p, ws[k % ws.shape[0]])
+        kin.jtw_dq_flat_kernel(out, buf, 16, n, ws[k % ws.shape[0]])
         acc += out[0, 0]
     return acc
 
 
 @njit(cache=True)
-def _loop_grad(inner, out, J, F, p, vs, ws):
+def _loop_grad(inner, out, buf, n, vs, ws):
     acc = 0.0
     for k in range(inner):
-        kin.grad_wjv_kernel(out, J, F, p, vs[k % vs.shape[0]], ws[k % ws.shape[0]])
+        kin.grad_wjv_flat_kernel(out, buf, 16, n, vs[k % vs.shape[0]], ws[k % ws.shape[0]])
         acc += out[0]
     return acc
 
@@ -121,18 +123,21 @@ def main(argv=None) -> int:
     vs = rng.standard_normal((64, 7))
     ws = rng.standard_normal((64, 6))
     kd.update(Q_READY)
-    J, F, p = kd.J, kd.frames, kd.tool_pos
+    buf, row, n = kd.buffer, kd.chain_row, chain.n
+    o_tool, o_base = 16 * n, 16 * n + 16
     dJv, dJtw, g = np.empty((6, 7)), np.empty((7, 7)), np.empty(7)
-    T = np.empty((4, 4))
-    Jw, Fw = np.empty((6, 7)), np.empty((7, 4, 4))
+    work = np.empty_like(buf)
+    fk_gen = chain_kernels(chain).fk_jacobian
 
     print(f"njit loop: {a.repeats} loops x {a.inner} calls = {a.repeats * a.inner} calls each")
     rows = [
-        ("fk_kernel", _loop_fk, (T, kd.joint_T, kd.tool_T, kd.base_T, qs)),
-        ("fk_jacobian_kernel", _loop_fk_jac, (T, Jw, Fw, kd.joint_T, kd.tool_T, kd.base_T, qs)),
-        ("jv_dq_kernel", _loop_jv, (dJv, J, F, p, vs)),
-        ("jtw_dq_kernel", _loop_jtw, (dJtw, J, F, p, ws)),
-        ("grad_wjv_kernel", _loop_grad, (g, J, F, p, vs, ws)),
+        ("fk_jacobian_flat_kernel", _loop_fk_jac, (work, row, o_tool, o_base, qs, n)),
+        ("codegen fk_jacobian (first-class)",
+         lambda inner, *args: _loop_fk_jac_generated(fk_gen, inner, *args),
+         (work, row, o_tool, o_base, qs, n)),
+        ("jv_dq_flat_kernel", _loop_jv, (dJv, buf, n, vs)),
+        ("jtw_dq_flat_kernel", _loop_jtw, (dJtw, buf, n, ws)),
+        ("grad_wjv_flat_kernel", _loop_grad, (g, buf, n, vs, ws)),
     ]
     for name, fn, args in rows:
         print(f"  {name:28s} {_stats(_time_njit(fn, args, a.inner, a.repeats))}")

@@ -215,15 +215,15 @@ def test_jacobian_matches_finite_differences_of_fk(panda_chain):
 def test_kernels_match_numpy_reference(panda_chain):
     rng = np.random.default_rng(5)
     kd = kin.KinematicsData(panda_chain)
-    T = np.empty((4, 4))
     for q in random_q(panda_chain, rng, 30):
         T_ref, J_ref, frames_ref = np_jacobian(panda_chain, q)
-        kin.fk_kernel(T, kd.joint_T, kd.tool_T, kd.base_T, q)
+        T = kin.forward_kinematics(panda_chain, q).transform
         assert np.allclose(T, T_ref, atol=1e-13, rtol=0)
         kd.update(q)
         assert np.allclose(kd.T, T_ref, atol=1e-13, rtol=0)
         assert np.allclose(kd.J, J_ref, atol=1e-13, rtol=0)
-        assert np.allclose(kd.frames, frames_ref, atol=1e-13, rtol=0)
+        # the Jacobian's angular rows are the joint axes (all the products need of the frames)
+        assert np.allclose(kd.J[3:], frames_ref[:, :3, 2].T, atol=1e-13, rtol=0)
         dJ = np_dJ_tensor(panda_chain, q)
         v = rng.standard_normal(7)
         w = rng.standard_normal(6)
@@ -241,12 +241,13 @@ def test_kernels_match_numpy_reference(panda_chain):
 
 
 @njit(cache=True)
-def _njit_caller(out_g, out_T, out_J, frames, joint_T, tool_T, base_T, qs, v, w):
+def _njit_caller(out_g, buf, row, qs, v, w):
     # the OCP calls the kernels from compiled code like this
+    n = qs.shape[1]
     total = 0.0
     for k in range(qs.shape[0]):
-        kin.fk_jacobian_kernel(out_T, out_J, frames, joint_T, tool_T, base_T, qs[k])
-        kin.grad_wjv_kernel(out_g, out_J, frames, out_T[:3, 3], v, w)
+        kin.fk_jacobian_flat_kernel(buf, 0, 16, row, 0, 16 * n, 16 * n + 16, qs[k], n)
+        kin.grad_wjv_flat_kernel(out_g, buf, 16, n, v, w)
         total += out_g[0]
     return total
 
@@ -256,7 +257,7 @@ def test_kernels_callable_from_njit(panda_chain):
     qs = random_q(panda_chain, np.random.default_rng(6), 3)
     v, w = np.ones(7), np.arange(6.0)
     g = np.empty(7)
-    total = _njit_caller(g, kd.T, kd.J, kd.frames, kd.joint_T, kd.tool_T, kd.base_T, qs, v, w)
+    total = _njit_caller(g, kd.buffer.copy(), kd.chain_row, qs, v, w)
     expected = sum(kin.grad_wjv(panda_chain, q, v, w)[0] for q in qs)
     assert total == pytest.approx(expected, rel=1e-12)
     assert np.allclose(g, kin.grad_wjv(panda_chain, qs[-1], v, w), atol=1e-14)
@@ -264,11 +265,12 @@ def test_kernels_callable_from_njit(panda_chain):
 
 def test_workspace_does_not_allocate_new_arrays(panda_chain):
     kd = kin.KinematicsData(panda_chain)
-    ids = [id(a) for a in (kd.T, kd.J, kd.frames, kd.dJv, kd.dJtw, kd.grad)]
+    ids = [id(a) for a in (kd.buffer, kd.T, kd.J, kd.dJv, kd.dJtw, kd.grad)]
     kd.update(Q_READY)
     out1 = kd.grad_wjv(np.ones(7), np.ones(6))
     assert out1 is kd.grad
-    assert ids == [id(a) for a in (kd.T, kd.J, kd.frames, kd.dJv, kd.dJtw, kd.grad)]
+    assert ids == [id(a) for a in (kd.buffer, kd.T, kd.J, kd.dJv, kd.dJtw, kd.grad)]
+    assert kd.T.base is kd.buffer and kd.J.base is kd.buffer  # views of the kernels' row
 
 
 # ------------------------------------------------------------------------------------------
@@ -396,17 +398,17 @@ def test_pure_python_kernels_equal_compiled(panda_chain):
     q = random_q(panda_chain, np.random.default_rng(9), 1)[0]
     v, w = np.linspace(-1, 1, 7), np.array([0.3, -0.1, 0.7, 0.2, 0.0, -0.5])
     kd.update(q)
-    T, J, F = np.empty((4, 4)), np.empty((6, 7)), np.empty((7, 4, 4))
-    kin.fk_jacobian_kernel.py_func(T, J, F, kd.joint_T, kd.tool_T, kd.base_T, q)
-    assert np.allclose(T, kd.T, atol=1e-14) and np.allclose(J, kd.J, atol=1e-14)
+    buf = np.empty_like(kd.buffer)
+    kin.fk_jacobian_flat_kernel.py_func(buf, 0, 16, kd.chain_row, 0, 112, 128, q, 7)
+    assert np.allclose(buf, kd.buffer, atol=1e-14)
     out = np.empty((6, 7))
-    kin.jv_dq_kernel.py_func(out, J, F, T[:3, 3], v)
+    kin.jv_dq_flat_kernel.py_func(out, buf, 16, 7, v)
     assert np.allclose(out, kd.jacobian_vector_derivative(v), atol=1e-14)
     out = np.empty((7, 7))
-    kin.jtw_dq_kernel.py_func(out, J, F, T[:3, 3], w)
+    kin.jtw_dq_flat_kernel.py_func(out, buf, 16, 7, w)
     assert np.allclose(out, kd.jacobian_transpose_derivative(w), atol=1e-14)
     g = np.empty(7)
-    kin.grad_wjv_kernel.py_func(g, J, F, T[:3, 3], v, w)
+    kin.grad_wjv_flat_kernel.py_func(g, buf, 16, 7, v, w)
     assert np.allclose(g, kd.grad_wjv(v, w), atol=1e-14)
     e = np.empty(3)
     R_ref = kin.so3_exp([0.1, 2.0, -0.3])
@@ -439,19 +441,8 @@ def test_kernel_signatures_are_pinned():
     import inspect
 
     expected = {
-        "fk_kernel": ["out_T", "joint_T", "tool_T", "base_T", "q"],
-        "fk_jacobian_kernel": [
-            "out_T",
-            "out_J",
-            "work_frames",
-            "joint_T",
-            "tool_T",
-            "base_T",
-            "q",
-        ],  # fmt: skip
-        "jv_dq_kernel": ["out", "J", "work_frames", "tool_pos", "v"],
-        "jtw_dq_kernel": ["out", "J", "work_frames", "tool_pos", "w"],
-        "grad_wjv_kernel": ["out", "J", "work_frames", "tool_pos", "v", "w"],
+        "jv_dq_flat_kernel": ["out", "buf", "o_J", "n", "v"],
+        "jtw_dq_flat_kernel": ["out", "buf", "o_J", "n", "w"],
         "so3_log_kernel": ["out", "R"],
         "so3_exp_kernel": ["out", "w"],
         "orientation_error_kernel": ["out", "R", "R_ref"],

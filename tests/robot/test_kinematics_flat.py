@@ -1,5 +1,6 @@
-"""The flat-buffer kernels the OCP uses: bit-identical to the array kernels, write only their
-own slots, and their gradient agrees with central differences of the Jacobian."""
+"""The flat-buffer kernels (the one kernel set): :class:`KinematicsData`'s results at any
+offsets, only their own slots written, the fused double gradient equal to two single ones, and
+the gradient against central differences of the Jacobian."""
 
 import numpy as np
 import pytest
@@ -29,16 +30,15 @@ def _flat_fk(chain, q, fill=-7.0):
 
 @pytest.mark.parametrize("chain", [panda(), panda(Tool.chalk(length=0.12)), urdf_chain()],
                          ids=["panda", "panda-chalk", "urdf"])
-def test_flat_fk_is_bit_identical_and_writes_only_its_slots(chain):
+def test_flat_fk_at_any_offsets_writes_only_its_slots(chain):
     rng = np.random.default_rng(11)
     n = chain.n
-    T, J, F = np.empty((4, 4)), np.empty((6, n)), np.empty((n, 4, 4))
+    kd = kin.KinematicsData(chain)
     for q in random_q(chain, rng, 25):
         buf = _flat_fk(chain, q)
-        kin.fk_jacobian_kernel(T, J, F, chain.joint_transforms, chain.tool_transform,
-                               chain.base_transform, q)
-        assert np.array_equal(buf[O_T:O_T + 16].reshape(4, 4), T)
-        assert np.array_equal(buf[O_J:O_J + 6 * n].reshape(6, n), J)
+        kd.update(q)
+        assert np.array_equal(buf[O_T:O_T + 16].reshape(4, 4), kd.T)
+        assert np.array_equal(buf[O_J:O_J + 6 * n].reshape(6, n), kd.J)
         untouched = np.r_[0:O_T, O_T + 16:O_J, O_J + 6 * n:buf.size]
         assert np.all(buf[untouched] == -7.0)
 

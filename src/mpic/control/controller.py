@@ -44,7 +44,7 @@ from mpic.ocp.problem import (
 )
 from mpic.ocp.references import References
 from mpic.robot.chain import SerialChain
-from mpic.robot.kinematics import KinematicsData, fk_jacobian_kernel
+from mpic.robot.kinematics import KinematicsData
 from mpic.solver.options import SolverOptions, Status
 from mpic.solver.solver import Solver
 
@@ -558,9 +558,7 @@ class InteractionMPC:
         if np.isfinite(q).all():
             # KinematicsData.update without re-validating q (shape and finiteness checked)
             kin.q[:] = q
-            fk_jacobian_kernel(kin.T, kin.J, kin.frames, kin.joint_T, kin.tool_T, kin.base_T,
-                               kin.q)
-            kin.tool_pos[:] = kin.T[:3, 3]
+            kin.recompute()
         verdict = self.guard.check(t, q, F, dq)
         # a stale sample's time does not advance: the controller's own clock of steps does
         t_eff = float(t) if (self._t_last is None or t > self._t_last) else self._t_last + self.dt

@@ -38,7 +38,7 @@ and ``c = b∘ṽ``
     (\partial f/\partial t)^T v = (v_F^T \bar K J u)\,∂s/∂t \\
     (\partial f/\partial u)^T v &= v_{qd} + s\,J^T \bar K^T v_F
 
-where ``∇_q(w^T J v)`` is :func:`mpic.robot.kinematics.grad_wjv_kernel` (evaluated from the
+where ``∇_q(w^T J v)`` is :func:`mpic.robot.kinematics.grad_wjv_flat_kernel` (evaluated from the
 Jacobian ``f`` caches in the scratch row, two of them in one sweep).
 
 Cost (20) with diagonal weights and ``‖e‖²_A = ½ eᵀAe``:

@@ -3,7 +3,8 @@
 Modules: :mod:`~mpic.robot.panda` (published parameters), :mod:`~mpic.robot.chain`
 (``SerialChain``, ``Tool``, the ``panda()`` factory; not re-exported here, so that
 ``mpic.robot.panda`` stays the parameter module), :mod:`~mpic.robot.kinematics` (numba kernels, the
-Python API and ``KinematicsData``; orientation as a rotation vector, see its docstring).
+Python API and ``KinematicsData``; orientation as a rotation vector, see its docstring),
+:mod:`~mpic.robot.codegen` (the FK/Jacobian kernel generated per chain).
 """
 
 from mpic.robot.chain import SerialChain, Tool

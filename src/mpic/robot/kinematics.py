@@ -41,9 +41,11 @@ order. :func:`so3_log` is accurate near 0 (Taylor branch) and near pi (axis from
 part of R).
 
 Kernels are ``@njit(cache=True)``, output first, allocate nothing and may be called from other
-njit code. The Python functions on top validate shapes and finiteness (``ValueError`` naming the
-argument) and return fresh arrays; :class:`KinematicsData` is the preallocated workspace for
-repeated calls (Pinocchio's model/data split).
+njit code; there is one kernel per operation, on flat row-major buffers (the OCP's layout), and
+:mod:`mpic.robot.codegen` generates the FK/Jacobian one per chain with its constants compiled in.
+The Python functions on top validate shapes and finiteness (``ValueError`` naming the argument)
+and return fresh arrays; :class:`KinematicsData` is the preallocated workspace for repeated
+calls (Pinocchio's model/data split).
 """
 
 from __future__ import annotations
@@ -64,18 +66,15 @@ __all__ = [
     "KinematicsData",
     "Pose",
     "fk_jacobian_flat_kernel",
-    "fk_jacobian_kernel",
-    "fk_kernel",
     "forward_kinematics",
     "grad_wjv",
     "grad_wjv2_flat_kernel",
     "grad_wjv_flat_kernel",
-    "grad_wjv_kernel",
     "jacobian",
     "jacobian_transpose_derivative",
     "jacobian_vector_derivative",
-    "jtw_dq_kernel",
-    "jv_dq_kernel",
+    "jtw_dq_flat_kernel",
+    "jv_dq_flat_kernel",
     "orientation_error",
     "orientation_error_kernel",
     "so3_exp",
@@ -136,293 +135,24 @@ def _sincos_overload(x):
     if _have_sincos():
         return lambda x: _libm_sincos(float(x))
     return lambda x: (math.sin(x), math.cos(x))
+
+
 _NB_FLAT = {"cache": True, "fastmath": False, "nogil": True, "_nrt": False}
 
 
 # --------------------------------------------------------------------------------------------
-# numba kernels: homogeneous-transform helpers
-# --------------------------------------------------------------------------------------------
-@njit(**_NB)
-def _matmul44(out, A, B):
-    """out = A @ B for 4x4 homogeneous transforms (out must not alias A or B)."""
-    for r in range(3):
-        for c in range(4):
-            out[r, c] = A[r, 0] * B[0, c] + A[r, 1] * B[1, c] + A[r, 2] * B[2, c]
-        out[r, 3] += A[r, 3]
-    out[3, 0] = 0.0
-    out[3, 1] = 0.0
-    out[3, 2] = 0.0
-    out[3, 3] = 1.0
-
-
-@njit(**_NB)
-def _rmul44_inplace(A, B):
-    """A <- A @ B for 4x4 homogeneous transforms, row by row, no temporaries."""
-    for r in range(3):
-        a0, a1, a2, a3 = A[r, 0], A[r, 1], A[r, 2], A[r, 3]
-        for c in range(4):
-            A[r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c]
-        A[r, 3] += a3
-
-
-@njit(**_NB)
-def _rot_z_inplace(A, angle):
-    """A <- A @ RotZ(angle): only the first two columns change."""
-    s, c = sincos(angle)
-    for r in range(3):
-        x = A[r, 0]
-        y = A[r, 1]
-        A[r, 0] = c * x + s * y
-        A[r, 1] = -s * x + c * y
-
-
-# --------------------------------------------------------------------------------------------
-# numba kernels: forward kinematics and Jacobian
-# --------------------------------------------------------------------------------------------
-@njit(**_NB)
-def fk_kernel(out_T, joint_T, tool_T, base_T, q):
-    """Tool pose in the world frame.
-
-    Parameters
-    ----------
-    out_T : (4, 4) float64 array, written
-        World -> tool homogeneous transform [m].
-    joint_T : (n, 4, 4) float64 array
-        Constant joint transforms (``SerialChain.joint_transforms``).
-    tool_T : (4, 4) float64 array
-        Last joint frame -> tool frame (``SerialChain.tool_transform``).
-    base_T : (4, 4) float64 array
-        World -> chain base (``SerialChain.base_transform``).
-    q : (n,) float64 array
-        Joint positions [rad].
-    """
-    for r in range(4):
-        for c in range(4):
-            out_T[r, c] = base_T[r, c]
-    for i in range(joint_T.shape[0]):
-        _rmul44_inplace(out_T, joint_T[i])
-        _rot_z_inplace(out_T, q[i])
-    _rmul44_inplace(out_T, tool_T)
-
-
-@njit(**_NB)
-def fk_jacobian_kernel(out_T, out_J, work_frames, joint_T, tool_T, base_T, q):
-    """Tool pose, geometric Jacobian and every joint's world frame.
-
-    Parameters
-    ----------
-    out_T : (4, 4) float64 array, written
-        World -> tool homogeneous transform [m].
-    out_J : (6, n) float64 array, written
-        Geometric Jacobian of the tool point, world frame: rows 0-2 linear velocity [m/rad],
-        rows 3-5 angular velocity [1].
-    work_frames : (n, 4, 4) float64 array, written
-        World frame of each joint after its rotation; column 2 is the joint axis ``z_i``,
-        column 3 its origin ``o_i`` [m].
-    joint_T, tool_T, base_T, q
-        As in :func:`fk_kernel`.
-    """
-    n = joint_T.shape[0]
-    for i in range(n):
-        if i == 0:
-            _matmul44(work_frames[0], base_T, joint_T[0])
-        else:
-            _matmul44(work_frames[i], work_frames[i - 1], joint_T[i])
-        _rot_z_inplace(work_frames[i], q[i])
-    _matmul44(out_T, work_frames[n - 1], tool_T)
-    px = out_T[0, 3]
-    py = out_T[1, 3]
-    pz = out_T[2, 3]
-    for i in range(n):
-        F = work_frames[i]
-        zx, zy, zz = F[0, 2], F[1, 2], F[2, 2]
-        rx = px - F[0, 3]
-        ry = py - F[1, 3]
-        rz = pz - F[2, 3]
-        out_J[0, i] = zy * rz - zz * ry
-        out_J[1, i] = zz * rx - zx * rz
-        out_J[2, i] = zx * ry - zy * rx
-        out_J[3, i] = zx
-        out_J[4, i] = zy
-        out_J[5, i] = zz
-
-
-# --------------------------------------------------------------------------------------------
-# numba kernels: derivative products
-# --------------------------------------------------------------------------------------------
-@njit(**_NB)
-def jv_dq_kernel(out, J, work_frames, tool_pos, v):
-    """Derivative of the twist J(q) v with respect to q: ``out[:, j] = d(J v)/dq_j``.
-
-    Parameters
-    ----------
-    out : (6, n) float64 array, written
-        ``d(J(q) v)/dq`` [m/rad^2 * rad/s ... i.e. per unit v]; rows as in ``J``.
-    J : (6, n) float64 array
-        Geometric Jacobian at q (from :func:`fk_jacobian_kernel`).
-    work_frames : (n, 4, 4) float64 array
-        Joint world frames at q (from :func:`fk_jacobian_kernel`).
-    tool_pos : (3,) float64 array
-        Tool point in the world frame [m]; part of the fixed derivative-kernel signature (the
-        closed forms only need ``J`` and the joint axes, so it is not read).
-    v : (n,) float64 array
-        Joint-space vector (typically a joint velocity [rad/s]).
-
-    Notes
-    -----
-    O(n): a forward sweep accumulates ``P_j = sum_{i<=j} v_i z_i``, a backward sweep
-    ``S_j = sum_{i>j} v_i Jv_i`` and ``A_j = sum_{i>j} v_i z_i`` (see the module docstring).
-    """
-    n = J.shape[1]
-    # forward sweep: out[3:6, j] temporarily holds P_j; linear part P_j x Jv_j
-    Px = 0.0
-    Py = 0.0
-    Pz = 0.0
-    for j in range(n):
-        F = work_frames[j]
-        Px += v[j] * F[0, 2]
-        Py += v[j] * F[1, 2]
-        Pz += v[j] * F[2, 2]
-        out[0, j] = Py * J[2, j] - Pz * J[1, j]
-        out[1, j] = Pz * J[0, j] - Px * J[2, j]
-        out[2, j] = Px * J[1, j] - Py * J[0, j]
-    # backward sweep: suffix sums over i > j
-    Sx = 0.0
-    Sy = 0.0
-    Sz = 0.0
-    Ax = 0.0
-    Ay = 0.0
-    Az = 0.0
-    for j in range(n - 1, -1, -1):
-        F = work_frames[j]
-        zx, zy, zz = F[0, 2], F[1, 2], F[2, 2]
-        out[0, j] += zy * Sz - zz * Sy
-        out[1, j] += zz * Sx - zx * Sz
-        out[2, j] += zx * Sy - zy * Sx
-        out[3, j] = zy * Az - zz * Ay
-        out[4, j] = zz * Ax - zx * Az
-        out[5, j] = zx * Ay - zy * Ax
-        Sx += v[j] * J[0, j]
-        Sy += v[j] * J[1, j]
-        Sz += v[j] * J[2, j]
-        Ax += v[j] * zx
-        Ay += v[j] * zy
-        Az += v[j] * zz
-
-
-@njit(**_NB)
-def jtw_dq_kernel(out, J, work_frames, tool_pos, w):
-    """Derivative of the generalized force J(q)^T w with respect to q.
-
-    ``out[i, j] = d(J_i . w)/dq_j``.
-
-    Parameters
-    ----------
-    out : (n, n) float64 array, written
-        ``d(J(q)^T w)/dq`` (per unit w; for a wrench w in N, N*m the entries are N*m/rad).
-    J, work_frames, tool_pos
-        As in :func:`jv_dq_kernel`.
-    w : (6,) float64 array
-        World-frame wrench-like vector ``[f, m]``.
-
-    Notes
-    -----
-    ``j < i``: ``z_j . (Jv_i x f + z_i x m)``; ``j >= i``: ``f . (z_i x Jv_j)``. O(n^2).
-    """
-    n = J.shape[1]
-    fx, fy, fz = w[0], w[1], w[2]
-    mx, my, mz = w[3], w[4], w[5]
-    for i in range(n):
-        Fi = work_frames[i]
-        zix, ziy, ziz = Fi[0, 2], Fi[1, 2], Fi[2, 2]
-        # c_i = Jv_i x f + z_i x m
-        cx = (J[1, i] * fz - J[2, i] * fy) + (ziy * mz - ziz * my)
-        cy = (J[2, i] * fx - J[0, i] * fz) + (ziz * mx - zix * mz)
-        cz = (J[0, i] * fy - J[1, i] * fx) + (zix * my - ziy * mx)
-        for j in range(i):
-            Fj = work_frames[j]
-            out[i, j] = Fj[0, 2] * cx + Fj[1, 2] * cy + Fj[2, 2] * cz
-        # d_i = f x z_i ; f . (z_i x Jv_j) = Jv_j . (f x z_i)
-        dx = fy * ziz - fz * ziy
-        dy = fz * zix - fx * ziz
-        dz = fx * ziy - fy * zix
-        for j in range(i, n):
-            out[i, j] = J[0, j] * dx + J[1, j] * dy + J[2, j] * dz
-
-
-@njit(**_NB)
-def grad_wjv_kernel(out, J, work_frames, tool_pos, v, w):
-    """Gradient ``grad_q (w^T J(q) v)`` = ``(d(Jv)/dq)^T w`` = ``(d(J^T w)/dq)^T v``.
-
-    Parameters
-    ----------
-    out : (n,) float64 array, written
-        The gradient (per unit v and w).
-    J, work_frames, tool_pos
-        As in :func:`jv_dq_kernel`.
-    v : (n,) float64 array
-        Joint-space vector.
-    w : (6,) float64 array
-        World-frame twist/wrench-like vector ``[linear, angular]``.
-
-    Notes
-    -----
-    O(n) with the same sweeps as :func:`jv_dq_kernel`, dotted with w on the fly:
-    ``out_j = f . (z_j x S_j + P_j x Jv_j) + m . (z_j x A_j)``.
-    """
-    n = J.shape[1]
-    fx, fy, fz = w[0], w[1], w[2]
-    mx, my, mz = w[3], w[4], w[5]
-    Px = 0.0
-    Py = 0.0
-    Pz = 0.0
-    for j in range(n):
-        F = work_frames[j]
-        Px += v[j] * F[0, 2]
-        Py += v[j] * F[1, 2]
-        Pz += v[j] * F[2, 2]
-        out[j] = (
-            fx * (Py * J[2, j] - Pz * J[1, j])
-            + fy * (Pz * J[0, j] - Px * J[2, j])
-            + fz * (Px * J[1, j] - Py * J[0, j])
-        )
-    Sx = 0.0
-    Sy = 0.0
-    Sz = 0.0
-    Ax = 0.0
-    Ay = 0.0
-    Az = 0.0
-    for j in range(n - 1, -1, -1):
-        F = work_frames[j]
-        zx, zy, zz = F[0, 2], F[1, 2], F[2, 2]
-        out[j] += (
-            fx * (zy * Sz - zz * Sy)
-            + fy * (zz * Sx - zx * Sz)
-            + fz * (zx * Sy - zy * Sx)
-            + mx * (zy * Az - zz * Ay)
-            + my * (zz * Ax - zx * Az)
-            + mz * (zx * Ay - zy * Ax)
-        )
-        Sx += v[j] * J[0, j]
-        Sy += v[j] * J[1, j]
-        Sz += v[j] * J[2, j]
-        Ax += v[j] * zx
-        Ay += v[j] * zy
-        Az += v[j] * zz
-
-
-# --------------------------------------------------------------------------------------------
-# numba kernels: flat-buffer variants (for callers that keep everything in 1-D rows)
+# numba kernels: one set, on flat row-major buffers
 # --------------------------------------------------------------------------------------------
 # numba's ``reshape`` of a slice calls a C helper (~15 ns); an MPC step evaluates FK ~300 times,
-# so the OCP's rows are read and written by index instead. Same arithmetic, in the same order,
-# as the array kernels above: the results are bit-identical (tests pin that). They only read
-# and write their arguments, so they are compiled without numba's reference counting (an atomic
-# increment/decrement per array argument and call otherwise) and inlined into their callers.
+# so every kernel reads and writes 1-D rows by index (the OCP keeps its rows that way;
+# :class:`KinematicsData` keeps T and J as views of one such row). They only read and write their
+# arguments, so they are compiled without numba's reference counting (an atomic
+# increment/decrement per array argument and call otherwise) and inlined into compiled callers.
+# The derivative products need only the Jacobian: its rows 3-5 are the joint axes z_i.
 # (numba's disk cache does not see a change here in a cached caller: clear the caches.)
 @njit(inline="always", **_NB_FLAT)
 def fk_jacobian_flat_kernel(out, o_T, o_J, chain, o_joint, o_tool, o_base, q, n):
-    """:func:`fk_jacobian_kernel` on flat row-major buffers, without the joint frames.
+    """Tool pose and geometric Jacobian (world frame) on flat row-major buffers.
 
     Parameters
     ----------
@@ -476,7 +206,7 @@ def fk_jacobian_flat_kernel(out, o_T, o_J, chain, o_joint, o_tool, o_base, q, n)
         b21 = chain[b + 9]
         b22 = chain[b + 10]
         b23 = chain[b + 11]
-        # (wT_{i-1} C_i), as _matmul44
+        # (wT_{i-1} C_i), 3 x 4 part
         m00 = a00 * b00 + a01 * b10 + a02 * b20
         m01 = a00 * b01 + a01 * b11 + a02 * b21
         m02 = a00 * b02 + a01 * b12 + a02 * b22
@@ -489,7 +219,7 @@ def fk_jacobian_flat_kernel(out, o_T, o_J, chain, o_joint, o_tool, o_base, q, n)
         m21 = a20 * b01 + a21 * b11 + a22 * b21
         m22 = a20 * b02 + a21 * b12 + a22 * b22
         m23 = a20 * b03 + a21 * b13 + a22 * b23 + a23
-        # ... Rz(q_i), as _rot_z_inplace
+        # ... Rz(q_i): only the first two columns change
         c = out[o_J + i]
         s = out[o_J + n + i]
         a00 = c * m00 + s * m01
@@ -511,7 +241,7 @@ def fk_jacobian_flat_kernel(out, o_T, o_J, chain, o_joint, o_tool, o_base, q, n)
         out[o_J + 3 * n + i] = a02
         out[o_J + 4 * n + i] = a12
         out[o_J + 5 * n + i] = a22
-    # tool = wT_{n-1} T_tool, as _matmul44
+    # tool = wT_{n-1} T_tool
     t = o_tool
     for r in range(3):
         if r == 0:
@@ -544,11 +274,117 @@ def fk_jacobian_flat_kernel(out, o_T, o_J, chain, o_joint, o_tool, o_base, q, n)
 
 
 @njit(inline="always", **_NB_FLAT)
-def grad_wjv_flat_kernel(out, buf, o_J, n, v, w):
-    """:func:`grad_wjv_kernel` with the Jacobian read from a flat row-major buffer.
+def jv_dq_flat_kernel(out, buf, o_J, n, v):
+    """Derivative of the twist J(q) v with respect to q: ``out[:, j] = d(J v)/dq_j``.
 
-    ``out`` (n,) = ``grad_q (w^T J(q) v)``; ``buf[o_J : o_J + 6n]`` the Jacobian as written by
-    :func:`fk_jacobian_flat_kernel` (its rows 3-5 are the joint axes); ``v`` (n,), ``w`` (6,).
+    Parameters
+    ----------
+    out : (6, n) float64 array, written
+        ``d(J(q) v)/dq`` (per unit v); rows as in ``J``.
+    buf : 1-D float64 array
+        ``buf[o_J : o_J + 6n]`` the Jacobian at q, row-major, as written by
+        :func:`fk_jacobian_flat_kernel` (rows 3-5: the joint axes).
+    o_J, n : int
+        Offset of the Jacobian in ``buf``; number of joints.
+    v : (n,) float64 array
+        Joint-space vector (typically a joint velocity [rad/s]).
+
+    Notes
+    -----
+    O(n): a forward sweep accumulates ``P_j = sum_{i<=j} v_i z_i``, a backward sweep
+    ``S_j = sum_{i>j} v_i Jv_i`` and ``A_j = sum_{i>j} v_i z_i`` (see the module docstring).
+    """
+    # forward sweep: linear part P_j x Jv_j
+    Px = 0.0
+    Py = 0.0
+    Pz = 0.0
+    for j in range(n):
+        J0 = buf[o_J + j]
+        J1 = buf[o_J + n + j]
+        J2 = buf[o_J + 2 * n + j]
+        Px += v[j] * buf[o_J + 3 * n + j]
+        Py += v[j] * buf[o_J + 4 * n + j]
+        Pz += v[j] * buf[o_J + 5 * n + j]
+        out[0, j] = Py * J2 - Pz * J1
+        out[1, j] = Pz * J0 - Px * J2
+        out[2, j] = Px * J1 - Py * J0
+    # backward sweep: suffix sums over i > j
+    Sx = 0.0
+    Sy = 0.0
+    Sz = 0.0
+    Ax = 0.0
+    Ay = 0.0
+    Az = 0.0
+    for j in range(n - 1, -1, -1):
+        zx = buf[o_J + 3 * n + j]
+        zy = buf[o_J + 4 * n + j]
+        zz = buf[o_J + 5 * n + j]
+        out[0, j] += zy * Sz - zz * Sy
+        out[1, j] += zz * Sx - zx * Sz
+        out[2, j] += zx * Sy - zy * Sx
+        out[3, j] = zy * Az - zz * Ay
+        out[4, j] = zz * Ax - zx * Az
+        out[5, j] = zx * Ay - zy * Ax
+        Sx += v[j] * buf[o_J + j]
+        Sy += v[j] * buf[o_J + n + j]
+        Sz += v[j] * buf[o_J + 2 * n + j]
+        Ax += v[j] * zx
+        Ay += v[j] * zy
+        Az += v[j] * zz
+
+
+@njit(inline="always", **_NB_FLAT)
+def jtw_dq_flat_kernel(out, buf, o_J, n, w):
+    """Derivative of the generalized force J(q)^T w with respect to q.
+
+    ``out[i, j] = d(J_i . w)/dq_j``.
+
+    Parameters
+    ----------
+    out : (n, n) float64 array, written
+        ``d(J(q)^T w)/dq`` (per unit w; for a wrench w in N, N*m the entries are N*m/rad).
+    buf, o_J, n
+        As in :func:`jv_dq_flat_kernel`.
+    w : (6,) float64 array
+        World-frame wrench-like vector ``[f, m]``.
+
+    Notes
+    -----
+    ``j < i``: ``z_j . (Jv_i x f + z_i x m)``; ``j >= i``: ``f . (z_i x Jv_j)``. O(n^2).
+    """
+    fx, fy, fz = w[0], w[1], w[2]
+    mx, my, mz = w[3], w[4], w[5]
+    for i in range(n):
+        J0 = buf[o_J + i]
+        J1 = buf[o_J + n + i]
+        J2 = buf[o_J + 2 * n + i]
+        zix = buf[o_J + 3 * n + i]
+        ziy = buf[o_J + 4 * n + i]
+        ziz = buf[o_J + 5 * n + i]
+        # c_i = Jv_i x f + z_i x m
+        cx = (J1 * fz - J2 * fy) + (ziy * mz - ziz * my)
+        cy = (J2 * fx - J0 * fz) + (ziz * mx - zix * mz)
+        cz = (J0 * fy - J1 * fx) + (zix * my - ziy * mx)
+        for j in range(i):
+            out[i, j] = (buf[o_J + 3 * n + j] * cx + buf[o_J + 4 * n + j] * cy
+                         + buf[o_J + 5 * n + j] * cz)
+        # d_i = f x z_i ; f . (z_i x Jv_j) = Jv_j . (f x z_i)
+        dx = fy * ziz - fz * ziy
+        dy = fz * zix - fx * ziz
+        dz = fx * ziy - fy * zix
+        for j in range(i, n):
+            out[i, j] = buf[o_J + j] * dx + buf[o_J + n + j] * dy + buf[o_J + 2 * n + j] * dz
+
+
+@njit(inline="always", **_NB_FLAT)
+def grad_wjv_flat_kernel(out, buf, o_J, n, v, w):
+    """Gradient ``grad_q (w^T J(q) v)`` = ``(d(Jv)/dq)^T w`` = ``(d(J^T w)/dq)^T v``.
+
+    ``out`` (n,) the gradient (per unit v and w); ``buf[o_J : o_J + 6n]`` the Jacobian as
+    written by :func:`fk_jacobian_flat_kernel` (its rows 3-5 are the joint axes); ``v`` (n,) a
+    joint-space vector, ``w`` (6,) a world-frame twist/wrench-like vector ``[linear, angular]``.
+    O(n) with the sweeps of :func:`jv_dq_flat_kernel`, dotted with w on the fly:
+    ``out_j = f . (z_j x S_j + P_j x Jv_j) + m . (z_j x A_j)``.
     """
     fx, fy, fz = w[0], w[1], w[2]
     mx, my, mz = w[3], w[4], w[5]
@@ -866,14 +702,16 @@ class Pose:
 class KinematicsData:
     """Preallocated workspace for one chain (Pinocchio's ``Data``).
 
-    ``update(q)`` fills ``T`` (4, 4), ``J`` (6, n) and ``frames`` (n, 4, 4) in place; the
-    derivative methods then write into their own preallocated arrays and return them
-    (views into this object: copy them if you keep them across calls).
+    ``update(q)`` fills ``T`` (4, 4) and ``J`` (6, n) in place (both views of one flat row,
+    ``buffer``, the layout the kernels use); the derivative methods then write into their own
+    preallocated arrays and return them (views into this object: copy them if you keep them
+    across calls).
 
     Parameters
     ----------
     chain : SerialChain
-        The (immutable) chain; its transforms are copied into contiguous arrays once.
+        The (immutable) chain; its transforms are packed into one row (``chain_row``: joint
+        transforms, tool, base, row-major) once.
     """
 
     def __init__(self, chain: SerialChain):
@@ -882,13 +720,17 @@ class KinematicsData:
         self.chain = chain
         n = chain.n
         self.n = n
-        self.joint_T = np.ascontiguousarray(chain.joint_transforms, dtype=np.float64).copy()
-        self.tool_T = np.ascontiguousarray(chain.tool_transform, dtype=np.float64).copy()
-        self.base_T = np.ascontiguousarray(chain.base_transform, dtype=np.float64).copy()
+        self.chain_row = np.concatenate([
+            np.ascontiguousarray(chain.joint_transforms, dtype=np.float64).reshape(-1),
+            np.ascontiguousarray(chain.tool_transform, dtype=np.float64).reshape(-1),
+            np.ascontiguousarray(chain.base_transform, dtype=np.float64).reshape(-1)])
+        self._o_tool = 16 * n
+        self._o_base = 16 * n + 16
         self.q = np.zeros(n)
-        self.T = np.eye(4)
-        self.J = np.zeros((6, n))
-        self.frames = np.zeros((n, 4, 4))
+        self.buffer = np.zeros(16 + 6 * n)
+        self.T = self.buffer[:16].reshape(4, 4)
+        self.T[:] = np.eye(4)
+        self.J = self.buffer[16:].reshape(6, n)
         self.tool_pos = np.zeros(3)
         self.dJv = np.zeros((6, n))
         self.dJtw = np.zeros((n, n))
@@ -897,11 +739,16 @@ class KinematicsData:
         self._w = np.zeros(6)
 
     def update(self, q, check_limits: bool = False) -> None:
-        """Compute pose, Jacobian and joint frames at ``q`` (n,) [rad]."""
+        """Compute pose and Jacobian at ``q`` (n,) [rad] (shape, finiteness and, with
+        ``check_limits``, the joint limits checked: ``ValueError`` naming ``q``)."""
         self.q[:] = self.chain.check_q(q, "q", limits=check_limits)
-        fk_jacobian_kernel(
-            self.T, self.J, self.frames, self.joint_T, self.tool_T, self.base_T, self.q
-        )
+        self.recompute()
+
+    def recompute(self) -> None:
+        """Compute pose and Jacobian at ``self.q`` as it stands (for callers that have already
+        checked the joint positions they wrote into it: no validation here)."""
+        fk_jacobian_flat_kernel(self.buffer, 0, 16, self.chain_row, 0, self._o_tool,
+                                self._o_base, self.q, self.n)
         self.tool_pos[:] = self.T[:3, 3]
 
     @property
@@ -917,20 +764,20 @@ class KinematicsData:
     def jacobian_vector_derivative(self, v) -> np.ndarray:
         """``d(J v)/dq`` (6, n) at the last ``update``; ``v`` (n,)."""
         self._v[:] = _vec("v", v, (self.n,))
-        jv_dq_kernel(self.dJv, self.J, self.frames, self.tool_pos, self._v)
+        jv_dq_flat_kernel(self.dJv, self.buffer, 16, self.n, self._v)
         return self.dJv
 
     def jacobian_transpose_derivative(self, w) -> np.ndarray:
         """``d(J^T w)/dq`` (n, n) at the last ``update``; ``w`` (6,)."""
         self._w[:] = _vec("w", w, (6,))
-        jtw_dq_kernel(self.dJtw, self.J, self.frames, self.tool_pos, self._w)
+        jtw_dq_flat_kernel(self.dJtw, self.buffer, 16, self.n, self._w)
         return self.dJtw
 
     def grad_wjv(self, v, w) -> np.ndarray:
         """``grad_q (w^T J v)`` (n,) at the last ``update``; ``v`` (n,), ``w`` (6,)."""
         self._v[:] = _vec("v", v, (self.n,))
         self._w[:] = _vec("w", w, (6,))
-        grad_wjv_kernel(self.grad, self.J, self.frames, self.tool_pos, self._v, self._w)
+        grad_wjv_flat_kernel(self.grad, self.buffer, 16, self.n, self._v, self._w)
         return self.grad
 
 
@@ -948,10 +795,7 @@ def forward_kinematics(chain: SerialChain, q, check_limits: bool = False) -> Pos
     """
     if not isinstance(chain, SerialChain):
         raise ValueError(f"chain: expected a SerialChain, got {type(chain).__name__}")
-    qv = chain.check_q(q, "q", limits=check_limits)
-    T = np.empty((4, 4))
-    fk_kernel(T, chain.joint_transforms, chain.tool_transform, chain.base_transform, qv)
-    return Pose._from_transform(T)
+    return Pose._from_transform(_data(chain, q, check_limits).T)
 
 
 def jacobian(chain: SerialChain, q, check_limits: bool = False) -> np.ndarray:
