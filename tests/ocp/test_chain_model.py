@@ -2,12 +2,13 @@
 generated kinematics compiled in, one module (and one solver cache key) per chain."""
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mpic.ocp import model as generic
-from mpic.ocp.chain_model import KINEMATICS_GLOBAL, chain_model
+from mpic.ocp.chain_model import KINEMATICS_GLOBAL, N_STATEMENT, chain_model, chain_model_source
 from mpic.ocp.problem import Constraints, GeometricContact, InteractionOCP, Weights
 from mpic.ocp.references import Constant, PoseReference, References
 from mpic.robot.chain import Tool, homogeneous, panda, rot_z
@@ -82,6 +83,13 @@ def test_one_module_and_solver_cache_key_per_arm_shared_by_its_tools():
     moved = replace(a, base_transform=homogeneous(rot_z(0.3), [0.1, 0.0, 0.0]))
     assert chain_model(moved) is not chain_model(a)
     assert _key(moved) != _key(a)
+
+
+def test_the_copy_has_the_joint_count_compiled_in():
+    src = chain_model_source(panda())
+    generic_src = Path(generic.__file__).read_text()
+    assert N_STATEMENT in generic_src and N_STATEMENT not in src
+    assert src.count("n = 7  #") == generic_src.count(N_STATEMENT)
 
 
 def test_rejects_a_non_chain():

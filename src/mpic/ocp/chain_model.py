@@ -7,6 +7,9 @@ one that reads the chain from the parameter row.
 copy of its source is imported per chain as ``mpic_ocp_model_<key>`` from the code cache
 (:func:`mpic._cache.import_generated`) and that one global is rebound before anything is
 compiled; numba links globals statically, so the copy's functions inline the generated kernel.
+The copy's source also has the joint count compiled in: each :data:`N_STATEMENT` (how model.py
+reads n from the parameter row's header) becomes ``n = <the chain's n>``, so the loops over the
+joints have a constant trip count (~13 % off ``f`` and ``dfdx_vec``).
 ``<key>`` hashes model.py's text and the generated module's name (itself a hash of the chain's
 generated source and the kinematics module), so the copy's numba cache can never hold another
 chain's code, and the solver's cache key (which hashes the problem functions' globals) differs
@@ -25,10 +28,23 @@ from mpic.ocp import model as _model
 from mpic.robot.chain import SerialChain
 from mpic.robot.codegen import chain_kernels
 
-__all__ = ["KINEMATICS_GLOBAL", "chain_model"]
+__all__ = ["KINEMATICS_GLOBAL", "N_STATEMENT", "chain_model", "chain_model_source"]
 
 KINEMATICS_GLOBAL = "fk_jacobian_flat_kernel"
 """The name of :mod:`mpic.ocp.model`'s kinematics kernel, rebound in each chain's copy."""
+
+N_STATEMENT = "n = int(p[0])"
+"""How :mod:`mpic.ocp.model` reads the joint count (``p[0]``, see :mod:`mpic.ocp.layout`);
+replaced by the chain's constant in each copy."""
+
+
+def chain_model_source(chain: SerialChain) -> str:
+    """The source of ``chain``'s copy of :mod:`mpic.ocp.model` (the joint count compiled in)."""
+    source = Path(_model.__file__).read_text()
+    if KINEMATICS_GLOBAL not in source:
+        raise RuntimeError(f"mpic.ocp.model no longer calls {KINEMATICS_GLOBAL}: update "
+                           "mpic.ocp.chain_model")
+    return source.replace(N_STATEMENT, f"n = {chain.n}  # the chain's joint count (generated)")
 
 
 def chain_model(chain: SerialChain) -> ModuleType:
@@ -37,10 +53,7 @@ def chain_model(chain: SerialChain) -> ModuleType:
     if not isinstance(chain, SerialChain):
         raise ValueError(f"chain: expected a SerialChain, got {type(chain).__name__}")
     kernels = chain_kernels(chain)
-    source = Path(_model.__file__).read_text()
-    if KINEMATICS_GLOBAL not in source:
-        raise RuntimeError(f"mpic.ocp.model no longer calls {KINEMATICS_GLOBAL}: update "
-                           "mpic.ocp.chain_model")
+    source = chain_model_source(chain)
     key = hashlib.sha256((source + kernels.__name__).encode()).hexdigest()[:20]
     mod = _cache.import_generated("ocp", f"ocp_model_{key}", source)
     if getattr(mod, KINEMATICS_GLOBAL) is not kernels.fk_jacobian:
