@@ -28,3 +28,40 @@ def finite_array(name: str, value, shape: tuple[int, ...] | None = None, *,
         arr.setflags(write=False)
         return arr
     return np.ascontiguousarray(arr)
+
+
+def rotation_matrix(name: str, value, tol: float = 1e-6) -> np.ndarray:
+    """``value`` as a finite (3, 3) rotation matrix (orthonormal within ``tol``, det +1).
+
+    Raises ``ValueError`` naming ``name`` and what was given.
+    """
+    R = finite_array(name, value, (3, 3))
+    if np.max(np.abs(R.T @ R - np.eye(3))) > tol or np.linalg.det(R) < 0:
+        raise ValueError(f"{name}: expected a rotation matrix (orthonormal, det +1), got {R!r}")
+    return R
+
+
+def number(name: str, value, *, lo: float | None = None, lo_open: bool = False,
+           allow_inf: bool = False, unit: str = "") -> float:
+    """``value`` as a float, not NaN, finite unless ``allow_inf``, and ``>= lo`` (``> lo``
+    with ``lo_open``) when ``lo`` is given.
+
+    Raises ``ValueError`` naming ``name``, the expected range (with ``unit``) and the value.
+    """
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, got {value!r}") from None
+    ok = not np.isnan(v) and (allow_inf or np.isfinite(v))
+    if ok and lo is not None:
+        ok = v > lo if lo_open else v >= lo
+    if not ok:
+        what = "a value" if allow_inf else "a finite value"
+        if lo is not None:
+            what += f" {'>' if lo_open else '>='} {lo:g}"
+        if unit:
+            what += f" {unit}"
+        if allow_inf:
+            what += " (inf allowed)"
+        raise ValueError(f"{name}: expected {what}, got {value!r}")
+    return v

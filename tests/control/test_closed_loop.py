@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from mpic.control.controller import ContactModel, InteractionMPC, velocity_lag
+from mpic.interaction.plane import Plane
 from mpic.ocp.problem import Constraints, Weights
 from mpic.ocp.references import Function, PoseReference, References
 from mpic.robot.chain import Tool, panda
@@ -80,10 +81,10 @@ def run(env: str, *, model_k: float = 500.0, kind: str = "geometric", gap: float
                 F=[0, 0, 1.0, 0, 0, 0], u=0.1)
     k = np.array([0, 0, model_k, 0, 0, 0])
     if kind == "geometric":
-        cm = ContactModel(kind="geometric", stiffness=k, point=SURF, normal=[0, 0, 1.0],
-                          band=1e-3, margin=-0.5e-3, force_rate="actual")
-    else:
-        cm = ContactModel(kind="threshold", stiffness=k, R_world_obj=np.eye(3),
+        cm = ContactModel(kind="geometric", force_rate="actual",
+                          plane=Plane(SURF, [0, 0, 1.0], k, band=1e-3, margin=-0.5e-3))
+    else:  # the plane gives the task frame (the identity) and the stiffness
+        cm = ContactModel(kind="threshold", plane=Plane(SURF, [0, 0, 1.0], k),
                           force_rate="actual")
     cons = Constraints() if F_min is None else Constraints(
         F_min=[-np.inf, -np.inf, F_min, -np.inf, -np.inf, -np.inf])

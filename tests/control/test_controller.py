@@ -9,6 +9,7 @@ import pytest
 from mpic.control.controller import ContactModel, InteractionMPC
 from mpic.control.events import SafetyEvent
 from mpic.control.safety import DeadlinePolicy, SafetyConfig
+from mpic.interaction.plane import Plane
 from mpic.ocp.problem import Constraints, Weights
 from mpic.ocp.references import Constant, PoseReference, References
 from mpic.robot.chain import panda
@@ -106,12 +107,16 @@ def test_bad_construction_and_calls(mpc):
     with pytest.raises(ValueError, match="dimension 6"):
         InteractionMPC(chain, KP, KD, Weights(7), Constraints(),
                        References(F=Constant(np.zeros(3))))
-    with pytest.raises(ValueError, match="kind"):
+    with pytest.raises(ValueError, match="kind: expected one of 'geometric', 'threshold'"):
         ContactModel(kind="magic")
-    with pytest.raises(ValueError, match="point, normal"):
+    with pytest.raises(ValueError, match="plane: the geometric contact model needs a Plane"):
         ContactModel(kind="geometric")
-    with pytest.raises(ValueError, match="stiffness"):
-        ContactModel(kind="none", stiffness=[-1, 0, 0, 0, 0, 0])
+    with pytest.raises(ValueError, match="plane: the threshold contact model needs a Plane"):
+        ContactModel(kind="threshold")
+    with pytest.raises(ValueError, match="plane: expected a Plane or None, got tuple"):
+        ContactModel(kind="geometric", plane=([0, 0, 0], [0, 0, 1]))
+    with pytest.raises(ValueError, match="force_rate: expected one of 'desired', 'actual'"):
+        ContactModel(kind="none", force_rate="fast")
     mpc.reset(Q_READY)
     with pytest.raises(ValueError, match=r"q: expected shape \(7,\)"):
         mpc.step(0.0, np.zeros(6), np.zeros(6))
@@ -168,7 +173,8 @@ def test_grid_step_gains_and_lag_are_checked_naming_the_options():
     chain = panda()
     w, refs = _pose_task(chain)
     free = ContactModel(kind="none")
-    spring = ContactModel(kind="geometric", point=[0.5, 0.0, 0.2], normal=[0.0, 0.0, 1.0],
+    spring = ContactModel(kind="geometric", plane=Plane([0.5, 0.0, 0.2], [0.0, 0.0, 1.0],
+                                                        margin=1e-3, band=0.02),
                           force_rate="actual")
 
     def mpc(contact=free, kd=KD, lag_s=0.0, **opt):
@@ -203,8 +209,8 @@ def test_a_force_weight_needs_a_contact_stiffness():
     w = Weights(7, F=[0, 0, 1.0, 0, 0, 0])
     refs = References(F=Constant([0, 0, -2.0, 0, 0, 0]))
     for contact in (ContactModel(kind="none"),
-                    ContactModel(kind="geometric", point=[0.5, 0, 0.2], normal=[0, 0, 1.0],
-                                 stiffness=np.zeros(6))):
+                    ContactModel(kind="geometric",
+                                 plane=Plane([0.5, 0, 0.2], [0, 0, 1.0], stiffness=0.0))):
         with pytest.raises(ValueError, match=r"weights.F, contact: a force weight needs a "
                                              r"contact model with a stiffness > 0"):
             InteractionMPC(chain, KP, KD, w, Constraints(), refs, contact)

@@ -10,6 +10,7 @@ import pytest
 from mpic.control.controller import ContactModel, InteractionMPC
 from mpic.control.events import SafetyEvent
 from mpic.estimation.environment import EnvironmentEstimator
+from mpic.interaction.plane import Plane
 from mpic.ocp import layout as L
 from mpic.ocp.problem import Constraints, Weights
 from mpic.ocp.references import Constant, PoseReference, References
@@ -107,7 +108,8 @@ def test_estimator_needs_the_geometric_model():
     with pytest.raises(ValueError, match="EnvironmentEstimator"):
         InteractionMPC(chain, KP, KD, Weights(7, p=1e3), Constraints(), refs,
                        ContactModel(kind="none"), estimator=object())
-    geo = ContactModel(kind="geometric", point=pose.position, normal=[1.0, 0, 0])
+    geo = ContactModel(kind="geometric", plane=Plane(pose.position, [1.0, 0, 0], margin=1e-3,
+                                                     band=0.02))
     with pytest.raises(ValueError, match="normal"):
         InteractionMPC(chain, KP, KD, Weights(7, p=1e3), Constraints(), refs, geo,
                        estimator=est)

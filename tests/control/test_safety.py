@@ -8,6 +8,7 @@ import pytest
 from mpic.control.controller import ContactModel, InteractionMPC
 from mpic.control.events import SafetyEvent
 from mpic.control.safety import DeadlinePolicy, SafetyConfig, default_force_limit
+from mpic.interaction.plane import Plane
 from mpic.ocp.problem import Constraints, Weights
 from mpic.ocp.references import Constant, Function, PoseReference, References
 from mpic.robot.chain import Tool, panda
@@ -25,8 +26,9 @@ F_DOWN = np.array([0.0, 0.0, -2.0, 0.0, 0.0, 0.0])
 def make(F_ref=F_DOWN, safety=None, clock=None, deadline_s=None):
     refs = References(F=F_ref if callable(F_ref) else Constant(F_ref),
                       pose=PoseReference(Constant(POSE.position), POSE.rotation))
-    contact = ContactModel(kind="geometric", stiffness=[0, 0, 500.0, 0, 0, 0], point=SURFACE,
-                           normal=[0, 0, 1.0], force_rate="actual")
+    contact = ContactModel(kind="geometric", force_rate="actual",
+                           plane=Plane(SURFACE, [0, 0, 1.0], stiffness=500.0, margin=1e-3,
+                                       band=0.02))
     kw = {} if clock is None else {"clock": clock}
     if safety is None:  # deadlines reported only: the machine's load must not change a test
         safety = SafetyConfig(deadline=DeadlinePolicy.REPORT)

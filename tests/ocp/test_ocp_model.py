@@ -4,12 +4,12 @@ differences (the solver's own checker), the layout, and input validation."""
 import numpy as np
 import pytest
 
+from mpic.interaction.plane import Plane
 from mpic.ocp import layout as L
 from mpic.ocp import model
 from mpic.ocp.problem import (
     W_MAX,
     Constraints,
-    GeometricContact,
     InteractionOCP,
     Weights,
     grid_step_limit,
@@ -39,7 +39,7 @@ def _ocp(force_rate="desired", geometric=True, **kw):
                                         F_T=0.2, p_free=[0, 0, 30, 0, 0, 0]))
     refs = References(q=Constant(Q_READY), F=Constant([0, 0, -2.0, 0, 0, 0]),
                       pose=PoseReference([0.5, 0.0, 0.3], TOOL_DOWN))
-    contact = GeometricContact([0.5, 0.0, 0.3], [0.0, 0.2, 1.0], margin=1e-3, band=0.02) \
+    contact = Plane([0.5, 0.0, 0.3], [0.0, 0.2, 1.0], margin=1e-3, band=0.02) \
         if geometric else None
     cons = Constraints(F_min=[-np.inf, -np.inf, -8, -np.inf, -np.inf, -np.inf],
                        p_min=[0.2, -0.5, 0.1, -np.inf, -np.inf, -np.inf])
@@ -65,15 +65,6 @@ def test_every_product_passes_the_derivative_checker(force_rate, geometric):
         u = rng.normal(size=7)
         rep = check_derivatives(ocp.problem, x, u, ocp.params[trial], t=0.0)
         assert rep.ok(1e-6), str(rep)
-
-
-def test_indicator_is_c1_and_matches_its_derivative():
-    depths = np.linspace(-0.03, 0.01, 4001)
-    vals = np.array([model.anticipation_indicator(d, 1e-3, 0.02) for d in depths])
-    s, ds = vals[:, 0], vals[:, 1]
-    assert s[0] == 0.0 and s[-1] == 1.0 and np.all(np.diff(s) >= 0)
-    fd = np.gradient(s, depths)
-    assert np.max(np.abs(fd - ds)) < 1e-2 * np.max(ds)
 
 
 def test_free_motion_dynamics_follow_the_first_order_model():
@@ -176,6 +167,9 @@ def test_bad_references_and_gains():
     with pytest.raises(ValueError, match="force_rate"):
         InteractionOCP(panda(), KP, KD, Weights(7), Constraints(), References(), 0.3, 30,
                        force_rate="fast")
+    with pytest.raises(ValueError, match="contact: expected a Plane or None"):
+        InteractionOCP(panda(), KP, KD, Weights(7), Constraints(), References(), 0.3, 30,
+                       contact=([0, 0, 0], [0, 0, 1]))
 
 
 def test_grid_step_limit_is_the_integrators_stability_bound():

@@ -17,6 +17,7 @@ import numpy as np
 
 from mpic.control.controller import ContactModel, InteractionMPC
 from mpic.control.safety import DeadlinePolicy, SafetyConfig
+from mpic.interaction.modes import ContactKind
 from mpic.ocp.problem import Constraints, Weights
 from mpic.ocp.references import Function, PoseReference, References
 from mpic.robot.chain import SerialChain, Tool, fr3
@@ -96,7 +97,7 @@ def square(chain: SerialChain | None = None, q0=None, side: float = 0.05, period
     options = SolverOptions(horizon=0.3, n_hor=30, max_grad_iter=4, max_mult_iter=1, dt=0.01,
                             u_min=tuple(-u_max), u_max=tuple(u_max))
     deadline = DeadlinePolicy.REPORT if dry_run else DeadlinePolicy.ENFORCE
-    mpc = InteractionMPC(chain, kp, kd, weights, cons, refs, ContactModel(kind="none"),
+    mpc = InteractionMPC(chain, kp, kd, weights, cons, refs, ContactModel(kind=ContactKind.NONE),
                          options, safety=SafetyConfig(deadline=deadline))
     return Task("square", chain, q0, mpc, laps * period, path, kp, kd)
 

@@ -11,7 +11,9 @@ from mpic.control.controller import TABLE_I, Command, ContactModel, InteractionM
 from mpic.control.events import SafetyEvent
 from mpic.control.protocol import Controller, TorqueCommand
 from mpic.control.stream import CommandStream
+from mpic.interaction.modes import ContactKind, ForceRate
+from mpic.interaction.plane import Plane
 
-__all__ = ["TABLE_I", "AdmittanceController", "Command", "CommandStream", "ContactModel",
-           "Controller", "ImpedanceController", "InteractionMPC", "PIForceController",
-           "SafetyEvent", "TorqueCommand"]
+__all__ = ["TABLE_I", "AdmittanceController", "Command", "CommandStream", "ContactKind",
+           "ContactModel", "Controller", "ForceRate", "ImpedanceController", "InteractionMPC",
+           "PIForceController", "Plane", "SafetyEvent", "TorqueCommand"]

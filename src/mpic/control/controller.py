@@ -32,12 +32,14 @@ from mpic.control.workspace import HalfSpaces, project_command
 from mpic.estimation.environment import EnvironmentEstimate, EnvironmentEstimator
 from mpic.estimation.plausibility import MeasurementFault, MeasurementGuard
 from mpic.interaction.contact import ThresholdContact
+from mpic.interaction.modes import ContactKind, ForceRate, contact_kind
+from mpic.interaction.modes import force_rate as as_force_rate
+from mpic.interaction.plane import Plane
 from mpic.interaction.stiffness import cartesian_stiffness, equivalent_stiffness
 from mpic.ocp import layout as _L
 from mpic.ocp.problem import (
     N_HOR_MIN,
     Constraints,
-    GeometricContact,
     InteractionOCP,
     Weights,
     check_grid_step,
@@ -67,69 +69,65 @@ class ContactModel:
 
     Parameters
     ----------
-    kind : {"geometric", "threshold", "none"}
-        ``"geometric"`` (17): a plane through ``point`` with outward ``normal``; the prediction
-        switches K_e on as the predicted tool reaches it. ``"threshold"`` (16): K_e per
-        task-frame direction switched by the measured force (``epsilon``, ``hysteresis``) and
-        held over the horizon. ``"none"``: free motion (K̄ = 0).
-    stiffness : (6,) array
-        Environment stiffness in the task frame [N/m, N*m/rad]; ``np.inf`` = rigid
-        (K̄ = K_P,cart, eq. (12)). Default: 500 N/m along the task-frame z (the normal).
-    R_world_obj : (3, 3) array
-        Task frame (z along the outward normal) in the world frame; for ``"geometric"`` it is
-        derived from ``normal`` when not given.
-    point, normal : (3,) arrays
-        The plane of the geometric model [m].
-    margin, band : float
-        Geometric indicator: s = 1 within ``margin`` [m] of the surface, decaying over ``band``
-        [m] outside (:func:`mpic.ocp.model.anticipation_indicator`).
+    kind : ContactKind
+        ``GEOMETRIC`` (17): the prediction switches K_e on (the plane's smooth indicator) as
+        the predicted tool reaches ``plane``. ``THRESHOLD`` (16): K_e per task-frame direction
+        of ``plane`` switched by the measured force (``epsilon``, ``hysteresis``) and held
+        over the horizon. ``NONE``: free motion (K̄ = 0; ``plane`` may be None). A string
+        (``"geometric"``, ...) is taken as its member.
+    plane : Plane
+        The contact surface: point, outward normal, task frame ``R_world_obj`` (z = normal),
+        the stiffness K_e's task-frame diagonal [N/m, N*m/rad] (``np.inf`` = rigid, K̄ =
+        K_P,cart, eq. (12)) and the geometric indicator's margin and band.
     epsilon, hysteresis : (6,) arrays
-        Threshold model thresholds [N, N*m] and hysteresis widths.
-    force_rate : {"desired", "actual"}
-        Force model: the paper's Ḟ = K̄ J q̇_d (14), or Ḟ = K̄ J q̇ with q̇ the prediction's
-        joint velocity (7), which includes the PD loop's lag (:class:`~mpic.ocp.InteractionOCP`).
+        Threshold model thresholds [N, N*m] and hysteresis widths (task frame).
+    force_rate : ForceRate
+        Force model: ``ACTUAL`` (default, tuned on the paper's scenarios) Ḟ = K̄ J q̇ with q̇
+        the prediction's joint velocity (7), which includes the PD loop's lag; ``DESIRED`` the
+        paper's Ḟ = K̄ J q̇_d (14) (:class:`~mpic.ocp.InteractionOCP`). A string is taken as
+        its member.
     """
 
-    kind: str = "geometric"
-    stiffness: np.ndarray = field(default_factory=lambda: np.array([0, 0, 500.0, 0, 0, 0]))
-    R_world_obj: np.ndarray | None = None
-    point: np.ndarray | None = None
-    normal: np.ndarray | None = None
-    margin: float = 1e-3
-    band: float = 0.02
+    kind: ContactKind = ContactKind.GEOMETRIC
+    plane: Plane | None = None
     epsilon: np.ndarray = field(default_factory=lambda: np.array([0.5, 0.5, 0.5, 0.1, 0.1, 0.1]))
     hysteresis: np.ndarray = field(default_factory=lambda: np.array([0.2, 0.2, 0.2, 0.04, 0.04,
                                                                      0.04]))
-    force_rate: str = "desired"
+    force_rate: ForceRate = ForceRate.ACTUAL
 
     def __post_init__(self):
-        if self.kind not in ("geometric", "threshold", "none"):
-            raise ValueError(
-                f"kind: expected 'geometric', 'threshold' or 'none', got {self.kind!r}")
-        k = np.asarray(self.stiffness, dtype=float)
-        if k.shape != (6,) or np.any(np.isnan(k)) or np.any(k < 0):
-            raise ValueError(f"stiffness: expected shape (6,) with values >= 0 N/m (inf = rigid), "
-                             f"got {self.stiffness!r}")
-        object.__setattr__(self, "stiffness", k)
-        if self.kind == "geometric":
-            if self.point is None or self.normal is None:
-                raise ValueError("point, normal: the geometric contact model needs a plane")
-            geo = GeometricContact(self.point, self.normal, self.margin, self.band)
-            object.__setattr__(self, "normal", geo.normal)
-            object.__setattr__(self, "point", geo.point)
-            if self.R_world_obj is None:
-                object.__setattr__(self, "R_world_obj", _frame_from_normal(geo.normal))
-        R = np.eye(3) if self.R_world_obj is None else np.asarray(self.R_world_obj, dtype=float)
-        if R.shape != (3, 3) or np.max(np.abs(R.T @ R - np.eye(3))) > 1e-6:
-            raise ValueError(f"R_world_obj: expected a rotation matrix, got {self.R_world_obj!r}")
-        object.__setattr__(self, "R_world_obj", R)
-        if self.kind == "threshold":
+        object.__setattr__(self, "kind", contact_kind(self.kind, "kind"))
+        object.__setattr__(self, "force_rate", as_force_rate(self.force_rate))
+        if self.plane is not None and not isinstance(self.plane, Plane):
+            raise ValueError(f"plane: expected a Plane or None, got {type(self.plane).__name__}")
+        if self.kind is not ContactKind.NONE and self.plane is None:
+            raise ValueError(f"plane: the {self.kind.value} contact model needs a Plane, got None")
+        if self.kind is ContactKind.THRESHOLD:
             ThresholdContact(self.epsilon, self.hysteresis)  # validates
 
-    def geometric(self) -> GeometricContact | None:
-        if self.kind != "geometric":
-            return None
-        return GeometricContact(self.point, self.normal, self.margin, self.band)
+    @property
+    def stiffness(self) -> np.ndarray:
+        """K_e's task-frame diagonal (6,) [N/m, N*m/rad] (zeros without a plane)."""
+        return np.zeros(6) if self.plane is None else self.plane.stiffness
+
+    @property
+    def R_world_obj(self) -> np.ndarray:
+        """The task frame (3, 3) (identity without a plane)."""
+        return np.eye(3) if self.plane is None else self.plane.R_world_obj
+
+    @property
+    def point(self) -> np.ndarray | None:
+        """A point of the contact plane [m] (None without one)."""
+        return None if self.plane is None else self.plane.point
+
+    @property
+    def normal(self) -> np.ndarray | None:
+        """The plane's outward unit normal (None without one)."""
+        return None if self.plane is None else self.plane.normal
+
+    def geometric(self) -> Plane | None:
+        """The plane of the geometric model (17) for the OCP (None for the other kinds)."""
+        return self.plane if self.kind is ContactKind.GEOMETRIC else None
 
 
 def velocity_lag(J, M, kd, direction=(0.0, 0.0, 1.0)) -> float:
@@ -193,13 +191,6 @@ def _with_input_box(options: SolverOptions, u_max: np.ndarray) -> SolverOptions:
             )
         box[name] = tuple(float(v) for v in arr)
     return replace(options, **box)
-
-
-def _frame_from_normal(z: np.ndarray) -> np.ndarray:
-    hint = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = hint - (hint @ z) * z
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
 
 
 @dataclass(frozen=True)
@@ -298,7 +289,7 @@ class InteractionMPC:
                  estimator: EnvironmentEstimator | None = None):
         if not isinstance(chain, SerialChain):
             raise ValueError(f"chain: expected a SerialChain, got {type(chain).__name__}")
-        contact = ContactModel(kind="none") if contact is None else contact
+        contact = ContactModel(kind=ContactKind.NONE) if contact is None else contact
         if not isinstance(contact, ContactModel):
             raise ValueError(f"contact: expected a ContactModel, got {type(contact).__name__}")
         if not isinstance(constraints, Constraints):
@@ -319,14 +310,14 @@ class InteractionMPC:
         if not (math.isfinite(lag_s) and lag_s >= 0):
             raise ValueError(f"lag_s: expected 0 (first-order model) or a finite value > 0 s, "
                              f"got {lag_s!r}")
-        stiff = contact.kind != "none" and bool(np.any(contact.stiffness > 0))
+        stiff = contact.kind is not ContactKind.NONE and bool(np.any(contact.stiffness > 0))
         if isinstance(weights, Weights) and not stiff and (np.any(weights.F > 0)
                                                            or np.any(weights.F_T > 0)):
             raise ValueError(
                 f"weights.F, contact: a force weight needs a contact model with a stiffness "
                 f"> 0 (contact.stiffness, inf = rigid; without one the prediction sees no "
-                f"force), got kind {contact.kind!r}, stiffness {contact.stiffness.tolist()}")
-        spring = stiff and contact.force_rate == "actual"
+                f"force), got kind {contact.kind.value!r}, stiffness {contact.stiffness.tolist()}")
+        spring = stiff and contact.force_rate is ForceRate.ACTUAL
         check_grid_step(kp, kd, lag_s, options.integrator, spring, options.horizon,
                         options.n_hor,
                         ("options.horizon", "options.n_hor", "kp", "kd", "lag_s"))
@@ -344,7 +335,7 @@ class InteractionMPC:
         self.solver = Solver(self.ocp.problem, options)
         self._kin = KinematicsData(chain)
         self._threshold = (ThresholdContact(contact.epsilon, contact.hysteresis)
-                           if contact.kind == "threshold" else None)
+                           if contact.kind is ContactKind.THRESHOLD else None)
         self._q_lo = chain.q_min + 1e-3
         self._q_hi = chain.q_max - 1e-3
         self._rate = chain.dq_max * self.dt
@@ -373,8 +364,9 @@ class InteractionMPC:
             raise ValueError(f"estimator: expected an EnvironmentEstimator, got "
                              f"{type(estimator).__name__}")
         c = self.contact
-        if c.kind != "geometric":
-            raise ValueError(f"estimator: needs the geometric contact model, got {c.kind!r}")
+        if c.kind is not ContactKind.GEOMETRIC:
+            raise ValueError(f"estimator: needs the geometric contact model, got "
+                             f"{c.kind.value!r}")
         if (abs(float(c.normal @ estimator.normal) - 1.0) > 1e-9
                 or abs(float(c.R_world_obj[:, 2] @ c.normal) - 1.0) > 1e-9):
             raise ValueError("estimator: its normal must be the contact model's (and the task "
@@ -386,7 +378,8 @@ class InteractionMPC:
         rigid limit) and the plane point (the OCP's ``F_CONTACT`` parameter row)."""
         k = self.contact.stiffness.copy()
         k[2] = est.planning_stiffness
-        self.contact = replace(self.contact, stiffness=k, point=est.point)
+        plane = replace(self.contact.plane, stiffness=k, point=est.point)
+        self.contact = replace(self.contact, plane=plane)
         start = self.ocp.layout.field(_L.F_CONTACT).start
         self.ocp.params[:, start + 1 : start + 4] = est.point
         self.estimate = est
@@ -398,8 +391,7 @@ class InteractionMPC:
             raise ValueError(f"clock: expected a callable returning seconds, got {clock!r}")
         self.safety, self._clock = safety, clock
         c, ocp = self.contact, self.ocp
-        normal = None if c.kind == "none" else (
-            c.normal if c.kind == "geometric" else c.R_world_obj[:, 2])
+        normal = None if c.kind is ContactKind.NONE else c.normal
         self._normal = normal
         # the largest pressing force the force reference asks for over the first horizon
         pressing = 0.0
@@ -415,9 +407,9 @@ class InteractionMPC:
                 raise ValueError(
                     f"references.F: asks for a pressing force of {pressing:.3g} N, beyond the "
                     f"force limit safety.force_limit_N = {self.force_limit_N:.3g} N")
-        self.supervisor = ContactSupervisor(normal, c.point if c.kind == "geometric" else None,
-                                            safety.contact_force_N, safety.contact_travel_m,
-                                            safety.loss_speed_m_s)
+        point = c.point if c.kind is ContactKind.GEOMETRIC else None
+        self.supervisor = ContactSupervisor(normal, point, safety.contact_force_N,
+                                            safety.contact_travel_m, safety.loss_speed_m_s)
         self._q_hold: np.ndarray | None = None  # set while stopped after a contact loss
         self.guard = MeasurementGuard(self.chain.q_min, self.chain.q_max, self.chain.dq_max,
                                       safety.plausibility)
@@ -474,8 +466,8 @@ class InteractionMPC:
     def _stiffness(self, q: np.ndarray, F: np.ndarray) -> np.ndarray:
         """The stiffness of the force model this step (world frame, (6, 6)).
 
-        ``force_rate="desired"``: the equivalent stiffness K̄ of (12)-(13) at the measured q.
-        ``force_rate="actual"``: the environment's own K_e (rotated to the world frame), each
+        ``ForceRate.DESIRED``: the equivalent stiffness K̄ of (12)-(13) at the measured q.
+        ``ForceRate.ACTUAL``: the environment's own K_e (rotated to the world frame), each
         direction capped at the stiffness the integrator resolves (``k_i c_i Δτ <= 1``, with
         c_i the Cartesian mobility e_i^T J D^-1 J^T e_i [m/(N*s)] of the first-order robot
         (7)); a rigid direction (inf) thus becomes the stiffest spring the prediction can
@@ -483,14 +475,14 @@ class InteractionMPC:
         reached without inf or a stiff ODE.
         Free directions of the threshold model (16) are zero in both."""
         c = self.contact
-        if c.kind == "none":
+        if c.kind is ContactKind.NONE:
             return np.zeros((6, 6))
         k = c.stiffness.copy()
-        if c.kind == "threshold":
+        if c.kind is ContactKind.THRESHOLD:
             R = c.R_world_obj
             F_task = np.concatenate([R.T @ F[:3], R.T @ F[3:]])
             k = np.where(self._threshold.update(F_task), k, 0.0)
-        if c.force_rate == "desired":
+        if c.force_rate is ForceRate.DESIRED:
             K_cart = cartesian_stiffness(self._kin.J, self.ocp.kp)
             return equivalent_stiffness(np.diag(k), K_cart, c.R_world_obj)
         R6 = self._R6

@@ -49,6 +49,7 @@ import numpy as np
 from numba import njit
 
 from mpic._checks import finite_array as _finite
+from mpic._checks import rotation_matrix
 
 __all__ = [
     "cartesian_stiffness",
@@ -79,10 +80,7 @@ def _check_sym_psd(name: str, K: np.ndarray, unit: str) -> None:
 
 
 def _rotation(name: str, R) -> np.ndarray:
-    R = _finite(name, R, (3, 3))
-    if np.max(np.abs(R.T @ R - np.eye(3))) > 1e-6 or np.linalg.det(R) < 0:
-        raise ValueError(f"{name}: expected a rotation matrix (orthonormal, det +1), got {R!r}")
-    return R
+    return rotation_matrix(name, R)
 
 
 def _joint_stiffness(kp, n: int) -> np.ndarray:

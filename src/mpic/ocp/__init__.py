@@ -1,6 +1,6 @@
 """The interaction OCP: prediction model (19), cost (20), constraints (21)-(22), references."""
 
-from mpic.ocp.problem import Constraints, GeometricContact, InteractionOCP, Weights
+from mpic.ocp.problem import Constraints, InteractionOCP, Weights
 from mpic.ocp.references import (
     Constant,
     Function,
@@ -14,7 +14,6 @@ __all__ = [
     "Constant",
     "Constraints",
     "Function",
-    "GeometricContact",
     "InteractionOCP",
     "PoseReference",
     "Reference",

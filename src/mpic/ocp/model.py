@@ -26,7 +26,8 @@ and ``(∂f/∂v)^T v = v_q - ṽ + J^T v_pe`` (``v_pe = v_p + s K̄^T v_F`` for
 the horizon (the paper's eq. (14) is local). ``s(p)`` is the contact indicator: 1 for the
 threshold model (16), whose free directions are already zeroed in ``K̄``; for the geometric
 model (17) a smooth function of the predicted tool position's penetration ``d`` into the
-modelled surface (:func:`anticipation_indicator`), so the prediction sees a contact coming.
+modelled plane (:func:`mpic.interaction.plane.contact_indicator` of the depth
+:func:`~mpic.interaction.plane.plane_depth`), so the prediction sees a contact coming.
 
 Transposed products (the adjoint's): with ``v = [v_q, v_qd, v_F, v_p]``, ``ṽ = v_q + J^T v_p``
 and ``c = b∘ṽ``
@@ -67,6 +68,7 @@ from __future__ import annotations
 
 from numba import njit
 
+from mpic.interaction.plane import contact_indicator, plane_depth
 from mpic.ocp import layout as L
 from mpic.robot.kinematics import (
     fk_jacobian_flat_kernel,
@@ -75,24 +77,6 @@ from mpic.robot.kinematics import (
 )
 
 _NB = {"cache": True, "fastmath": False, "error_model": "numpy", "_nrt": False}
-
-
-@njit(inline="always", **_NB)
-def anticipation_indicator(depth, margin, band):
-    """Contact indicator of the geometric model (17) along the prediction, and its derivative.
-
-    ``s = 1`` once the predicted tool point is within ``margin`` [m] of the surface or inside it
-    (``depth >= -margin``) and ``s = 0`` farther out than ``margin + band``; in between a C1
-    smoothstep ``3r^2 - 2r^3``, ``r = (depth + margin + band) / band``, so the prediction sees
-    the contact coming over ``band`` [m] and the gradient is defined everywhere.
-    Returns ``(s, ds/ddepth)`` [1, 1/m].
-    """
-    r = (depth + margin + band) / band
-    if r >= 1.0:
-        return 1.0, 0.0
-    if r <= 0.0:
-        return 0.0, 0.0
-    return r * r * (3.0 - 2.0 * r), 6.0 * r * (1.0 - r) / band
 
 
 # Scratch row (see :mod:`mpic.ocp.layout`): offsets for an n-joint chain.
@@ -131,12 +115,9 @@ def f(out, t, x, u, p, w):
         nx_ = p[oc + 4]
         ny_ = p[oc + 5]
         nz_ = p[oc + 6]
-        depth = -(
-            (x[ip] - p[oc + 1]) * nx_
-            + (x[ip + 1] - p[oc + 2]) * ny_
-            + (x[ip + 2] - p[oc + 3]) * nz_
-        )
-        s, ds = anticipation_indicator(depth, p[oc + 7], p[oc + 8])
+        depth = plane_depth(x[ip], x[ip + 1], x[ip + 2], p[oc + 1], p[oc + 2], p[oc + 3],
+                            nx_, ny_, nz_)
+        s, ds = contact_indicator(depth, p[oc + 7], p[oc + 8])
         dsx = -ds * nx_
         dsy = -ds * ny_
         dsz = -ds * nz_

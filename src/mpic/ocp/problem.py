@@ -13,6 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpic._checks import finite_array
+from mpic.interaction.modes import ForceRate
+from mpic.interaction.modes import force_rate as as_force_rate
+from mpic.interaction.plane import Plane
 from mpic.ocp import layout as L
 from mpic.ocp import model
 from mpic.ocp.references import Function, References
@@ -321,37 +324,6 @@ class Constraints:
         return out
 
 
-@dataclass(frozen=True)
-class GeometricContact:
-    """The geometric contact model (17) of the prediction: a plane with outward unit ``normal``
-    (3,) through ``point`` (3,) [m]. The indicator (:func:`mpic.ocp.model.anticipation_indicator`)
-    is 1 within ``margin`` [m] of the surface and decays over ``band`` [m] farther out.
-
-    A negative ``margin`` (>= -``band``) moves the ramp into the object: ``margin = -band/2``
-    centres it on the surface, so that the force model's ``∫ s K dd`` equals ``K·depth`` once
-    the tool is ``band/2`` inside (no force predicted before the real contact on average, and
-    none at all above ``band/2``), which matters for a stiff (rigid) model."""
-
-    point: np.ndarray
-    normal: np.ndarray
-    margin: float = 1e-3
-    band: float = 0.02
-
-    def __post_init__(self):
-        object.__setattr__(self, "point", np.asarray(self.point, dtype=float))
-        nrm = np.asarray(self.normal, dtype=float)
-        if self.point.shape != (3,) or not np.all(np.isfinite(self.point)):
-            raise ValueError(f"point: expected a finite (3,) array [m], got {self.point!r}")
-        if nrm.shape != (3,) or not np.all(np.isfinite(nrm)) or np.linalg.norm(nrm) < 1e-9:
-            raise ValueError(f"normal: expected a finite non-zero (3,) array, got {nrm!r}")
-        object.__setattr__(self, "normal", nrm / np.linalg.norm(nrm))
-        if not (np.isfinite(self.band) and self.band > 0):
-            raise ValueError(f"band: expected a finite value > 0 m, got {self.band!r}")
-        if not (np.isfinite(self.margin) and self.margin >= -self.band):
-            raise ValueError(f"margin: expected a finite value >= -band = {-self.band:.6g} m, "
-                             f"got {self.margin!r}")
-
-
 class InteractionOCP:
     """The paper's OCP for one chain: the solver :class:`~mpic.solver.Problem`, its parameter
     grid, and the mapping from a measurement to the initial state.
@@ -369,13 +341,15 @@ class InteractionOCP:
         Prediction horizon T [s].
     n_hor : int
         Grid points on the horizon.
-    contact : GeometricContact or None
-        The geometric contact model (17); None for the threshold model (16) (the caller then
+    contact : Plane or None
+        The plane of the geometric contact model (17) (its point, normal, and the indicator's
+        margin and band); None for the threshold model (16) or free motion (the caller then
         zeroes K̄'s free directions).
-    force_rate : {"desired", "actual"}
-        What drives the force model: ``"desired"`` is the paper's (14), Ḟ = K̄ J(q) q̇_d;
-        ``"actual"`` uses the predicted joint velocity of (7), Ḟ = K̄ J(q) q̇, so the force also
-        follows the PD loop's lag behind q_d (see :mod:`mpic.ocp.model`).
+    force_rate : ForceRate
+        What drives the force model: ``DESIRED`` is the paper's (14), Ḟ = K̄ J(q) q̇_d;
+        ``ACTUAL`` (default, the tuned one) uses the predicted joint velocity of (7),
+        Ḟ = K̄ J(q) q̇, so the force also follows the PD loop's lag behind q_d (see
+        :mod:`mpic.ocp.model`).
     lag_s : float
         Velocity lag τ_v [s] of the robot model: 0 (default) is the paper's first-order model
         (7); τ_v > 0 adds the joint velocities to the state (``layout.v``) and makes them follow
@@ -394,11 +368,12 @@ class InteractionOCP:
 
     def __init__(self, chain: SerialChain, kp, kd, weights: Weights, constraints: Constraints,
                  references: References, horizon: float, n_hor: int,
-                 contact: GeometricContact | None = None, force_rate: str = "desired",
+                 contact: Plane | None = None, force_rate: ForceRate = ForceRate.ACTUAL,
                  lag_s: float = 0.0, integrator: Integrator = Integrator.HEUN):
         n = chain.n
-        if force_rate not in ("desired", "actual"):
-            raise ValueError(f"force_rate: expected 'desired' or 'actual', got {force_rate!r}")
+        force_rate = as_force_rate(force_rate)
+        if contact is not None and not isinstance(contact, Plane):
+            raise ValueError(f"contact: expected a Plane or None, got {type(contact).__name__}")
         kp = np.asarray(kp, dtype=float)
         kd = np.asarray(kd, dtype=float)
         for name, v in (("kp", kp), ("kd", kd)):
@@ -463,7 +438,7 @@ class InteractionOCP:
         if contact is not None:
             P[:, lay.field(L.F_CONTACT)] = np.concatenate(
                 [[1.0], contact.point, contact.normal, [contact.margin, contact.band, 0.0]])
-        P[:, lay.field(L.F_CONTACT).stop - 1] = 1.0 if force_rate == "actual" else 0.0
+        P[:, lay.field(L.F_CONTACT).stop - 1] = 1.0 if force_rate is ForceRate.ACTUAL else 0.0
         self.force_rate = force_rate
         P[:, lay.field(L.F_W_Q)] = weights.q
         P[:, lay.field(L.F_W_P)] = weights.p

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mpic._checks import finite_array as _finite
+from mpic._checks import rotation_matrix
 
 
 class Reference:
@@ -120,9 +121,7 @@ class PoseReference:
     def __post_init__(self):
         object.__setattr__(self, "position", as_reference(self.position, 3, "position"))
         if not callable(self.rotation):
-            R = _finite("rotation", self.rotation, (3, 3))
-            if np.max(np.abs(R.T @ R - np.eye(3))) > 1e-6 or np.linalg.det(R) < 0:
-                raise ValueError(f"rotation: expected a rotation matrix, got {R!r}")
+            R = rotation_matrix("rotation", self.rotation)
             object.__setattr__(self, "rotation", R)
 
     def rotations(self, t) -> np.ndarray:

@@ -16,39 +16,16 @@ from pathlib import Path
 import numpy as np
 
 from mpic._checks import finite_array as _as_array
+from mpic._checks import rotation_matrix
 from mpic.robot import panda as _panda
 from mpic.robot.inertia import LinkInertia
+from mpic.robot.so3 import rot_x, rot_z, rpy_to_matrix  # noqa: F401 (rpy_to_matrix: re-export)
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:
     arr = np.ascontiguousarray(arr, dtype=np.float64).copy()
     arr.setflags(write=False)
     return arr
-
-
-def _check_rotation(name: str, R: np.ndarray, tol: float = 1e-9) -> None:
-    if np.max(np.abs(R.T @ R - np.eye(3))) > tol or np.linalg.det(R) < 0:
-        raise ValueError(f"{name}: expected a rotation matrix (orthonormal, det +1), got {R!r}")
-
-
-def rot_x(angle: float) -> np.ndarray:
-    """Rotation matrix about x by ``angle`` [rad]."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def rot_z(angle: float) -> np.ndarray:
-    """Rotation matrix about z by ``angle`` [rad]."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def rpy_to_matrix(rpy) -> np.ndarray:
-    """URDF roll-pitch-yaw [rad] to a rotation matrix: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    r, p, y = np.asarray(rpy, dtype=float)
-    cp, sp = np.cos(p), np.sin(p)
-    Ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-    return rot_z(y) @ Ry @ rot_x(r)
 
 
 def homogeneous(R=None, t=None) -> np.ndarray:
@@ -94,7 +71,7 @@ class Tool:
             self, "translation", _frozen(_as_array("translation", self.translation, (3,)))
         )
         R = _as_array("rotation", self.rotation, (3, 3))
-        _check_rotation("rotation", R)
+        rotation_matrix("rotation", R, tol=1e-9)
         object.__setattr__(self, "rotation", _frozen(R))
         object.__setattr__(self, "com", _frozen(_as_array("com", self.com, (3,))))
         if not (np.isfinite(self.mass) and self.mass >= 0):
@@ -202,11 +179,11 @@ class SerialChain:
         n = Tj.shape[0]
         _as_array("joint_transforms", Tj, (n, 4, 4))
         for i in range(n):
-            _check_rotation(f"joint_transforms[{i}][:3, :3]", Tj[i, :3, :3])
+            rotation_matrix(f"joint_transforms[{i}][:3, :3]", Tj[i, :3, :3], tol=1e-9)
         object.__setattr__(self, "joint_transforms", _frozen(Tj))
         for name in ("flange_transform", "base_transform"):
             T = _as_array(name, getattr(self, name), (4, 4))
-            _check_rotation(f"{name}[:3, :3]", T[:3, :3])
+            rotation_matrix(f"{name}[:3, :3]", T[:3, :3], tol=1e-9)
             object.__setattr__(self, name, _frozen(T))
         if not isinstance(self.tool, Tool):
             raise ValueError(f"tool: expected a Tool, got {type(self.tool).__name__}")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mpic._checks import rotation_matrix
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import KinematicsData, orientation_error
 
@@ -48,11 +49,9 @@ def inverse_kinematics(chain: SerialChain, position, rotation, q_init, *, tol: f
         If the pose error is still above ``tol`` after ``max_iter`` iterations.
     """
     t_ref = np.asarray(position, dtype=float)
-    R_ref = np.asarray(rotation, dtype=float)
     if t_ref.shape != (3,) or not np.all(np.isfinite(t_ref)):
         raise ValueError(f"position: expected a finite (3,) array [m], got {position!r}")
-    if R_ref.shape != (3, 3) or np.max(np.abs(R_ref.T @ R_ref - np.eye(3))) > 1e-6:
-        raise ValueError(f"rotation: expected a rotation matrix (3, 3), got {rotation!r}")
+    R_ref = rotation_matrix("rotation", rotation)
     q0 = chain.check_q(q_init, "q_init")
     data = KinematicsData(chain)
     q = q0.copy()

@@ -58,6 +58,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic, overload
 
+from mpic._checks import finite_array, rotation_matrix
 from mpic.robot.chain import SerialChain
 
 __all__ = [
@@ -803,20 +804,8 @@ def so3_left_jacobian_inverse_kernel(out, e):
 # --------------------------------------------------------------------------------------------
 # Python API
 # --------------------------------------------------------------------------------------------
-def _vec(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
-    arr = np.asarray(value, dtype=np.float64)
-    if arr.shape != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected finite values, got {arr!r}")
-    return np.ascontiguousarray(arr)
-
-
-def _rotation(name: str, R, tol: float = 1e-6) -> np.ndarray:
-    R = _vec(name, R, (3, 3))
-    if np.max(np.abs(R.T @ R - np.eye(3))) > tol or np.linalg.det(R) < 0:
-        raise ValueError(f"{name}: expected a rotation matrix (orthonormal, det +1), got {R!r}")
-    return R
+_vec = finite_array
+_rotation = rotation_matrix
 
 
 @dataclass(frozen=True)

@@ -38,8 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mpic.robot.chain import SerialChain, Tool, _align_z_to, homogeneous, rpy_to_matrix
+from mpic.robot.chain import SerialChain, Tool, _align_z_to, homogeneous
 from mpic.robot.inertia import LinkInertia, combine, inertia_six, inertia_tensor
+from mpic.robot.so3 import quat_to_matrix, rpy_to_matrix
 
 __all__ = ["RobotFileError", "chain_from_mjcf", "chain_from_urdf"]
 
@@ -311,15 +312,6 @@ def chain_from_urdf(path, base_link: str, tip_link: str, *, tool: Tool | None = 
 
 
 # ---------------------------------------------------------------------------------------- MJCF
-def _quat_matrix(q) -> np.ndarray:
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
 def chain_from_mjcf(path, base_body: str, tip_body: str, *, tool: Tool | None = None,
                     name: str | None = None, require_inertia: bool = True,
                     **limits) -> SerialChain:
@@ -359,11 +351,11 @@ def chain_from_mjcf(path, base_body: str, tip_body: str, *, tool: Tool | None = 
     path_bodies.reverse()
 
     def body_T(i: int) -> np.ndarray:
-        return homogeneous(_quat_matrix(m.body_quat[i]), m.body_pos[i])
+        return homogeneous(quat_to_matrix(m.body_quat[i]), m.body_pos[i])
 
     def welded_subtree(i: int, T: np.ndarray, out: list) -> None:
         """Inertia of body i and every joint-less body below it, in T's reference frame."""
-        R = T[:3, :3] @ _quat_matrix(m.body_iquat[i])
+        R = T[:3, :3] @ quat_to_matrix(m.body_iquat[i])
         out.append((float(m.body_mass[i]), T[:3, :3] @ m.body_ipos[i] + T[:3, 3],
                     R @ np.diag(m.body_inertia[i]) @ R.T))
         for k in range(i + 1, m.nbody):

@@ -32,6 +32,8 @@ from mpic.control.safety import DeadlinePolicy, SafetyConfig, default_force_limi
 from mpic.control.stream import CommandStream
 from mpic.estimation.environment import EnvironmentEstimator, EstimatorConfig
 from mpic.estimation.plausibility import PlausibilityLimits
+from mpic.interaction.modes import ContactKind
+from mpic.interaction.plane import Plane
 from mpic.ocp.problem import Constraints, InteractionOCP, Weights, check_grid_step
 from mpic.ocp.references import Function, PoseReference, References
 from mpic.robot.chain import SerialChain, Tool, panda
@@ -89,6 +91,14 @@ def model_surface_point(cfg: ScenarioConfig) -> np.ndarray:
     ``model.surface_offset_m`` along the outward normal [m]."""
     return (np.asarray(cfg.environment.point, dtype=float)
             + cfg.model.surface_offset_m * surface_normal(cfg))
+
+
+def model_plane(cfg: ScenarioConfig) -> Plane:
+    """The contact plane the MPC assumes: at :func:`model_surface_point`, the environment's
+    normal, ``model.stiffness`` along it, the indicator's ``model.margin`` and ``model.band``."""
+    mo = cfg.model
+    return Plane(model_surface_point(cfg), surface_normal(cfg), stiffness=mo.stiffness,
+                 margin=mo.margin, band=mo.band)
 
 
 def contact_axis(cfg: ScenarioConfig) -> int:
@@ -403,17 +413,12 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
                       F_T=m.w_F_T, p_free=m.w_p_free)
     cons = build_constraints(cfg)
     options = build_solver_options(cfg, chain, cons)
-    n = surface_normal(cfg)
-    if mo.contact == "none" or cfg.environment.kind == "none":
-        contact = ContactModel(kind="none")
+    if mo.contact == ContactKind.NONE or cfg.environment.kind == "none":
+        contact = ContactModel(kind=ContactKind.NONE)
     else:
-        k = np.zeros(6)
-        k[2] = mo.stiffness  # task frame: z along the outward normal
         eps = np.full(6, mo.epsilon)
         eps[3:] = max(mo.epsilon / 10.0, 1e-6)
-        contact = ContactModel(kind=mo.contact, stiffness=k,
-                               point=model_surface_point(cfg), normal=n,
-                               margin=mo.margin, band=mo.band, epsilon=eps,
+        contact = ContactModel(kind=mo.contact, plane=model_plane(cfg), epsilon=eps,
                                hysteresis=0.4 * eps, force_rate=mo.force_rate)
     return InteractionMPC(chain, np.asarray(cfg.robot.kp), np.asarray(cfg.robot.kd), weights,
                           cons, task.references, contact, options, lag_s=lag_s,
@@ -426,7 +431,7 @@ def build_estimator(cfg: ScenarioConfig, contact: ContactModel) -> EnvironmentEs
     stiffness and plane as the prior, the force sensing's lag (the momentum observer's 1/K_O;
     none for the F/T sensor), contact data from ``model.estimate_contact_N``."""
     mo = cfg.model
-    if not mo.estimate or contact.kind != "geometric":
+    if not mo.estimate or contact.kind is not ContactKind.GEOMETRIC:
         return None
     lag = 0.0 if cfg.sensor.use_ft_sensor else 1.0 / cfg.sensor.observer_gain
     est_cfg = EstimatorConfig(k_min=mo.estimate_k_min, k_max=mo.estimate_k_max,

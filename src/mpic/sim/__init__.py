@@ -16,7 +16,7 @@ Sign convention: F_ext is the wrench the robot exerts on the environment, world 
 tool point (pressing down on a table: F_z < 0).
 """
 
-from mpic.sim.environments import FoamBlock, RigidSurface, frame_from_normal
+from mpic.sim.environments import FoamBlock, RigidSurface
 from mpic.sim.mjcf import LinkInertia, build_mjcf, panda_inertia
 from mpic.sim.plant import (
     PANDA_KD,
@@ -40,6 +40,5 @@ __all__ = [
     "RigidSurface",
     "SimulationError",
     "build_mjcf",
-    "frame_from_normal",
     "panda_inertia",
 ]

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpic._checks import finite_array
+from mpic.interaction.plane import Plane
+from mpic.robot.so3 import frame_from_normal, matrix_to_quat, unit_normal
 
 #: Stiff contact: time constant 4 ms, critically damped, impedance 0.9 -> 0.95 over 1 mm of
 #: penetration. A 2 ms time constant (MuJoCo's minimum at a 1 ms step) with impedance 0.99
@@ -54,49 +56,8 @@ def _positive(name: str, value: float, allow_zero: bool = False) -> float:
     return v
 
 
-def frame_from_normal(normal) -> np.ndarray:
-    """Task frame (3, 3) with z along ``normal`` (3,).
-
-    x is the world x axis projected onto the surface plane (the world -z axis if the normal is
-    along world x, so that a board facing the robot has x pointing down and y = z x x); the
-    frame is right-handed.
-    """
-    n = _vec("normal", normal, (3,))
-    norm = np.linalg.norm(n)
-    if norm < 1e-9:
-        raise ValueError(f"normal: expected a non-zero vector, got {n!r}")
-    z = n / norm
-    ref = np.array([1.0, 0.0, 0.0])
-    if abs(z @ ref) > 0.9:
-        ref = np.array([0.0, 0.0, -1.0])
-    x = ref - (ref @ z) * z
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return np.column_stack([x, y, z])
-
-
 def _fmt(v) -> str:
     return " ".join(f"{float(x):.17g}" for x in np.ravel(v))
-
-
-def _quat(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method)."""
-    m = R
-    tr = np.trace(m)
-    if tr > 0:
-        s = 2.0 * np.sqrt(1.0 + tr)
-        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
-    else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
-    q = np.asarray(q)
-    return q / np.linalg.norm(q)
 
 
 def _pair_xml(geom: str, friction: float, solref, solimp, solreffriction) -> str:
@@ -162,10 +123,7 @@ class FoamBlock:
 
     def __post_init__(self):
         object.__setattr__(self, "surface_point", _vec("surface_point", self.surface_point, (3,)))
-        n = _vec("normal", self.normal, (3,))
-        if np.linalg.norm(n) < 1e-9:
-            raise ValueError(f"normal: expected a non-zero vector, got {n!r}")
-        object.__setattr__(self, "normal", _vec("normal", n / np.linalg.norm(n), (3,)))
+        object.__setattr__(self, "normal", unit_normal("normal", self.normal))
         hs = _vec("half_size", self.half_size, (2,))
         if np.any(hs <= 0):
             raise ValueError(f"half_size: expected values > 0 m, got {hs!r}")
@@ -183,13 +141,19 @@ class FoamBlock:
 
     @property
     def R_world_obj(self) -> np.ndarray:
-        """Task frame (3, 3), z along the outward normal."""
+        """Task frame (3, 3), z along the outward normal
+        (:func:`mpic.robot.so3.frame_from_normal`)."""
         return frame_from_normal(self.normal)
+
+    @property
+    def plane(self) -> Plane:
+        """The contact plane (17): the uncompressed surface, ``stiffness`` along the normal."""
+        return Plane(self.surface_point, self.normal, stiffness=self.stiffness)
 
     @property
     def task_stiffness(self) -> np.ndarray:
         """Diagonal stiffness in the task frame (6,): (0, 0, k, 0, 0, 0) [N/m, N*m/rad]."""
-        return np.array([0.0, 0.0, self.stiffness, 0.0, 0.0, 0.0])
+        return self.plane.stiffness.copy()
 
     @property
     def contact_geoms(self) -> tuple[str, ...]:
@@ -220,7 +184,7 @@ class FoamBlock:
             m * (hx**2 + hy**2) * 4 / 12,
         )
         return f"""
-    <body name="{self.name}" pos="{_fmt(self.surface_point)}" quat="{_fmt(_quat(R))}">
+    <body name="{self.name}" pos="{_fmt(self.surface_point)}" quat="{_fmt(matrix_to_quat(R))}">
       <geom name="{self.name}_base" type="box" size="{hx:.17g} {hy:.17g} {base_h:.17g}"
             pos="0 0 {-(t + self.travel + base_h):.17g}" contype="0" conaffinity="0"
             rgba="0.9 0.8 0.3 0.6" group="1"/>
@@ -271,10 +235,7 @@ class RigidSurface:
 
     def __post_init__(self):
         object.__setattr__(self, "point", _vec("point", self.point, (3,)))
-        n = _vec("normal", self.normal, (3,))
-        if np.linalg.norm(n) < 1e-9:
-            raise ValueError(f"normal: expected a non-zero vector, got {n!r}")
-        object.__setattr__(self, "normal", _vec("normal", n / np.linalg.norm(n), (3,)))
+        object.__setattr__(self, "normal", unit_normal("normal", self.normal))
         object.__setattr__(self, "friction", _positive("friction", self.friction, True))
         hs = _vec("half_size", self.half_size, (2,))
         if np.any(hs <= 0):
@@ -305,13 +266,19 @@ class RigidSurface:
 
     @property
     def R_world_obj(self) -> np.ndarray:
-        """Task frame (3, 3), z along the outward normal."""
+        """Task frame (3, 3), z along the outward normal
+        (:func:`mpic.robot.so3.frame_from_normal`)."""
         return frame_from_normal(self.normal)
+
+    @property
+    def plane(self) -> Plane:
+        """The contact plane (17): rigid (``inf`` along the normal)."""
+        return Plane(self.point, self.normal, stiffness=np.inf)
 
     @property
     def task_stiffness(self) -> np.ndarray:
         """Diagonal stiffness in the task frame (6,): (0, 0, inf, 0, 0, 0)."""
-        return np.array([0.0, 0.0, np.inf, 0.0, 0.0, 0.0])
+        return self.plane.stiffness.copy()
 
     @property
     def contact_geoms(self) -> tuple[str, ...]:
@@ -329,7 +296,7 @@ class RigidSurface:
         hx, hy = self.half_size
         h = self.thickness / 2
         return f"""
-    <body name="{self.name}" pos="{_fmt(self.point)}" quat="{_fmt(_quat(R))}">
+    <body name="{self.name}" pos="{_fmt(self.point)}" quat="{_fmt(matrix_to_quat(R))}">
       <geom name="{self.name}_geom" type="box" size="{hx:.17g} {hy:.17g} {h:.17g}"
             pos="0 0 {-h:.17g}" contype="0" conaffinity="0" rgba="0.55 0.45 0.35 1"/>
     </body>"""

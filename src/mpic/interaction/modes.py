@@ -1,0 +1,56 @@
+"""The named choices of the interaction model: which contact model the prediction uses and
+what drives its force model.
+
+Both are ``StrEnum``: a member equals its string (``ContactKind.NONE == "none"``), so that
+configuration files and the command line keep their words, and a wrong word fails once, where
+the enum is made (:func:`contact_kind`, :func:`force_rate`), naming the choices.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+__all__ = ["ContactKind", "ForceRate", "contact_kind", "force_rate"]
+
+
+class ContactKind(StrEnum):
+    """The MPC's contact model."""
+
+    #: The geometric model (17): a :class:`~mpic.interaction.plane.Plane`; the prediction
+    #: switches K_e on (smoothly) as the predicted tool reaches it.
+    GEOMETRIC = "geometric"
+    #: The threshold model (16): K_e per task-frame direction, switched by the measured force
+    #: and held over the horizon.
+    THRESHOLD = "threshold"
+    #: Free motion: no contact (K̄ = 0).
+    NONE = "none"
+
+
+class ForceRate(StrEnum):
+    """What drives the force model."""
+
+    #: The paper's (14): Ḟ = K̄ J(q) q̇_d (the desired joint velocity, the input).
+    DESIRED = "desired"
+    #: Ḟ = K J(q) q̇ with q̇ the prediction's joint velocity (7): the force also follows the PD
+    #: loop's lag behind q_d (tuned: the paper's force scenarios use it).
+    ACTUAL = "actual"
+
+
+def _member(enum: type[StrEnum], name: str, value) -> StrEnum:
+    try:
+        return enum(value)
+    except ValueError:
+        choices = ", ".join(repr(m.value) for m in enum)
+        raise ValueError(f"{name}: expected one of {choices}, got {value!r}") from None
+
+
+def contact_kind(value, name: str = "kind") -> ContactKind:
+    """``value`` (a :class:`ContactKind` or its string) as a ContactKind; ValueError naming
+    ``name`` and the choices otherwise."""
+    return _member(ContactKind, name, value)
+
+
+def force_rate(value, name: str = "force_rate") -> ForceRate:
+    """``value`` (a :class:`ForceRate` or its string) as a ForceRate; ValueError naming
+    ``name`` and the choices otherwise."""
+    return _member(ForceRate, name, value)
