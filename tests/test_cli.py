@@ -40,7 +40,8 @@ def _fake_log(cfg):
         F[:, 2] = np.where(t >= 0.5, cfg.reference.force, 0.0)
         Fr[:, 2] = cfg.reference.force
     return make_log(t, axis, F_true=F, F_est=F, F_ref=Fr, tool_pos=ref, pos_ref=ref,
-                    solve_ms=np.full(K, 0.3), step_ms=np.full(K, 0.4))
+                    contact_normal=cfg.environment.normal, solve_ms=np.full(K, 0.3),
+                    step_ms=np.full(K, 0.4))
 
 
 @pytest.fixture

@@ -18,9 +18,11 @@ from mpic.ocp.problem import Constraints, Weights
 from mpic.ocp.references import Function, PoseReference, References
 from mpic.robot.chain import Tool, panda
 from mpic.robot.ik import inverse_kinematics
+from mpic.robot.panda import KD as PANDA_KD
+from mpic.robot.panda import KP as PANDA_KP
 from mpic.robot.panda import Q_READY
 from mpic.sim.environments import FoamBlock, RigidSurface
-from mpic.sim.plant import PANDA_KD, PANDA_KP, Plant, PlantConfig
+from mpic.sim.plant import Plant, PlantConfig
 from mpic.solver.options import SolverOptions
 
 pytestmark = pytest.mark.slow

@@ -3,6 +3,7 @@ file, the Panda round trip, and every refused file with the element it names."""
 
 import subprocess
 import sys
+from dataclasses import replace
 
 import mujoco
 import numpy as np
@@ -146,9 +147,11 @@ def test_factories_carry_limits_inertia_and_gains():
     for chain in (panda(), fr3()):  # Franka publishes acceleration and jerk limits
         _dq, ddq, dddq = chain.rate_limits()
         assert np.all(ddq > 0) and np.all(dddq > 0)
-    assert iiwa14().ddq_max is not None and iiwa14().dddq_max is None
-    with pytest.raises(ValueError, match="ddq_max: chain 'ur5e' has no joint acceleration"):
-        ur5e().rate_limits()
+    for chain in (iiwa14(), ur5e()):  # published (iiwa) or assumed, documented in the module
+        _dq, ddq, dddq = chain.rate_limits()
+        assert np.all(ddq > 0) and np.all(dddq > 0)
+    with pytest.raises(ValueError, match="ddq_max: chain 'bare' has no joint acceleration"):
+        replace(ur5e(), name="bare", ddq_max=None).rate_limits()
     assert fr3().q_min[5] == pytest.approx(0.5445)  # FR3 limits, not the Panda's
     c = panda().with_tool(Tool.flange())
     np.testing.assert_array_equal(c.inertia.mass, panda().inertia.mass)

@@ -129,7 +129,7 @@ def test_required_keys_exist_and_override():
         ("duration=inf", ["duration", "finite"]),
         ("seed=1.5", ["seed", "integer"]),
         ("seed=-1", ["seed", ">= 0"]),
-        ("robot.kp=[1, 2]", ["robot.kp", "7 values", "got 2"]),
+        ("robot.kp=[]", ["robot.kp", "one per joint", "empty"]),
         ("robot.kp=[1, 2, 3, 4, 5, 6, -7]", ["robot.kp[6]", "> 0"]),
         ("sensor.use_ft_sensor=1", ["sensor.use_ft_sensor", "bool"]),
         ("reference.force=true", ["reference.force", "number"]),
@@ -157,11 +157,12 @@ def test_required_keys_exist_and_override():
         # the issue's items: every one used to be accepted
         ("model.stiffness=0", ["model.stiffness", "'force' reference", "stiffness > 0 N/m",
                                "inf = rigid", "got 0.0"]),
-        ("robot.kd[0]=0", ["robot.kd[0]", "> 0", "N*m*s/rad", "got 0"]),
+        ("robot.kd[0]=0", ["robot.kd", "is none", "whole list"]),  # none: the robot's
+        ("robot.kd=[0, 80, 80, 80, 10, 10, 10]", ["robot.kd[0]", "> 0", "N*m*s/rad", "got 0"]),
         ("robot.kd=[80, 80, 80, 80, 10, 10, 0]", ["robot.kd[6]", "> 0"]),
         ("mpc.w_F[2]=1e200", ["mpc.w_F[2]", "<= 1e+06", "1/N^2", "1e+200"]),
         ("mpc.w_p_free=[0, 0, 1e7, 0, 0, 0]", ["mpc.w_p_free[2]", "<= 1e+06"]),
-        ("mpc.w_u[0]=inf", ["mpc.w_u[0]", "finite", "inf"]),
+        ("mpc.w_u=[inf, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]", ["mpc.w_u[0]", "finite", "inf"]),
         ("mpc.n_hor=2", ["mpc.n_hor", ">= 3", "got 2"]),
         ("mpc.n_hor=100000", ["mpc.n_hor", "<= 10000"]),
         ("mpc.max_grad_iter=1e300", ["mpc.max_grad_iter", "<= 1000"]),
@@ -403,7 +404,8 @@ def test_the_issues_items_on_the_paper_scenarios():
                                           r"modelled contact stiffness > 0 N/m"),
         (force_sine, "model.stiffness=0", r"model.stiffness: a 'force_sine' reference"),
         (chalk, "model.stiffness=0", r"model.stiffness: a 'lissajous' reference"),
-        (force_foam, "robot.kd[3]=0", r"robot.kd\[3\]: expected a number > 0"),
+        (force_foam, "robot.kd=[80, 80, 80, 0, 10, 10, 10]",
+         r"robot.kd\[3\]: expected a number > 0"),
         (force_rigid, "mpc.w_F[2]=1e200", r"mpc.w_F\[2\]: expected a number >= 0 and <= "
                                           r"1e\+06"),
         (force_foam, "mpc.n_hor=2", r"mpc.n_hor: expected an integer >= 3"),

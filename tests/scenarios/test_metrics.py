@@ -24,6 +24,7 @@ from mpic.scenarios.metrics import (
     compute_metrics,
     force_metrics,
     make_log,
+    plane_basis,
     safety_metrics,
 )
 
@@ -176,7 +177,8 @@ def _chalk_log(t, offset_mm=(3.0, 4.0), F=None, spike_mm=None):
     F6[:, 0] = Fx
     Fr = np.zeros((K, 6))
     Fr[:, 0] = 5.0
-    return make_log(t, 0, F_true=F6, F_est=F6, F_ref=Fr, tool_pos=pos, pos_ref=ref)
+    return make_log(t, 0, F_true=F6, F_est=F6, F_ref=Fr, tool_pos=pos, pos_ref=ref,
+                    contact_normal=cfg.environment.normal)
 
 
 CHALK = ScenarioConfig(
@@ -367,3 +369,74 @@ def test_1khz_entries_must_share_one_length():
     empty = make_log(t, 2)
     assert empty["t_1k"].shape == (0,) and empty["q_d_1k"].shape == (0, 7)
     np.testing.assert_array_equal(empty["ddq_max"], panda_data.DDQ_MAX)
+
+
+def _rotation_about(axis, angle):
+    k = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+@pytest.mark.parametrize("normal", [(0.0, 0.0, 1.0), (0.0, 0.0, -1.0), (-1.0, 0.0, 0.0),
+                                    (0.3, -0.2, 0.9), (-0.8, 0.5, 0.1)])
+def test_plane_basis_is_orthonormal_and_normal_to_the_normal(normal):
+    n = np.asarray(normal) / np.linalg.norm(normal)
+    B = plane_basis(normal)
+    assert np.allclose(B @ B.T, np.eye(2), atol=1e-14)
+    assert np.allclose(B @ n, 0.0, atol=1e-14)
+    if np.count_nonzero(n) == 1:  # a world axis: exactly the other two world axes
+        a = int(np.argmax(np.abs(n)))
+        assert np.array_equal(B, np.eye(3)[[k for k in range(3) if k != a]])
+
+
+@pytest.mark.parametrize("tilt_deg", [5.0, 15.0, 40.0])
+def test_force_metrics_follow_the_contact_normal_not_the_nearest_axis(tilt_deg):
+    """A tilted surface: the force along the normal tracks -2 N exactly, while its world z
+    component is only cos(tilt) of it; the metrics are those of the normal force."""
+    t = np.arange(0.0, 3.0, DT)
+    n = _rotation_about((1.0, 0.0, 0.0), math.radians(tilt_deg)) @ np.array([0.0, 0.0, 1.0])
+    f = _first_order(t, 0.5, 0.05, -2.0)  # along n
+    log = make_log(t, 2, F_true=np.outer(f, np.r_[n, np.zeros(3)]),
+                   F_ref=np.outer(np.full(t.size, -2.0), np.r_[n, np.zeros(3)]),
+                   contact_normal=n)
+    m = force_metrics(log, FOAM)
+    axis_aligned = force_metrics(_force_log(f, np.full(t.size, -2.0), t), FOAM)
+    for key in ("contact_time_s", "settling_time_after_contact_s", "overshoot_pct",
+                "steady_state_error_N", "force_min_N", "rms_force_error_N"):
+        assert m[key] == pytest.approx(axis_aligned[key], abs=1e-9), key
+    assert m["steady_state_error_N"] < 1e-6  # the world z component would be off by 2(1-cos)
+    assert 2.0 * (1 - math.cos(math.radians(tilt_deg))) > 7e-3
+
+
+def test_chalk_metrics_on_a_tilted_board_measure_the_in_plane_error_and_the_force_into_it():
+    t = np.arange(0.0, 10.0, 0.01)
+    base = _chalk_log(t)
+    R = _rotation_about((0.0, 0.0, 1.0), math.radians(20.0))
+    n = R @ np.array([-1.0, 0.0, 0.0])
+    c = np.array([0.5, 0.0, 0.9])
+    log = dict(base, contact_normal=n, tool_pos=(base["tool_pos"] - c) @ R.T + c,
+               pos_ref=(base["pos_ref"] - c) @ R.T + c)
+    for key in ("F_true", "F_est", "F_ref"):
+        F = np.array(base[key])
+        F[:, :3] = F[:, :3] @ R.T
+        log[key] = F
+    # an error along the normal (the tool 2 mm off the board) is not a path error
+    log["tool_pos"] = log["tool_pos"] + 0.002 * n
+    m = chalk_metrics(log, CHALK)
+    assert m["position_rms_mm"] == pytest.approx(5.0)
+    assert m["force_mean_N"] == pytest.approx(5.0)
+    assert m["force_rms_error_N"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_logs_of_another_arm_have_its_number_of_joints():
+    t = np.arange(0.0, 1.0, 0.01)
+    q = np.zeros((t.size, 6))
+    with pytest.raises(ValueError, match="dq_max: expected the robot's limits"):
+        make_log(t, 2, q=q)
+    log = make_log(t, 2, q=q, q_d=q, dq_max=np.ones(6), ddq_max=np.ones(6),
+                   dddq_max=np.ones(6))
+    assert check_log(log) == t.size and log["q0"].shape == (6,)
+    with pytest.raises(ValueError, match=r"log\['q_d'\]: expected shape \(100, 6\)"):
+        check_log(dict(log, q_d=np.zeros((t.size, 7))))
+    with pytest.raises(ValueError, match="contact_normal"):
+        check_log(dict(log, contact_normal=np.zeros(3)))

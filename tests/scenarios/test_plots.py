@@ -41,7 +41,8 @@ def _chalk_log():
     F[:, 0] = 5.0 + 0.3 * np.sin(t)
     R = np.zeros((t.size, 6))
     R[:, 0] = 5.0
-    return make_log(t, 0, F_true=F, F_est=F, F_ref=R, tool_pos=pos, pos_ref=ref)
+    return make_log(t, 0, F_true=F, F_est=F, F_ref=R, tool_pos=pos, pos_ref=ref,
+                    contact_normal=(-1.0, 0.0, 0.0))  # the board faces the robot
 
 
 def _check_png(path, min_size=(300, 300)):

@@ -150,3 +150,60 @@ def test_the_loop_sends_stream_samples_and_logs_them_at_1khz():
                                atol=1e-12)
     m = safety_metrics(log, cfg)
     assert m["velocity_violations"] == m["accel_violations"] == m["jerk_violations"] == 0
+
+
+@pytest.mark.parametrize("model, n", [("panda", 7), ("iiwa14", 7), ("ur5e", 6), ("fr3", 7)])
+def test_robot_model_builds_its_arm_with_its_gains_and_seed(model, n):
+    cfg = apply_overrides(force_foam(), [f"robot.model={model}"])
+    chain = R.build_chain(cfg)
+    assert chain.name == model and chain.n == n
+    kp, kd = R.joint_gains(cfg, chain)
+    assert np.array_equal(kp, chain.default_kp) and np.array_equal(kd, chain.default_kd)
+    q0 = R.start_configuration(cfg, chain)  # IK from the arm's own ready configuration
+    assert q0.shape == (n,)
+    plant = R.build_plant(cfg, chain, q0)
+    assert plant.config.chain is chain and np.array_equal(plant.config.kp, kp)
+    # the plant is built from the same chain: its inertia, its tool position at q0
+    assert plant.model.nu == n  # one motor per joint (the foam adds a slide joint)
+    meas = plant.reset(q0)
+    assert np.allclose(meas.p_tool, cfg.robot.start_position, atol=1e-6)
+
+
+def test_per_joint_keys_follow_the_robot_and_name_a_wrong_length():
+    ur = apply_overrides(force_foam(), ["robot.model=ur5e"])
+    for key in ("robot.kp", "robot.kd", "robot.q0", "robot.ik_seed", "mpc.w_q", "mpc.w_u",
+                "mpc.w_q_T"):
+        cfg = apply_overrides(ur, [f"{key}=[1, 1, 1, 1, 1, 1, 1]"])
+        with pytest.raises(ValueError, match=rf"{key}: expected 6 values, one per joint of "
+                                             r"robot.model = 'ur5e' \('ur5e'\), got 7"):
+            R.build_chain(cfg)
+    # the Panda's chalk seed does not fit the UR5e: named, not silently used
+    with pytest.raises(ValueError, match="robot.ik_seed: expected 6 values"):
+        runner.check(apply_overrides(chalk(), ["robot.model=ur5e"]))
+    # six values are taken as they are
+    cfg = apply_overrides(ur, ["robot.kp=[400, 400, 300, 50, 50, 60]"])
+    kp, kd = R.joint_gains(cfg, R.build_chain(cfg))
+    assert kp[-1] == 60.0 and kd[-1] == R.build_chain(cfg).default_kd[-1]
+
+
+def test_robot_urdf_builds_the_chain_from_the_file(tmp_path):
+    from mpic.robot.chain import DATA_DIR, iiwa14
+
+    keys = [f"robot.urdf={DATA_DIR / 'iiwa14.urdf'}", "robot.base_link=iiwa_link_0",
+            "robot.tip_link=iiwa_link_ee", "robot.kp=[600, 600, 300, 300, 50, 50, 50]",
+            "robot.kd=[180, 180, 80, 80, 10, 10, 10]"]
+    cfg = apply_overrides(force_foam(), keys)
+    chain = R.build_chain(cfg)
+    ref = iiwa14(chain.tool)
+    assert np.allclose(chain.joint_transforms, ref.joint_transforms, atol=1e-15)
+    # a URDF names no base, tip or gains: each is required with it
+    with pytest.raises(ValueError, match=r"robot.base_link: expected a value with robot.urdf"):
+        R.build_chain(apply_overrides(force_foam(), keys[:1]))
+    with pytest.raises(ValueError, match=r"robot.kp: expected a value with robot.urdf"):
+        runner.check(apply_overrides(force_foam(), keys[:3]))
+    # a missing link is named with the file
+    bad = apply_overrides(cfg, ["robot.tip_link=iiwa_link_9"])
+    with pytest.raises(ValueError, match=r"robot.urdf: expected a URDF file .*iiwa_link_9"):
+        R.build_chain(bad)
+    with pytest.raises(ValueError, match=r"robot.urdf: .*nope.urdf"):
+        R.build_chain(apply_overrides(cfg, [f"robot.urdf={tmp_path / 'nope.urdf'}"]))

@@ -11,9 +11,9 @@ import pytest
 from sim_helpers import ik  # noqa: E402
 
 from mpic.robot.chain import panda
+from mpic.robot.panda import KD as PANDA_KD
+from mpic.robot.panda import KP as PANDA_KP
 from mpic.sim import (
-    PANDA_KD,
-    PANDA_KP,
     FoamBlock,
     ObserverConfig,
     Plant,

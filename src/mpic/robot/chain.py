@@ -172,6 +172,11 @@ class SerialChain:
     default_kp, default_kd : (n,) arrays or None
         Default joint PD gains of eq. (5) for this arm [N*m/rad, N*m*s/rad], > 0; None = none
         given. The plant and the robot bridge use them unless told otherwise.
+    q_ready : (n,) array or None
+        A comfortable configuration of this arm inside its limits (elbow bent, away from
+        singularities) [rad]: where the simulator rests by default and where the scenarios'
+        inverse kinematics starts (:meth:`ready_configuration`); None: the middle of the joint
+        range.
 
     The rate limits (``dq_max``, ``ddq_max``, ``dddq_max``) are those a command stream must
     respect at every sample (libfranka checks finite differences of consecutive commands);
@@ -192,6 +197,7 @@ class SerialChain:
     inertia: LinkInertia | None = None
     default_kp: np.ndarray | None = None
     default_kd: np.ndarray | None = None
+    q_ready: np.ndarray | None = None
 
     def __post_init__(self):
         Tj = np.asarray(self.joint_transforms, dtype=float)
@@ -234,6 +240,8 @@ class SerialChain:
                 )
             if self.inertia.n != n:
                 raise ValueError(f"inertia: expected {n} links, got {self.inertia.n}")
+        if self.q_ready is not None:
+            object.__setattr__(self, "q_ready", _frozen(self.check_q(self.q_ready, "q_ready")))
 
     @property
     def n(self) -> int:
@@ -263,6 +271,12 @@ class SerialChain:
                 "them when building it or pass kp, kd explicitly"
             )
         return self.default_kp, self.default_kd
+
+    def ready_configuration(self) -> np.ndarray:
+        """``q_ready`` (n,) [rad], or the middle of the joint range if the chain has none."""
+        if self.q_ready is not None:
+            return self.q_ready.copy()
+        return 0.5 * (self.q_min + self.q_max)
 
     def rate_limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(dq_max [rad/s], ddq_max [rad/s^2], dddq_max [rad/s^3])``, each (n,).
@@ -456,9 +470,9 @@ def fr3(tool: Tool | None = None) -> SerialChain:
 
 
 def _franka_dh(name, tool, q_min, q_max, dq_max, ddq_max, dddq_max, kp, kd) -> SerialChain:
-    """Franka's DH table (one for the Panda and the FR3), the Panda's link inertias, and the
-    given limits and default gains."""
-    return SerialChain.from_modified_dh(
+    """Franka's DH table (one for the Panda and the FR3), the Panda's link inertias, the given
+    limits and default gains, and Franka's ready pose."""
+    chain = SerialChain.from_modified_dh(
         name,
         _panda.DH_A,
         _panda.DH_D,
@@ -476,6 +490,7 @@ def _franka_dh(name, tool, q_min, q_max, dq_max, ddq_max, dddq_max, kp, kd) -> S
         default_kp=kp,
         default_kd=kd,
     )
+    return replace(chain, q_ready=_panda.Q_READY)
 
 
 #: The in-tree robot description files (package data).
@@ -485,6 +500,17 @@ DATA_DIR = Path(__file__).resolve().parent / "data"
 #: maxima (C. Larsen, "Including a Collaborative Robot in Digital Twin Manufacturing Systems",
 #: MSc thesis, Chalmers 2019, Table 4) that Drake's iiwa model also uses. Jerk: unknown (None).
 IIWA14_DDQ_MAX = np.array([8.57, 8.57, 8.74, 11.36, 12.23, 15.72, 15.72])
+#: iiwa 14 joint jerk limits [rad/s^3]: KUKA publishes none. ASSUMED, not the maker's: 500 times
+#: the acceleration limits, the ratio of every joint of Franka's published limits
+#: (:mod:`mpic.robot.panda`: 7500 / 15, ...), so that the 1 kHz command stream
+#: (:class:`mpic.control.stream.CommandStream`) has a jerk bound to shape the commands with.
+IIWA14_DDDQ_MAX = 500.0 * IIWA14_DDQ_MAX
+#: UR5e joint acceleration [rad/s^2] and jerk [rad/s^3] limits: Universal Robots publishes
+#: neither (only the joint speeds, in the URDF). ASSUMED, not the maker's: the FR3's published
+#: 10 rad/s^2 and 5000 rad/s^3 for every joint (:mod:`mpic.robot.panda`, ``FR3_*``), a
+#: collaborative arm of the same class, so that the command stream has bounds to shape with.
+UR5E_DDQ_MAX = np.full(6, 10.0)
+UR5E_DDDQ_MAX = np.full(6, 5000.0)
 #: Default PD gains [N*m/rad], [N*m*s/rad] for the iiwa 14 and the UR5e, by the rule the Panda's
 #: follow (:mod:`mpic.sim.plant`): D / K_P ~ 0.27-0.3 s, D^2 / (4 K_P M_ii) >= 3.3 at a
 #: reference pose with the simulator's 0.1 kg*m^2 armature (tests/robot/test_loaders.py), and
@@ -494,7 +520,8 @@ IIWA14_KP = np.array([600.0, 600.0, 300.0, 300.0, 50.0, 50.0, 50.0])
 IIWA14_KD = np.array([180.0, 180.0, 80.0, 80.0, 10.0, 10.0, 10.0])
 UR5E_KP = np.array([400.0, 400.0, 300.0, 50.0, 50.0, 50.0])
 UR5E_KD = np.array([120.0, 120.0, 80.0, 10.0, 10.0, 10.0])
-#: Reference poses of the gain rule [rad] (elbow bent, away from singularities).
+#: Reference poses of the gain rule [rad] (elbow bent, away from singularities), also the arms'
+#: ready configurations (``q_ready``).
 IIWA14_Q_REF = np.array([0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0])
 UR5E_Q_REF = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
 
@@ -504,9 +531,11 @@ def iiwa14(tool: Tool | None = None) -> SerialChain:
     ``iiwa_link_0`` to the media-flange-less flange ``iiwa_link_ee``. Default tool: the flange."""
     from mpic.robot.loaders import chain_from_urdf
 
-    return chain_from_urdf(DATA_DIR / "iiwa14.urdf", "iiwa_link_0", "iiwa_link_ee",
-                           tool=Tool.flange() if tool is None else tool, name="iiwa14",
-                           ddq_max=IIWA14_DDQ_MAX, default_kp=IIWA14_KP, default_kd=IIWA14_KD)
+    chain = chain_from_urdf(DATA_DIR / "iiwa14.urdf", "iiwa_link_0", "iiwa_link_ee",
+                            tool=Tool.flange() if tool is None else tool, name="iiwa14",
+                            ddq_max=IIWA14_DDQ_MAX, dddq_max=IIWA14_DDDQ_MAX,
+                            default_kp=IIWA14_KP, default_kd=IIWA14_KD)
+    return replace(chain, q_ready=IIWA14_Q_REF)
 
 
 def ur5e(tool: Tool | None = None) -> SerialChain:
@@ -515,6 +544,12 @@ def ur5e(tool: Tool | None = None) -> SerialChain:
     Default tool: the flange."""
     from mpic.robot.loaders import chain_from_urdf
 
-    return chain_from_urdf(DATA_DIR / "ur5e.urdf", "base_link", "tool0",
-                           tool=Tool.flange() if tool is None else tool, name="ur5e",
-                           default_kp=UR5E_KP, default_kd=UR5E_KD)
+    chain = chain_from_urdf(DATA_DIR / "ur5e.urdf", "base_link", "tool0",
+                            tool=Tool.flange() if tool is None else tool, name="ur5e",
+                            ddq_max=UR5E_DDQ_MAX, dddq_max=UR5E_DDDQ_MAX,
+                            default_kp=UR5E_KP, default_kd=UR5E_KD)
+    return replace(chain, q_ready=UR5E_Q_REF)
+
+
+#: The in-tree arms by the name ``robot.model`` gives them: ``factory(tool) -> SerialChain``.
+MODELS = {"panda": panda, "iiwa14": iiwa14, "ur5e": ur5e, "fr3": fr3}

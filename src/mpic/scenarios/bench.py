@@ -17,8 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from mpic.ocp.layout import OcpLayout
 from mpic.scenarios.registry import chalk
-from mpic.scenarios.runner import simulate
+from mpic.scenarios.runner import build_chain, simulate
 
 
 def bench_config(steps: int):
@@ -51,6 +52,9 @@ def run_bench(steps: int = 2000, json_path=None, progress=None) -> dict:
     log = simulate(cfg, progress)
     solve, step = log["solve_ms"], log["step_ms"]
     m = cfg.mpc
+    n = build_chain(cfg).n
+    lagged = cfg.model.lag_s is None or cfg.model.lag_s > 0  # the robot model's velocity block
+    layout = OcpLayout(n, 0, lag=lagged)
     out = {
         "solve_ms_median": float(np.median(solve)),
         "solve_ms_p99": float(np.percentile(solve, 99)),
@@ -64,7 +68,7 @@ def run_bench(steps: int = 2000, json_path=None, progress=None) -> dict:
         "settings": {
             "problem": "chalk (Table I weights), joint limits and 0 <= F_x <= 20 N",
             "horizon_s": m.horizon, "n_hor": m.n_hor, "max_grad_iter": m.max_grad_iter,
-            "max_mult_iter": m.max_mult_iter, "dt_s": m.dt, "nx": 26, "nu": 7,
+            "max_mult_iter": m.max_mult_iter, "dt_s": m.dt, "nx": layout.nx, "nu": layout.nu,
             "machine": f"{platform.machine()}, {platform.python_implementation()} "
                        f"{platform.python_version()}",
         },

@@ -23,13 +23,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mpic.scenarios.config import ScenarioConfig  # noqa: E402
-from mpic.scenarios.metrics import (  # noqa: E402
+from mpic.scenarios.metrics import (  # noqa: E402  # noqa: E402
     CHALK_KEYS,
     COMMON_KEYS,
     FORCE_KEYS,
     SAFETY_KEYS,
+    force_along,
+    force_bounds_along,
 )
-from mpic.scenarios.plots import AXIS_NAMES  # noqa: E402
+from mpic.scenarios.plots import force_direction, plane_axes  # noqa: E402
 from mpic.scenarios.report import format_table, format_value, jsonable  # noqa: E402
 
 __all__ = ["CONTROLLERS", "compare", "plot_compare", "metrics_table"]
@@ -128,13 +130,14 @@ def metrics_table(metrics: dict, cfg: ScenarioConfig, markdown: bool = True) -> 
 
 
 def plot_compare(logs: dict, cfg: ScenarioConfig, path) -> Path:
-    """The controllers' true contact force along the contact axis over time, overlaid, with
+    """The controllers' true contact force along the contact normal over time
+    (:func:`~mpic.scenarios.plots.force_direction`), overlaid, with
     the reference (and the force bounds; a symmetric-log scale when a trace goes far beyond the
     reference); for the chalk task a second panel with the paths in
     the board plane against the Lissajous."""
     kinds = list(logs)
     first = logs[kinds[0]]
-    a = int(first["contact_axis"])
+    d, name = force_direction(first, cfg)
     chalk = cfg.reference.kind == "lissajous"
     if chalk:
         fig, (ax, axp) = plt.subplots(1, 2, figsize=(12.0, 4.8), width_ratios=(3, 2),
@@ -142,9 +145,9 @@ def plot_compare(logs: dict, cfg: ScenarioConfig, path) -> Path:
     else:
         fig, ax = plt.subplots(figsize=(8.0, 4.2), layout="constrained")
     t = np.asarray(first["t"], dtype=float)
-    r = np.asarray(first["F_ref"], dtype=float)[:, a]
+    r = force_along(first["F_ref"], d)
     ax.plot(t, r, "k--", lw=1.3, label="reference", zorder=5)
-    for b in (float(np.asarray(first["F_min"])[a]), float(np.asarray(first["F_max"])[a])):
+    for b in force_bounds_along(first["F_min"], first["F_max"], d):
         if np.isfinite(b):
             ax.axhline(b, color="0.4", lw=1.0, ls=":")
     for kind in kinds:
@@ -152,18 +155,17 @@ def plot_compare(logs: dict, cfg: ScenarioConfig, path) -> Path:
         style = dict(_STYLES.get(kind, {}))
         if chalk:
             style["lw"] = 0.8
-        ax.plot(log["t"], np.asarray(log["F_true"])[:, a], color=_COLORS.get(kind),
+        ax.plot(log["t"], force_along(log["F_true"], d), color=_COLORS.get(kind),
                 label=_LABELS.get(kind, kind), alpha=0.85, **style)
-    name = AXIS_NAMES[a]
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(rf"true contact force $F_{{{name}}}$ [N]")
     ax.set_xlim(t[0], t[-1])
     span = max(float(np.nanmax(np.abs(r))), 1.0)
-    peak = max(float(np.nanmax(np.abs(np.asarray(logs[k]["F_true"])[:, a]))) for k in kinds)
+    peak = max(float(np.nanmax(np.abs(force_along(logs[k]["F_true"], d)))) for k in kinds)
     title = f"{cfg.name}: force along {name} (true)"
     if peak > 3.0 * span:  # a trace far beyond the reference: linear near it, log beyond
         ax.set_yscale("symlog", linthresh=1.5 * span, linscale=2.0)
-        vals = np.concatenate([np.asarray(logs[k]["F_true"])[:, a] for k in kinds] + [r])
+        vals = np.concatenate([force_along(logs[k]["F_true"], d) for k in kinds] + [r])
         lo, hi = min(float(np.nanmin(vals)), 0.0), max(float(np.nanmax(vals)), 0.0)
         ax.set_ylim(1.5 * lo - 0.1 * span, 1.5 * hi + 0.1 * span)
         title += f"; log scale beyond ±{1.5 * span:.3g} N"
@@ -171,7 +173,7 @@ def plot_compare(logs: dict, cfg: ScenarioConfig, path) -> Path:
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     if chalk:
-        i, j = (k for k in range(3) if k != a)
+        B, (name_i, name_j) = plane_axes(first)
         tt = np.linspace(t[0], t[-1], max(2000, 4 * t.shape[0]))
         ref = cfg.reference.path_at(tt)
         axp.plot(ref[:, 0], ref[:, 1], "k--", lw=1.2, label="reference")
@@ -181,7 +183,7 @@ def plot_compare(logs: dict, cfg: ScenarioConfig, path) -> Path:
         lo, hi = lo - pad, hi + pad
         for kind in kinds:
             p = np.asarray(logs[kind]["tool_pos"], dtype=float)
-            pp = p[:, [i, j]]
+            pp = p @ B.T
             out = np.any((pp < lo) | (pp > hi))
             style = dict(_STYLES.get(kind, {}), lw=1.0)
             axp.plot(pp[:, 0], pp[:, 1], color=_COLORS.get(kind),
@@ -189,8 +191,8 @@ def plot_compare(logs: dict, cfg: ScenarioConfig, path) -> Path:
                      alpha=0.85, **style)
         axp.set_xlim(lo[0], hi[0])
         axp.set_ylim(lo[1], hi[1])
-        axp.set_xlabel(f"{AXIS_NAMES[i]} [m]")
-        axp.set_ylabel(f"{AXIS_NAMES[j]} [m]")
+        axp.set_xlabel(f"{name_i} [m]")
+        axp.set_ylabel(f"{name_j} [m]")
         axp.set_aspect("equal", adjustable="box")
         axp.set_title("chalk path")
         axp.grid(True, alpha=0.3)

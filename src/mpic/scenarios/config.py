@@ -89,7 +89,7 @@ class _Spec:
     lo_open: bool = False  # lo itself excluded
     hi_open: bool = False
     allow_inf: bool = False  # +-inf accepted (within the bounds)
-    length: int | None = None  # for "vec"
+    length: int | None = None  # for "vec" (None: one value per joint of the robot, any length)
     optional: bool = False  # None accepted (written to TOML by omitting the key)
     choices: tuple[str, ...] | None = None  # for "str"
 
@@ -116,7 +116,9 @@ class _Spec:
                 what += f" [{self.unit}]"
             if self.kind != "int":
                 what += " (inf allowed)" if self.allow_inf else " (finite)"
-            text = f"a list of {self.length} values, each {what}" if self.kind == "vec" else what
+            count = (f"{self.length} values" if self.length is not None
+                     else "values, one per joint of the robot")
+            text = f"a list of {count}, each {what}" if self.kind == "vec" else what
         if self.optional:
             text += ", or none"
         return text
@@ -174,7 +176,9 @@ def _check_value(name: str, spec: _Spec, value):
         if isinstance(value, str | bytes) or not hasattr(value, "__len__"):
             raise _bad(name, spec, value)
         items = list(value)
-        if len(items) != spec.length:
+        if spec.length is None and not items:
+            raise ValueError(f"{name}: expected {spec.expected()}, got an empty list")
+        if spec.length is not None and len(items) != spec.length:
             raise ValueError(
                 f"{name}: expected {spec.expected()}, got {len(items)} values: {value!r}"
             )
@@ -213,39 +217,71 @@ def _vec_norm(v) -> float:
 # --------------------------------------------------------------------------------------------
 # Sections
 # --------------------------------------------------------------------------------------------
+#: The in-tree arms ``robot.model`` names (:data:`mpic.robot.chain.MODELS`; a test pins the two).
+ROBOT_MODELS = ("panda", "iiwa14", "ur5e", "fr3")
+
+
 @dataclass(frozen=True)
 class RobotConfig(_Section):
     """The robot, its tool, its joint PD gains (eq. (5)) and where it starts.
 
+    The per-joint fields (``kp``, ``kd``, ``q0``, ``ik_seed``) have one value per joint of the
+    robot (7 for the Panda, the iiwa 14 and the FR3, 6 for the UR5e); their length is checked
+    against the robot by :func:`mpic.scenarios.runner.build_chain`.
+
     Parameters
     ----------
+    model : {"panda", "iiwa14", "ur5e", "fr3"}
+        The in-tree arm (:data:`mpic.robot.chain.MODELS`), ignored when ``urdf`` is given.
+    urdf : str or None
+        A URDF file of another arm (:meth:`mpic.robot.chain.SerialChain.from_urdf`), from
+        ``base_link`` to ``tip_link``; a relative path is taken from the working directory.
+        It must give link inertias (the simulator builds the plant from them); it gives no
+        gains, so ``kp`` and ``kd`` are required with it.
+    base_link, tip_link : str or None
+        The URDF's base and tip (flange) links; required with ``urdf``.
     tool : {"pushing_tip", "chalk"}
         Tool on the flange (:class:`mpic.robot.chain.Tool` factories).
     tool_length : float
         Flange to the tool's contact point along the flange z axis [m], in (0, 1].
-    kp : (7,) tuple
-        Joint stiffness K_P [N*m/rad], > 0.
-    kd : (7,) tuple
-        Joint damping D [N*m*s/rad], > 0 (the prediction model (7) divides by it).
-    q0 : (7,) tuple or None
+    kp : (n,) tuple or None
+        Joint stiffness K_P [N*m/rad], > 0; None: the robot's default gains
+        (:meth:`mpic.robot.chain.SerialChain.default_gains`).
+    kd : (n,) tuple or None
+        Joint damping D [N*m*s/rad], > 0 (the prediction model (7) divides by it); None: the
+        robot's default.
+    q0 : (n,) tuple or None
         Initial joint configuration [rad]; None: solve the inverse kinematics for
         ``start_position`` / ``start_rotation``.
+    ik_seed : (n,) tuple or None
+        Where that inverse kinematics starts [rad]; None: the robot's ready configuration
+        (:meth:`mpic.robot.chain.SerialChain.ready_configuration`).
     start_position : (3,) tuple
         Initial tool position, world frame [m] (used when ``q0`` is None).
     start_rotation : (9,) tuple
         Initial tool orientation R_world_tool, row-major; a rotation matrix (default: tool down).
     """
 
+    model: str = _fld("panda", "str", doc="in-tree arm (ignored with robot.urdf)",
+                      choices=ROBOT_MODELS)
+    urdf: str | None = _fld(None, "str", doc="URDF file of another arm (none: robot.model)",
+                            optional=True)
+    base_link: str | None = _fld(None, "str", doc="URDF base link (with robot.urdf)",
+                                 optional=True)
+    tip_link: str | None = _fld(None, "str", doc="URDF tip (flange) link (with robot.urdf)",
+                                optional=True)
     tool: str = _fld("pushing_tip", "str", doc="tool on the flange",
                      choices=("pushing_tip", "chalk"))
     tool_length: float = _fld(0.10, "float", "m", "flange to contact point", lo=0.0, lo_open=True,
                               hi=1.0)
-    kp: tuple = _fld((300.0, 300.0, 300.0, 300.0, 50.0, 50.0, 50.0), "vec", "N*m/rad",
-                     "joint stiffness K_P", length=7, lo=0.0, lo_open=True)
-    kd: tuple = _fld((80.0, 80.0, 80.0, 80.0, 10.0, 10.0, 10.0), "vec", "N*m*s/rad",
-                     "joint damping D", length=7, lo=0.0, lo_open=True)
+    kp: tuple | None = _fld(None, "vec", "N*m/rad", "joint stiffness K_P (none: the robot's "
+                            "default)", lo=0.0, lo_open=True, optional=True)
+    kd: tuple | None = _fld(None, "vec", "N*m*s/rad", "joint damping D (none: the robot's "
+                            "default)", lo=0.0, lo_open=True, optional=True)
     q0: tuple | None = _fld(None, "vec", "rad", "initial joints (none: IK of start pose)",
-                            length=7, optional=True)
+                            optional=True)
+    ik_seed: tuple | None = _fld(None, "vec", "rad", "IK seed of the start pose (none: the "
+                                 "robot's ready configuration)", optional=True)
     start_position: tuple = _fld((0.5, 0.0, 0.3), "vec", "m", "initial tool position",
                                  length=3)
     start_rotation: tuple = _fld(TOOL_DOWN, "vec", "", "initial tool rotation, row-major",
@@ -452,19 +488,20 @@ class MPCConfig(_Section):
     penalty_min : float
         The augmented Lagrangian's initial and smallest penalty (GRAMPC's PenaltyMin, 1),
         <= 1e6 (PenaltyMax).
-    w_q : (7,) tuple
-        Joint position weights Q_q [1/rad^2], >= 0.
+    w_q : (n,) tuple or None
+        Joint position weights Q_q [1/rad^2], >= 0, one per joint; None: 0.
     w_p : (6,) tuple
         Pose weights Q_p (position [1/m^2], orientation [1/rad^2]), >= 0.
     w_F : (6,) tuple
         Wrench weights Q_F [1/N^2, 1/(N*m)^2], >= 0.
-    w_u : (7,) tuple
-        Control weights R on u = dq_d/dt [s^2/rad^2], >= 0.
+    w_u : (n,) tuple or None
+        Control weights R on u = dq_d/dt [s^2/rad^2], >= 0, one per joint; None: 0.1 each
+        (:class:`mpic.ocp.problem.Weights`' default).
     w_p_free : (6,) tuple
         Pose weights that act only out of contact (scaled by 1 - s, s the geometric contact
         indicator): how a force task approaches its surface along the pose reference, >= 0.
-    w_q_T, w_p_T, w_F_T : tuples (7,), (6,), (6,)
-        Terminal weights, >= 0.
+    w_q_T, w_p_T, w_F_T : tuples (n,) or None, (6,), (6,)
+        Terminal weights, >= 0 (``w_q_T`` None: 0).
 
         Every weight is in [0, 1e6] (:data:`mpic.ocp.problem.W_MAX`): only their ratios
         matter, larger ones outrun the solver's step-size bounds.
@@ -492,17 +529,17 @@ class MPCConfig(_Section):
     line_search_max: float = _fld(0.75, "float", "", "largest step size", lo=0.0, lo_open=True)
     penalty_min: float = _fld(1.0, "float", "", "smallest augmented-Lagrangian penalty", lo=0.0,
                               lo_open=True, hi=_PENALTY_MAX)
-    w_q: tuple = _fld((0.0,) * 7, "vec", "1/rad^2", "joint weights", length=7, lo=0.0,
-                      hi=_W_MAX)
+    w_q: tuple | None = _fld(None, "vec", "1/rad^2", "joint weights (none: 0)", lo=0.0,
+                             hi=_W_MAX, optional=True)
     w_p: tuple = _fld((0.0,) * 6, "vec", "1/m^2", "pose weights", length=6, lo=0.0, hi=_W_MAX)
     w_F: tuple = _fld((0.0, 0.0, 1.0, 0.0, 0.0, 0.0), "vec", "1/N^2", "wrench weights",
                       length=6, lo=0.0, hi=_W_MAX)
-    w_u: tuple = _fld((0.1,) * 7, "vec", "s^2/rad^2", "control weights", length=7, lo=0.0,
-                      hi=_W_MAX)
+    w_u: tuple | None = _fld(None, "vec", "s^2/rad^2", "control weights (none: 0.1 each)",
+                             lo=0.0, hi=_W_MAX, optional=True)
     w_p_free: tuple = _fld((0.0,) * 6, "vec", "1/m^2", "pose weights out of contact only",
                            length=6, lo=0.0, hi=_W_MAX)
-    w_q_T: tuple = _fld((0.0,) * 7, "vec", "1/rad^2", "terminal joint weights", length=7,
-                        lo=0.0, hi=_W_MAX)
+    w_q_T: tuple | None = _fld(None, "vec", "1/rad^2", "terminal joint weights (none: 0)",
+                               lo=0.0, hi=_W_MAX, optional=True)
     w_p_T: tuple = _fld((0.0,) * 6, "vec", "1/m^2", "terminal pose weights", length=6, lo=0.0,
                         hi=_W_MAX)
     w_F_T: tuple = _fld((0.0,) * 6, "vec", "1/N^2", "terminal wrench weights", length=6,
@@ -1295,12 +1332,12 @@ def apply_overrides(cfg: ScenarioConfig, overrides) -> ScenarioConfig:
         if m:
             if spec.kind != "vec":
                 raise ValueError(f"{key}: not a list, cannot index it with [{index}]")
-            if index >= spec.length:
-                raise ValueError(f"{key}[{index}]: index out of range, {key} has "
-                                 f"{spec.length} values (0..{spec.length - 1})")
             current = getattr(cfg if sec is None else getattr(cfg, sec), f.name)
             if current is None:
                 raise ValueError(f"{key}: is none, set the whole list first")
+            if index >= len(current):
+                raise ValueError(f"{key}[{index}]: index out of range, {key} has "
+                                 f"{len(current)} values (0..{len(current) - 1})")
             elem = _parse_literal(f"{key}[{index}]", text, dataclasses.replace(
                 spec, optional=False))
             value = list(current)

@@ -1,25 +1,31 @@
 """Metrics of a closed-loop run, computed from its log (the keys of ``metrics.json``).
 
-The run log (:data:`LOG_KEYS`) has one row per MPC step: ``t`` (K,) [s]; ``q``, ``q_d`` (K, 7)
-[rad]; ``F_true``, ``F_est``, ``F_ref`` (K, 6) [N, N*m] (world frame, wrench the robot exerts on
-the environment); ``F_min``, ``F_max`` (6,) [N, N*m]; ``tool_pos``, ``pos_ref`` (K, 3) [m];
+The run log (:data:`LOG_KEYS`) has one row per MPC step: ``t`` (K,) [s]; ``q``, ``q_d`` (K, n)
+[rad] (n joints); ``F_true``, ``F_est``, ``F_ref`` (K, 6) [N, N*m] (world frame, wrench the
+robot exerts on the environment); ``F_min``, ``F_max`` (6,) [N, N*m]; ``tool_pos``,
+``pos_ref`` (K, 3) [m];
 ``solve_ms``, ``step_ms`` (K,) [ms]; ``fallback``, ``clamped`` (K,) bool; ``events`` (K,) int
 (:class:`mpic.control.SafetyEvent` bits); ``limited`` (K,) bool (the 1 kHz command stream
 could not reach the MPC's target within the period); ``contact_axis`` (int, 0-2: the world
-axis along which the force is controlled); ``contact_normal`` (3,) (the environment's unit
-normal).
+axis nearest to the contact normal); ``contact_normal`` (3,) (the environment's outward unit
+normal, world frame).
 
 And one row per 1 kHz sample (M of them, K * substeps for a simulated run; M = 0: none
-recorded): ``t_1k`` (M,) [s], the time at the end of the physics step; ``q_d_1k`` (M, 7) [rad],
+recorded): ``t_1k`` (M,) [s], the time at the end of the physics step; ``q_d_1k`` (M, n) [rad],
 the joint command the robot received for that step; ``F_true_1k`` (M, 6) [N, N*m], the true
-contact wrench after it. ``q0`` (7,) [rad] is where the run starts at rest (the command held
-before the first sample); ``dq_max``, ``ddq_max``, ``dddq_max`` (7,) the robot's velocity
+contact wrench after it. ``q0`` (n,) [rad] is where the run starts at rest (the command held
+before the first sample); ``dq_max``, ``ddq_max``, ``dddq_max`` (n,) the robot's velocity
 [rad/s], acceleration [rad/s^2] and jerk [rad/s^3] limits the command stream is judged by.
 
-Every force metric uses the TRUE contact force along the contact axis, ``F = F_true[:, a]``,
-and its reference ``r = F_ref[:, a]``. Contact is ``|F| > cfg.metrics.contact_threshold_N``
-(0.1 N by default). A metric that cannot be computed (never in contact, never settled) is None
-(``null`` in JSON) and a sentence saying why is appended to ``metrics["notes"]``.
+Every force metric uses the TRUE contact force along the contact normal ``n``
+(``contact_normal``), not along a world axis: a force task's ``F = F_true[:, :3] @ n`` with its
+reference ``r = F_ref[:, :3] @ n`` (outward: pressing is negative, as ``reference.force``); the
+chalk task's force into the board, along ``-n`` (pressing is positive, as
+``reference.board_force``). Its path error lies in the plane normal to ``n``
+(:func:`plane_basis`). For a normal along a world axis these are that axis' components.
+Contact is ``|F| > cfg.metrics.contact_threshold_N`` (0.1 N by default). A metric that
+cannot be computed (never in contact, never settled) is None (``null`` in JSON) and a sentence
+saying why is appended to ``metrics["notes"]``.
 """
 
 from __future__ import annotations
@@ -45,14 +51,17 @@ __all__ = [
     "SAFETY_KEYS",
     "safety_metrics",
     "command_rates",
+    "plane_basis",
+    "force_along",
+    "axis_of",
 ]
 
 #: Log entry -> expected shape ("K" = number of MPC steps, "M" = number of 1 kHz samples,
-#: () = scalar).
+#: "n" = number of joints, () = scalar).
 LOG_KEYS: dict[str, tuple] = {
     "t": ("K",),
-    "q": ("K", 7),
-    "q_d": ("K", 7),
+    "q": ("K", "n"),
+    "q_d": ("K", "n"),
     "F_true": ("K", 6),
     "F_est": ("K", 6),
     "F_ref": ("K", 6),
@@ -69,12 +78,12 @@ LOG_KEYS: dict[str, tuple] = {
     "contact_axis": (),
     "contact_normal": (3,),
     "t_1k": ("M",),
-    "q_d_1k": ("M", 7),
+    "q_d_1k": ("M", "n"),
     "F_true_1k": ("M", 6),
-    "q0": (7,),
-    "dq_max": (7,),
-    "ddq_max": (7,),
-    "dddq_max": (7,),
+    "q0": ("n",),
+    "dq_max": ("n",),
+    "ddq_max": ("n",),
+    "dddq_max": ("n",),
 }
 
 #: metrics.json keys of a force scenario, of the chalk scenario, and of every scenario.
@@ -121,7 +130,9 @@ def check_log(log, keys=None) -> int:
     """Check that ``log`` has the entries ``keys`` (default all of :data:`LOG_KEYS`) with the
     right shapes; return K, the number of rows.
 
-    The 1 kHz entries (shape ``"M"``) must share one length M (``t_1k``'s; 0 = none recorded).
+    The 1 kHz entries (shape ``"M"``) must share one length M (``t_1k``'s; 0 = none recorded);
+    the per-joint entries (``"n"``) one number of joints n (``q0``'s, else ``q``'s).
+    ``contact_normal`` must be finite and non-zero.
 
     Raises
     ------
@@ -143,32 +154,96 @@ def check_log(log, keys=None) -> int:
         if t1.ndim != 1:
             raise ValueError(f"log['t_1k']: expected shape (M,), got {t1.shape}")
         M = t1.shape[0]
+    n = None
+    if any("n" in shape for shape in keys.values()):
+        src = "q0" if "q0" in log else "q" if "q" in log else None
+        if src is None:
+            raise ValueError("log: missing entry 'q0' (n,) [rad] (the number of joints n)")
+        n = np.shape(log[src])[-1] if np.ndim(log[src]) else None
+    dims = {"K": K, "M": M, "n": n}
     for k, shape in keys.items():
         if k not in log:
             raise ValueError(f"log: missing entry {k!r}, expected shape {shape}")
-        want = tuple(K if s == "K" else M if s == "M" else s for s in shape)
+        want = tuple(dims.get(s, s) if isinstance(s, str) else s for s in shape)
         got = np.shape(log[k])
         if got != want:
             raise ValueError(f"log[{k!r}]: expected shape {want}, got {got}")
     if "contact_axis" in keys and int(log["contact_axis"]) not in (0, 1, 2):
         raise ValueError(f"log['contact_axis']: expected 0, 1 or 2, got {log['contact_axis']!r}")
+    if "contact_normal" in keys:
+        c = np.asarray(log["contact_normal"], dtype=float)
+        if not (np.all(np.isfinite(c)) and np.linalg.norm(c) > 0):
+            raise ValueError(f"log['contact_normal']: expected a finite non-zero vector, got "
+                             f"{c.tolist()!r}")
     return K
+
+
+def _unit_normal(log) -> np.ndarray:
+    n = np.asarray(log["contact_normal"], dtype=float)
+    return n / np.linalg.norm(n)
+
+
+def force_along(F, d) -> np.ndarray:
+    """The force components of the wrenches ``F`` (..., 6) [N] along the unit vector ``d``
+    (3,): ``F[..., :3] @ d`` (..,) [N]."""
+    return np.asarray(F, dtype=float)[..., :3] @ np.asarray(d, dtype=float)
+
+
+def axis_of(d) -> tuple[int, float] | None:
+    """``(a, sign)`` if the unit vector ``d`` (3,) is exactly ``sign * e_a`` (a world axis),
+    else None."""
+    d = np.asarray(d, dtype=float)
+    a = int(np.argmax(np.abs(d)))
+    if abs(d[a]) == 1.0 and np.count_nonzero(d) == 1:
+        return a, float(np.sign(d[a]))
+    return None
+
+
+def plane_basis(normal) -> np.ndarray:
+    """Two orthonormal vectors spanning the plane normal to ``normal`` (3,), as rows (2, 3):
+    the two world axes other than the one nearest the normal (in their order, x before y before
+    z), projected into the plane and orthonormalised. For a normal along a world axis they are
+    exactly the other two world axes (the board's y, z)."""
+    n = np.asarray(normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    a = int(np.argmax(np.abs(n)))
+    i, j = (k for k in range(3) if k != a)
+    t1 = np.eye(3)[i] - n[i] * n
+    t1 = t1 / np.linalg.norm(t1)
+    t2 = np.eye(3)[j] - n[j] * n - (t1[j]) * t1
+    t2 = t2 / np.linalg.norm(t2)
+    return np.vstack([t1, t2])
+
+
+def force_bounds_along(F_min, F_max, d) -> tuple[float, float]:
+    """The wrench box's bounds ``(lo, hi)`` [N] on the force along ``d`` when ``d`` is a world
+    axis (``sign * e_a``: the box's bounds of component a, swapped and negated for a negative
+    sign); ``(-inf, inf)`` otherwise (a world box bounds no single oblique component)."""
+    ax = axis_of(d)
+    if ax is None:
+        return -math.inf, math.inf
+    a, sign = ax
+    lo, hi = float(np.asarray(F_min)[a]), float(np.asarray(F_max)[a])
+    return (lo, hi) if sign > 0 else (-hi, -lo)
 
 
 _LOG_DTYPES = {"fallback": bool, "clamped": bool, "events": np.int64, "limited": bool}
 _1K = ("t_1k", "q_d_1k", "F_true_1k")
 
 
-def make_log(t, contact_axis: int, **entries) -> dict:
+def make_log(t, contact_axis: int, n_joints: int = 7, **entries) -> dict:
     """A complete run log from ``t`` (K,) [s] and any subset of the other entries.
 
     Missing entries get neutral values: zeros for the (K, .) arrays, an unbounded force box
     (``F_min = -inf``, ``F_max = +inf``), zero solve and step times, no fallback, clamp or
-    stream limit; ``contact_normal`` the unit vector along ``contact_axis``; no 1 kHz samples
+    stream limit; ``contact_normal`` the unit vector along ``contact_axis``; the per-joint
+    entries with ``n_joints`` columns (unless ``q``, ``q_d``, ``q_d_1k`` or ``q0`` is given);
+    no 1 kHz samples
     (M = 0) unless ``q_d_1k`` or ``F_true_1k`` is given (then ``t_1k`` defaults to M samples
     evenly over the run, the other one to zeros); ``q0`` the first row of ``q`` (else of
     ``q_d_1k``); the rate limits the Panda's (:mod:`mpic.robot.panda`). Useful for metrics and
-    plots of logs from elsewhere (a real robot, another simulator) and in tests.
+    plots of logs from elsewhere (a real robot, another simulator) and in tests. (The Panda's
+    rate limits for a 7-joint log; another arm's must be given.)
 
     Raises
     ------
@@ -184,6 +259,10 @@ def make_log(t, contact_axis: int, **entries) -> dict:
     K = t.shape[0]
     given_1k = [k for k in _1K if k in entries]
     M = np.shape(entries[given_1k[0]])[0] if given_1k else 0
+    for key in ("q0", "q", "q_d", "q_d_1k"):
+        if key in entries and np.ndim(entries[key]):
+            n_joints = int(np.shape(entries[key])[-1])
+            break
     log: dict = {"t": t, "contact_axis": int(contact_axis)}
     for k, shape in LOG_KEYS.items():
         if k in ("t", "contact_axis"):
@@ -201,11 +280,15 @@ def make_log(t, contact_axis: int, **entries) -> dict:
         elif k == "q0":
             log[k] = (np.asarray(entries["q"], dtype=float)[0] if "q" in entries else
                       np.asarray(entries["q_d_1k"], dtype=float)[0] if "q_d_1k" in entries
-                      and M else np.zeros(7))
+                      and M else np.zeros(n_joints))
         elif k in ("dq_max", "ddq_max", "dddq_max"):
+            if n_joints != _panda.N_JOINTS:
+                raise ValueError(f"{k}: expected the robot's limits ({n_joints} values) for a "
+                                 f"log of {n_joints} joints (the default is the Panda's, 7)")
             log[k] = np.array(getattr(_panda, k.upper()), dtype=float)
         else:
-            want = tuple(K if d == "K" else M if d == "M" else d for d in shape)
+            dims = {"K": K, "M": M, "n": n_joints}
+            want = tuple(dims.get(d, d) if isinstance(d, str) else d for d in shape)
             log[k] = np.zeros(want, dtype=_LOG_DTYPES.get(k, float))
     check_log(log)
     return log
@@ -231,7 +314,8 @@ def _contact_index(F_axis: np.ndarray, threshold: float) -> int | None:
 def force_metrics(log, cfg: ScenarioConfig) -> dict:
     """Metrics of a force scenario (constant or sine force reference).
 
-    With ``F``, ``r`` the true force and its reference along the contact axis, ``c`` the first
+    With ``F``, ``r`` the true force and its reference along the outward contact normal
+    (``contact_normal``), ``c`` the first
     row in contact and ``t_c = t[c]``:
 
     * ``contact_time_s`` -- ``t_c``: the first time ``|F| > contact_threshold_N`` (0.1 N) [s].
@@ -247,8 +331,8 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
       F_min[j] - F_true[i,j])`` over all rows and the six components with a finite bound: the
       largest excess of the true wrench beyond the force box [N] (0 if none).
     * ``rms_force_error_N`` -- rms of ``F - r`` over the rows from contact on, from
-      ``metrics.force_rms_from_s`` on, where the reference lies inside the box,
-      ``F_min[a] <= r <= F_max[a]`` [N]; ``rms_force_error_all_N`` the same from contact on.
+      ``metrics.force_rms_from_s`` on, where the reference wrench lies inside the box,
+      ``F_min <= F_ref <= F_max`` [N]; ``rms_force_error_all_N`` the same from contact on.
 
     For a constant-force task (``reference.kind == "force"``) ``r`` is the setpoint, the logged
     reference's final value, not the ramp towards it the MPC may be given: settling and
@@ -266,13 +350,14 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
     dict
         The keys :data:`FORCE_KEYS` (float or None) and ``notes`` (list of str).
     """
-    K = check_log(log, ("t", "F_true", "F_ref", "F_min", "F_max", "contact_axis"))
+    K = check_log(log, ("t", "F_true", "F_ref", "F_min", "F_max", "contact_normal"))
     mc = cfg.metrics
-    a = int(log["contact_axis"])
+    n = _unit_normal(log)
     t = np.asarray(log["t"], dtype=float)
     F_all = np.asarray(log["F_true"], dtype=float)
-    F = F_all[:, a]
-    r = np.asarray(log["F_ref"], dtype=float)[:, a]
+    F = force_along(F_all, n)
+    R_all = np.asarray(log["F_ref"], dtype=float)
+    r = force_along(R_all, n)
     if cfg.reference.kind == "force":
         # a constant-force task is judged against its setpoint (the reference's final value),
         # not the ramp towards it the MPC may be given
@@ -300,8 +385,9 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
     c = _contact_index(F, mc.contact_threshold_N)
     if c is None:
         notes.append(
-            f"never in contact: |F_true[:, {a}]| never exceeded "
-            f"contact_threshold_N = {mc.contact_threshold_N} N; contact, settling, overshoot "
+            f"never in contact: |F_true . n| (n = contact_normal {np.round(n, 6).tolist()}) "
+            f"never exceeded contact_threshold_N = {mc.contact_threshold_N} N; contact, "
+            f"settling, overshoot "
             "and rms metrics are undefined"
         )
         out["notes"] = notes
@@ -333,7 +419,7 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
             out[key] = None
         notes.append("settling, overshoot and steady-state error are those of a setpoint; the "
                      "sine reference has none (see constraint_violation_N, rms_force_error_N)")
-    inside = (r >= F_min[a]) & (r <= F_max[a])
+    inside = np.all((R_all >= F_min[None, :]) & (R_all <= F_max[None, :]), axis=1)
     inside[:c] = False
     after = inside & (t >= t[0] + mc.force_rms_from_s)
     if np.any(inside):
@@ -349,8 +435,9 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
 def chalk_metrics(log, cfg: ScenarioConfig) -> dict:
     """Metrics of the chalk (hybrid force/motion) scenario.
 
-    The path lies in the plane of the two world axes other than the contact axis ``a`` (y, z
-    for the board, ``a = 0``). Position and force metrics are taken over the rows with
+    The path error lies in the plane normal to the contact normal ``n`` (``contact_normal``;
+    :func:`plane_basis`: y, z for the board); the force is the one into the board, along
+    ``-n``. Position and force metrics are taken over the rows with
     ``t >= cfg.metrics.settle_s`` (2 s: after the initial offset is corrected):
 
     * ``contact_time_s`` -- first time ``|F| > contact_threshold_N`` [s].
@@ -365,16 +452,14 @@ def chalk_metrics(log, cfg: ScenarioConfig) -> dict:
     dict
         The keys :data:`CHALK_KEYS` (float or None) and ``notes`` (list of str).
     """
-    check_log(log, ("t", "F_true", "F_ref", "tool_pos", "pos_ref", "contact_axis"))
+    check_log(log, ("t", "F_true", "F_ref", "tool_pos", "pos_ref", "contact_normal"))
     mc = cfg.metrics
-    a = int(log["contact_axis"])
-    plane = [i for i in range(3) if i != a]
+    n = _unit_normal(log)
     t = np.asarray(log["t"], dtype=float)
-    F = np.asarray(log["F_true"], dtype=float)[:, a]
-    r = np.asarray(log["F_ref"], dtype=float)[:, a]
-    e = (np.asarray(log["tool_pos"], dtype=float) - np.asarray(log["pos_ref"], dtype=float))[
-        :, plane
-    ]
+    F = force_along(log["F_true"], -n)
+    r = force_along(log["F_ref"], -n)
+    e = (np.asarray(log["tool_pos"], dtype=float) - np.asarray(log["pos_ref"], dtype=float)
+         ) @ plane_basis(n).T
     notes: list[str] = []
     out: dict = dict.fromkeys(CHALK_KEYS)
 
@@ -394,8 +479,9 @@ def chalk_metrics(log, cfg: ScenarioConfig) -> dict:
     c = _contact_index(F, mc.contact_threshold_N)
     if c is None:
         notes.append(
-            f"never in contact: |F_true[:, {a}]| never exceeded "
-            f"contact_threshold_N = {mc.contact_threshold_N} N; contact_lost_s is undefined"
+            f"never in contact: |F_true . n| (n = contact_normal {np.round(n, 6).tolist()}) "
+            f"never exceeded contact_threshold_N = {mc.contact_threshold_N} N; "
+            "contact_lost_s is undefined"
         )
     else:
         out["contact_time_s"] = float(t[c])

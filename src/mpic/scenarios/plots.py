@@ -16,13 +16,46 @@ import numpy as np  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: E402
 
 from mpic.scenarios.config import ScenarioConfig  # noqa: E402
-from mpic.scenarios.metrics import check_log  # noqa: E402
+from mpic.scenarios.metrics import (  # noqa: E402
+    axis_of,
+    check_log,
+    force_along,
+    force_bounds_along,
+    plane_basis,
+)
 
 __all__ = ["plot_force", "plot_chalk_path", "plot_chalk_series", "plot_solve_times",
-           "plot_run", "AXIS_NAMES"]
+           "plot_run", "AXIS_NAMES", "force_direction", "plane_axes"]
 
 AXIS_NAMES = ("x", "y", "z")
 _DPI = 120
+
+
+def _direction_name(d: np.ndarray, oblique: str) -> str:
+    ax = axis_of(d)
+    if ax is None:
+        return oblique
+    return ("" if ax[1] > 0 else "-") + AXIS_NAMES[ax[0]]
+
+
+def force_direction(log, cfg: ScenarioConfig) -> tuple[np.ndarray, str]:
+    """``(d, name)``: the unit direction (3,) a run's force is drawn along -- the outward
+    contact normal ``n`` (``contact_normal``) for a force task, into the board (``-n``) for
+    the chalk, as the metrics (:mod:`mpic.scenarios.metrics`) -- and its name: the world axis
+    when it is one (``z``, ``x``, ``-y``), else ``n`` / ``-n``."""
+    n = np.asarray(log["contact_normal"], dtype=float)
+    n = n / np.linalg.norm(n)
+    if cfg.reference.kind == "lissajous":
+        return -n, _direction_name(-n, "-n")
+    return n, _direction_name(n, "n")
+
+
+def plane_axes(log) -> tuple[np.ndarray, tuple[str, str]]:
+    """``(B, names)``: the rows (2, 3) spanning the contact plane
+    (:func:`mpic.scenarios.metrics.plane_basis`) and their names (the world axes when they are
+    ones, else ``t1``, ``t2``)."""
+    B = plane_basis(log["contact_normal"])
+    return B, (_direction_name(B[0], "t1"), _direction_name(B[1], "t2"))
 
 
 def _save(fig, path) -> Path:
@@ -39,7 +72,8 @@ def _contact_time(t, F, threshold):
 
 
 def plot_force(log, cfg: ScenarioConfig, path) -> Path:
-    """Force along the contact axis vs time (Figs. 4, 5): true contact force (10 ms means, and
+    """Force along the contact normal vs time (Figs. 4, 5; :func:`force_direction`): true
+    contact force (10 ms means, and
     every 1 ms sample behind them when the log has them), the observer's estimate, the
     reference, each finite force bound (labelled with its value) and the first-contact time.
 
@@ -47,7 +81,7 @@ def plot_force(log, cfg: ScenarioConfig, path) -> Path:
     ----------
     log : mapping
         Run log with ``t``, ``F_true``, ``F_est``, ``F_ref``, ``F_min``, ``F_max``,
-        ``contact_axis``.
+        ``contact_normal``.
     cfg : ScenarioConfig
         The run's config (title, contact threshold).
     path : str or Path
@@ -58,17 +92,16 @@ def plot_force(log, cfg: ScenarioConfig, path) -> Path:
     Path
         ``path``.
     """
-    check_log(log, ("t", "F_true", "F_est", "F_ref", "F_min", "F_max", "contact_axis"))
-    a = int(log["contact_axis"])
+    check_log(log, ("t", "F_true", "F_est", "F_ref", "F_min", "F_max", "contact_normal"))
+    d, ax_name = force_direction(log, cfg)
     t = np.asarray(log["t"], dtype=float)
-    F = np.asarray(log["F_true"], dtype=float)[:, a]
-    Fe = np.asarray(log["F_est"], dtype=float)[:, a]
-    r = np.asarray(log["F_ref"], dtype=float)[:, a]
-    lo, hi = float(np.asarray(log["F_min"])[a]), float(np.asarray(log["F_max"])[a])
-    ax_name = AXIS_NAMES[a]
+    F = force_along(log["F_true"], d)
+    Fe = force_along(log["F_est"], d)
+    r = force_along(log["F_ref"], d)
+    lo, hi = force_bounds_along(log["F_min"], log["F_max"], d)
 
     fig, ax = plt.subplots(figsize=(7.0, 3.6), layout="constrained")
-    _plot_force_1k(ax, log, a)
+    _plot_force_1k(ax, log, d)
     ax.plot(t, r, "k--", lw=1.2, label=rf"reference $F_{{{ax_name},des}}$")
     ax.plot(t, Fe, color="tab:orange", lw=1.0, alpha=0.8, label="estimate (observer)")
     ax.plot(t, F, color="tab:blue", lw=1.6, label=rf"true contact force $F_{{{ax_name}}}$")
@@ -88,45 +121,44 @@ def plot_force(log, cfg: ScenarioConfig, path) -> Path:
     return _save(fig, path)
 
 
-def _force_1k(log, a: int):
-    """``(t_1k, F_true_1k[:, a])`` if the log has 1 kHz samples, else None."""
+def _force_1k(log, d: np.ndarray):
+    """``(t_1k, F_true_1k . d)`` if the log has 1 kHz samples, else None."""
     if "t_1k" not in log or np.shape(log["t_1k"])[0] == 0 or "F_true_1k" not in log:
         return None
-    return np.asarray(log["t_1k"], dtype=float), np.asarray(log["F_true_1k"], dtype=float)[:, a]
+    return np.asarray(log["t_1k"], dtype=float), force_along(log["F_true_1k"], d)
 
 
-def _plot_force_1k(ax, log, a: int) -> None:
-    """The true force along axis ``a`` at every physics step (``F_true_1k``), thin and light
+def _plot_force_1k(ax, log, d: np.ndarray) -> None:
+    """The true force along ``d`` at every physics step (``F_true_1k``), thin and light
     behind the 10 ms means, if the log has 1 kHz samples."""
-    if "t_1k" not in log or np.shape(log["t_1k"])[0] == 0 or "F_true_1k" not in log:
+    samples = _force_1k(log, d)
+    if samples is None:
         return
-    ax.plot(np.asarray(log["t_1k"], dtype=float), np.asarray(log["F_true_1k"])[:, a],
-            color="tab:blue", lw=0.5, alpha=0.35, label="true, every 1 ms")
+    ax.plot(*samples, color="tab:blue", lw=0.5, alpha=0.35, label="true, every 1 ms")
 
 
 def plot_chalk_path(log, cfg: ScenarioConfig, path) -> Path:
     """The tool's path in the board plane (Fig. 6) against the Lissajous reference.
 
-    The plane is spanned by the two world axes other than ``contact_axis`` (y, z for the
+    The plane is the one normal to ``contact_normal`` (:func:`plane_axes`: y, z for the
     board). The reference curve is drawn from the config's analytic Lissajous over the run's
     duration; equal aspect, axes in m.
     """
-    check_log(log, ("t", "tool_pos", "pos_ref", "contact_axis"))
-    a = int(log["contact_axis"])
-    i, j = (k for k in range(3) if k != a)
+    check_log(log, ("t", "tool_pos", "pos_ref", "contact_normal"))
+    B, (name_i, name_j) = plane_axes(log)
     t = np.asarray(log["t"], dtype=float)
-    p = np.asarray(log["tool_pos"], dtype=float)
+    p = np.asarray(log["tool_pos"], dtype=float) @ B.T
     tt = np.linspace(t[0], t[-1], max(2000, 4 * t.shape[0]))
     ref = cfg.reference.path_at(tt)
 
     fig, ax = plt.subplots(figsize=(5.6, 5.6), layout="constrained")
     ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1.2, label="reference (Lissajous)")
-    ax.plot(p[:, i], p[:, j], color="tab:blue", lw=1.4, label="tool path")
-    ax.plot(p[0, i], p[0, j], "o", color="tab:green", label="start")
-    ax.set_xlabel(f"{AXIS_NAMES[i]} [m]")
-    ax.set_ylabel(f"{AXIS_NAMES[j]} [m]")
+    ax.plot(p[:, 0], p[:, 1], color="tab:blue", lw=1.4, label="tool path")
+    ax.plot(p[0, 0], p[0, 1], "o", color="tab:green", label="start")
+    ax.set_xlabel(f"{name_i} [m]")
+    ax.set_ylabel(f"{name_j} [m]")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title(f"{cfg.name}: path in the {AXIS_NAMES[i]}-{AXIS_NAMES[j]} plane")
+    ax.set_title(f"{cfg.name}: path in the {name_i}-{name_j} plane")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     return _save(fig, path)
@@ -164,33 +196,33 @@ def _scale_to_window(ax, t, series, t_from: float, unit: str, peaks=None) -> Non
 
 def plot_chalk_series(log, cfg: ScenarioConfig, path) -> Path:
     """In-plane positions and the force into the board vs time (Fig. 7): the two path
-    coordinates against their references [m], and the true and estimated force along the
-    contact axis against its reference [N]; the ``settle_s`` time marked. The force panel is
-    scaled to the values from ``settle_s`` on (a touch transient before it is named, not
-    drawn to scale)."""
-    check_log(log, ("t", "tool_pos", "pos_ref", "F_true", "F_est", "F_ref", "contact_axis"))
-    a = int(log["contact_axis"])
-    plane = [k for k in range(3) if k != a]
+    coordinates against their references [m], and the true and estimated force into the
+    board (along ``-contact_normal``) against its reference [N]; the ``settle_s`` time
+    marked. The force panel is scaled to the values from ``settle_s`` on (a touch transient
+    before it is named, not drawn to scale)."""
+    check_log(log, ("t", "tool_pos", "pos_ref", "F_true", "F_est", "F_ref", "contact_normal"))
+    B, names = plane_axes(log)
+    d, d_name = force_direction(log, cfg)
     t = np.asarray(log["t"], dtype=float)
-    p = np.asarray(log["tool_pos"], dtype=float)
-    pr = np.asarray(log["pos_ref"], dtype=float)
+    p = np.asarray(log["tool_pos"], dtype=float) @ B.T
+    pr = np.asarray(log["pos_ref"], dtype=float) @ B.T
 
     fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.0), sharex=True, layout="constrained")
-    for ax, k in zip(axes[:2], plane):
+    for k, (ax, name) in enumerate(zip(axes[:2], names, strict=True)):
         ax.plot(t, pr[:, k], "k--", lw=1.2, label="reference")
         ax.plot(t, p[:, k], color="tab:blue", lw=1.4, label="tool")
-        ax.set_ylabel(f"{AXIS_NAMES[k]} [m]")
+        ax.set_ylabel(f"{name} [m]")
     ax = axes[2]
-    _plot_force_1k(ax, log, a)
-    F_ref = np.asarray(log["F_ref"], dtype=float)[:, a]
-    F_est = np.asarray(log["F_est"], dtype=float)[:, a]
-    F_true = np.asarray(log["F_true"], dtype=float)[:, a]
+    _plot_force_1k(ax, log, d)
+    F_ref = force_along(log["F_ref"], d)
+    F_est = force_along(log["F_est"], d)
+    F_true = force_along(log["F_true"], d)
     ax.plot(t, F_ref, "k--", lw=1.2, label="reference")
     ax.plot(t, F_est, color="tab:orange", lw=1.0, alpha=0.8, label="estimate (observer)")
     ax.plot(t, F_true, color="tab:blue", lw=1.4, label="true contact force")
     _scale_to_window(ax, t, (F_ref, F_est, F_true), cfg.metrics.settle_s, "N",
-                     peaks=_force_1k(log, a))
-    ax.set_ylabel(f"force $F_{{{AXIS_NAMES[a]}}}$ [N]")
+                     peaks=_force_1k(log, d))
+    ax.set_ylabel(f"force $F_{{{d_name}}}$ [N]")
     ax.set_xlabel("time t [s]")
     for k, ax in enumerate(axes):
         if t[0] <= cfg.metrics.settle_s <= t[-1]:

@@ -53,13 +53,14 @@ TABLE_SOLREF = (0.02, 1.0)
 #: still 0.399-0.400 (mu = 0.4). The board's normal row is the table's, TABLE_SOLREF (the same
 #: joint-elasticity argument).
 BOARD_FRICTION_SOLREF = (0.5, 1.0)
+#: The Panda's IK seed that reaches the paper's board height with the chalk horizontal [rad].
+CHALK_SEED = (0.866, -0.646, -0.539, -1.779, -1.076, 2.685, -0.098)
 
 #: Force task weights: hold x, y and the orientation, force along z, approach along the pose
 #: reference out of contact (w_p_free acts only while the contact indicator is off).
 _FORCE_MPC = MPCConfig(
     w_p=(1e4, 1e4, 0.0, 10.0, 10.0, 10.0),
     w_F=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
-    w_u=(0.1,) * 7,
     w_p_free=(0.0, 0.0, 1e5, 0.0, 0.0, 0.0),
 )
 #: The MPC's contact model for the force tasks: the geometric plane (17) with a 1 mm indicator
@@ -174,7 +175,7 @@ def chalk() -> ScenarioConfig:
     return ScenarioConfig(
         name="chalk",
         description="5 N into a board while drawing a Lissajous figure (Table I)",
-        robot=RobotConfig(tool="chalk", tool_length=0.12,
+        robot=RobotConfig(tool="chalk", tool_length=0.12, ik_seed=CHALK_SEED,
                           start_position=(BOARD_X - 0.003, 0.0, 0.88),
                           start_rotation=TOOL_FORWARD),
         environment=EnvironmentConfig(kind="board", point=(BOARD_X, 0.0, 0.9),
@@ -185,7 +186,6 @@ def chalk() -> ScenarioConfig:
         mpc=MPCConfig(
             w_p=(0.0, 1e4, 1e4, 10.0, 10.0, 10.0),
             w_F=(0.5, 0.0, 0.0, 0.0, 0.0, 0.0),
-            w_u=(0.1,) * 7,
             # approach along the board normal, out of contact only
             w_p_free=(1e5, 0.0, 0.0, 0.0, 0.0, 0.0),
             joint_limits=True,

@@ -34,10 +34,9 @@ from mpic.estimation.environment import EnvironmentEstimator, EstimatorConfig
 from mpic.estimation.plausibility import PlausibilityLimits
 from mpic.ocp.problem import Constraints, InteractionOCP, Weights, check_grid_step
 from mpic.ocp.references import Function, PoseReference, References
-from mpic.robot.chain import SerialChain, Tool, panda
+from mpic.robot.chain import MODELS, SerialChain, Tool
 from mpic.robot.ik import IKError, inverse_kinematics
 from mpic.robot.kinematics import forward_kinematics
-from mpic.robot.panda import Q_READY
 from mpic.scenarios.config import ScenarioConfig, validate
 from mpic.scenarios.metrics import compute_metrics
 from mpic.scenarios.report import write_outputs
@@ -48,11 +47,58 @@ from mpic.solver.options import Integrator, LineSearchType, SolverOptions
 
 
 def build_chain(cfg: ScenarioConfig) -> SerialChain:
-    """The Panda with the configured tool."""
+    """The robot ``robot.model`` names (or ``robot.urdf`` from ``robot.base_link`` to
+    ``robot.tip_link``) with the configured tool; the per-joint config fields checked against
+    its number of joints.
+
+    Raises
+    ------
+    ValueError
+        Naming the key: a URDF that cannot be loaded (the file and element), a per-joint field
+        of another length than the robot's joints, a robot without default gains and no
+        ``robot.kp``/``robot.kd``.
+    """
     r = cfg.robot
     tool = Tool.chalk(length=r.tool_length) if r.tool == "chalk" else Tool.pushing_tip(
         length=r.tool_length)
-    return panda(tool)
+    if r.urdf is None:
+        chain = MODELS[r.model](tool)
+        what = f"robot.model = {r.model!r}"
+    else:
+        for key in ("base_link", "tip_link", "kp", "kd"):
+            if getattr(r, key) is None:
+                raise ValueError(f"robot.{key}: expected a value with robot.urdf = {r.urdf!r} "
+                                 f"(a URDF names no base or tip link and gives no gains), got "
+                                 f"none")
+        try:
+            chain = SerialChain.from_urdf(r.urdf, r.base_link, r.tip_link, tool=tool)
+        except (OSError, ValueError) as e:
+            raise ValueError(f"robot.urdf: expected a URDF file with a serial chain from "
+                             f"robot.base_link = {r.base_link!r} to robot.tip_link = "
+                             f"{r.tip_link!r}, got {r.urdf!r}: {e}") from None
+        what = f"robot.urdf = {r.urdf!r}"
+    n = chain.n
+    for key, value in (("robot.kp", r.kp), ("robot.kd", r.kd), ("robot.q0", r.q0),
+                       ("robot.ik_seed", r.ik_seed), ("mpc.w_q", cfg.mpc.w_q),
+                       ("mpc.w_u", cfg.mpc.w_u), ("mpc.w_q_T", cfg.mpc.w_q_T)):
+        if value is not None and len(value) != n:
+            raise ValueError(f"{key}: expected {n} values, one per joint of {what} "
+                             f"({chain.name!r}), got {len(value)}: {list(value)!r}")
+    if (r.kp is None or r.kd is None) and chain.default_kp is None:
+        raise ValueError(f"robot.kp, robot.kd: expected the joint gains ({n} values each): "
+                         f"{what} has no default gains")
+    return chain
+
+
+def joint_gains(cfg: ScenarioConfig, chain: SerialChain) -> tuple[np.ndarray, np.ndarray]:
+    """``(kp [N*m/rad], kd [N*m*s/rad])``, each (n,): ``robot.kp``/``robot.kd``, or (none) the
+    robot's default gains (each on its own)."""
+    r = cfg.robot
+    if r.kp is not None and r.kd is not None:
+        return np.asarray(r.kp, dtype=float), np.asarray(r.kd, dtype=float)
+    kp, kd = chain.default_gains()
+    return (kp.copy() if r.kp is None else np.asarray(r.kp, dtype=float),
+            kd.copy() if r.kd is None else np.asarray(r.kd, dtype=float))
 
 
 def start_rotation(cfg: ScenarioConfig) -> np.ndarray:
@@ -61,11 +107,12 @@ def start_rotation(cfg: ScenarioConfig) -> np.ndarray:
 
 
 def start_configuration(cfg: ScenarioConfig, chain: SerialChain) -> np.ndarray:
-    """``robot.q0`` if given, else the IK solution for the start pose seeded at Franka's ready
-    pose (or the board-reaching seed for the chalk tool)."""
+    """``robot.q0`` if given, else the IK solution for the start pose seeded at
+    ``robot.ik_seed`` (none: the robot's ready configuration)."""
     if cfg.robot.q0 is not None:
         return chain.check_q(cfg.robot.q0, "robot.q0")
-    seed = CHALK_SEED if cfg.robot.tool == "chalk" else Q_READY
+    seed = (chain.ready_configuration() if cfg.robot.ik_seed is None
+            else chain.check_q(cfg.robot.ik_seed, "robot.ik_seed"))
     try:
         return inverse_kinematics(chain, np.asarray(cfg.robot.start_position, dtype=float),
                                   start_rotation(cfg), seed)
@@ -73,10 +120,6 @@ def start_configuration(cfg: ScenarioConfig, chain: SerialChain) -> np.ndarray:
         raise ValueError(f"robot.start_position, robot.start_rotation: expected a start pose the "
                          f"robot reaches inside its joint limits, got {cfg.robot.start_position!r}"
                          f" m: {e}") from None
-
-
-#: An IK seed that reaches the paper's board height with the chalk horizontal [rad].
-CHALK_SEED = np.array([0.866, -0.646, -0.539, -1.779, -1.076, 2.685, -0.098])
 
 
 def surface_normal(cfg: ScenarioConfig) -> np.ndarray:
@@ -111,12 +154,13 @@ def build_environment(cfg: ScenarioConfig):
 
 
 def build_plant(cfg: ScenarioConfig, chain: SerialChain, q0: np.ndarray) -> Plant:
-    """The simulated Panda with the configured gains, environment and sensing."""
+    """The simulated robot (built from ``chain``: its inertia and limits) with the configured
+    gains, environment and sensing."""
     s = cfg.sensor
     obs = ObserverConfig(gain=s.observer_gain, force_noise_std=s.force_noise_std,
                          torque_noise_std=s.torque_noise_std, force_bias=s.force_bias)
-    return Plant(PlantConfig(chain=chain, kp=np.asarray(cfg.robot.kp),
-                             kd=np.asarray(cfg.robot.kd), physics_dt=cfg.physics_dt,
+    kp, kd = joint_gains(cfg, chain)
+    return Plant(PlantConfig(chain=chain, kp=kp, kd=kd, physics_dt=cfg.physics_dt,
                              control_dt=cfg.mpc.dt, environment=build_environment(cfg),
                              observer=obs, ft_sensor=s.use_ft_sensor, seed=cfg.seed, q0=q0))
 
@@ -187,7 +231,7 @@ def model_lag(cfg: ScenarioConfig, plant: Plant, q0: np.ndarray) -> float:
         return float(cfg.model.lag_s)
     direction = surface_normal(cfg) if cfg.environment.kind != "none" else (0.0, 0.0, 1.0)
     return velocity_lag(plant.tool_jacobian(q0), plant.mass_matrix(q0),
-                        np.asarray(cfg.robot.kd), direction)
+                        plant.config.kd, direction)
 
 
 def build_constraints(cfg: ScenarioConfig) -> Constraints:
@@ -222,9 +266,10 @@ def solver_key(cfg: ScenarioConfig) -> str:
     cons = build_constraints(cfg)
     options = build_solver_options(cfg, chain, cons)
     lagged = cfg.model.lag_s is None or cfg.model.lag_s > 0  # None: from M(q0), always > 0
-    ocp = InteractionOCP(chain, np.asarray(cfg.robot.kp), np.asarray(cfg.robot.kd),
-                         Weights(chain.n), cons, References(), horizon=options.horizon,
-                         n_hor=options.n_hor, lag_s=options.horizon if lagged else 0.0)
+    kp, kd = joint_gains(cfg, chain)
+    ocp = InteractionOCP(chain, kp, kd, Weights(chain.n), cons, References(),
+                         horizon=options.horizon, n_hor=options.n_hor,
+                         lag_s=options.horizon if lagged else 0.0)
     return build_key(ocp.problem, options.integrator)
 
 
@@ -256,7 +301,7 @@ def _check_physics(cfg: ScenarioConfig, chain: SerialChain, q0: np.ndarray, plan
     # the grid step against the prediction model's time constants
     lag = model_lag(cfg, plant, q0)
     try:
-        check_grid_step(np.asarray(cfg.robot.kp), np.asarray(cfg.robot.kd), lag,
+        check_grid_step(plant.config.kp, plant.config.kd, lag,
                         Integrator.HEUN, _contact_spring(cfg), cfg.mpc.horizon, cfg.mpc.n_hor,
                         ("mpc.horizon", "mpc.n_hor", "robot.kp", "robot.kd", "model.lag_s"))
     except ValueError as e:
@@ -380,8 +425,8 @@ def build_baseline(cfg: ScenarioConfig, chain: SerialChain, task: Task):
     """The baseline ``controller.kind`` with the ``controller.*`` gains, for the same task
     (pose and force references, contact normal, period) the MPC gets."""
     c = cfg.controller
-    common = dict(dt=cfg.mpc.dt, contact_force_N=cfg.safety.contact_force_N,
-                  pd_lag=np.asarray(cfg.robot.kd) / np.asarray(cfg.robot.kp),
+    kp, kd = joint_gains(cfg, chain)
+    common = dict(dt=cfg.mpc.dt, contact_force_N=cfg.safety.contact_force_N, pd_lag=kd / kp,
                   F_min=cfg.mpc.F_min, F_max=cfg.mpc.F_max)
     gains = {
         "pi": dict(k_p=c.pi_k_p, k_i=c.pi_k_i, integral_limit_N=c.pi_integral_limit_N),
@@ -399,8 +444,10 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
     ``controller_kw`` go to :class:`InteractionMPC` as they are (e.g. a fault harness's
     clock)."""
     m, mo = cfg.mpc, cfg.model
-    weights = Weights(chain.n, q=m.w_q, p=m.w_p, F=m.w_F, u=m.w_u, q_T=m.w_q_T, p_T=m.w_p_T,
-                      F_T=m.w_F_T, p_free=m.w_p_free)
+    per_joint = {k: v for k, v in (("q", m.w_q), ("u", m.w_u), ("q_T", m.w_q_T))
+                 if v is not None}  # none: Weights' defaults
+    weights = Weights(chain.n, p=m.w_p, F=m.w_F, p_T=m.w_p_T, F_T=m.w_F_T, p_free=m.w_p_free,
+                      **per_joint)
     cons = build_constraints(cfg)
     options = build_solver_options(cfg, chain, cons)
     n = surface_normal(cfg)
@@ -415,10 +462,10 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
                                point=model_surface_point(cfg), normal=n,
                                margin=mo.margin, band=mo.band, epsilon=eps,
                                hysteresis=0.4 * eps, force_rate=mo.force_rate)
-    return InteractionMPC(chain, np.asarray(cfg.robot.kp), np.asarray(cfg.robot.kd), weights,
-                          cons, task.references, contact, options, lag_s=lag_s,
-                          safety=build_safety(cfg), estimator=build_estimator(cfg, contact),
-                          **controller_kw)
+    kp, kd = joint_gains(cfg, chain)
+    return InteractionMPC(chain, kp, kd, weights, cons, task.references, contact, options,
+                          lag_s=lag_s, safety=build_safety(cfg),
+                          estimator=build_estimator(cfg, contact), **controller_kw)
 
 
 def build_estimator(cfg: ScenarioConfig, contact: ContactModel) -> EnvironmentEstimator | None:

@@ -1,4 +1,5 @@
-"""MuJoCo plant: Panda with PD + gravity compensation at 1 kHz, environments, momentum observer.
+"""MuJoCo plant: any serial arm (the robot layer's chain) with PD + gravity compensation at
+1 kHz, environments, momentum observer.
 
 This is the only layer that imports mujoco. Public API:
 
@@ -19,8 +20,6 @@ tool point (pressing down on a table: F_z < 0).
 from mpic.sim.environments import FoamBlock, RigidSurface, frame_from_normal
 from mpic.sim.mjcf import LinkInertia, build_mjcf, panda_inertia
 from mpic.sim.plant import (
-    PANDA_KD,
-    PANDA_KP,
     Measurement,
     ObserverConfig,
     Plant,
@@ -29,8 +28,6 @@ from mpic.sim.plant import (
 )
 
 __all__ = [
-    "PANDA_KD",
-    "PANDA_KP",
     "FoamBlock",
     "LinkInertia",
     "Measurement",

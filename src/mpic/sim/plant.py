@@ -48,18 +48,11 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from mpic.robot import panda as _panda
 from mpic.robot.chain import SerialChain, panda
-from mpic.robot.panda import N_JOINTS, Q_READY
 from mpic.sim import contact as _contact
 from mpic.sim import observer as _obs
 from mpic.sim.environments import FoamBlock, RigidSurface
-from mpic.sim.mjcf import LinkInertia, build_mjcf, panda_inertia
-
-#: Default joint stiffness K_P for the Panda [N*m/rad] (module docstring; ``panda().default_kp``).
-PANDA_KP = _panda.KP.copy()
-#: Default joint damping D for the Panda [N*m*s/rad] (``panda().default_kd``).
-PANDA_KD = _panda.KD.copy()
+from mpic.sim.mjcf import LinkInertia, build_mjcf
 
 _LAWS = {"pd_gravity": 0, "inverse_dynamics": 1}
 
@@ -128,10 +121,11 @@ class PlantConfig:
     ----------
     chain : SerialChain
         Robot kinematics, limits and tool (default: the Panda with the pushing tip).
-    kp : (n,) array
-        Joint stiffness K_P [N*m/rad] (for ``inverse_dynamics``: [1/s^2]).
-    kd : (n,) array
-        Joint damping D [N*m*s/rad] (for ``inverse_dynamics``: [1/s]).
+    kp : (n,) array or None
+        Joint stiffness K_P [N*m/rad] (for ``inverse_dynamics``: [1/s^2]); None: the chain's
+        default gains (:meth:`~mpic.robot.chain.SerialChain.default_gains`).
+    kd : (n,) array or None
+        Joint damping D [N*m*s/rad] (for ``inverse_dynamics``: [1/s]); None: the chain's.
     physics_dt : float
         MuJoCo step [s] (default 1e-3: the 1 kHz torque loop).
     control_dt : float
@@ -147,19 +141,19 @@ class PlantConfig:
     seed : int
         Seed of the sensor-noise generator (reset by :meth:`Plant.reset`).
     inertia : LinkInertia or None
-        Link inertias (None: ``chain.inertia``; for a 7-joint chain without one, the Panda's).
+        Link inertias (None: ``chain.inertia``, required then).
     armature : (n,) array
         Reflected rotor inertia per joint [kg*m^2].
     joint_damping : (n,) array
         Viscous friction in the joints [N*m*s/rad] (default 0).
     q0 : (n,) array or None
-        Configuration used by the constructor's reset (None: the Panda's ready pose for a
-        7-joint chain, else the middle of the joint range) [rad].
+        Configuration used by the constructor's reset (None: the chain's ready configuration,
+        :meth:`~mpic.robot.chain.SerialChain.ready_configuration`) [rad].
     """
 
     chain: SerialChain = field(default_factory=panda)
-    kp: np.ndarray = field(default_factory=lambda: PANDA_KP.copy())
-    kd: np.ndarray = field(default_factory=lambda: PANDA_KD.copy())
+    kp: np.ndarray | None = None
+    kd: np.ndarray | None = None
     physics_dt: float = 1e-3
     control_dt: float = 1e-2
     control_law: str = "pd_gravity"
@@ -176,6 +170,10 @@ class PlantConfig:
         if not isinstance(self.chain, SerialChain):
             raise ValueError(f"chain: expected a SerialChain, got {type(self.chain).__name__}")
         n = self.chain.n
+        if self.kp is None or self.kd is None:
+            kp, kd = self.chain.default_gains()
+            object.__setattr__(self, "kp", kp if self.kp is None else self.kp)
+            object.__setattr__(self, "kd", kd if self.kd is None else self.kd)
         object.__setattr__(self, "kp", _vec("kp", self.kp, (n,), positive=True))
         object.__setattr__(self, "kd", _vec("kd", self.kd, (n,), positive=True))
         for name in ("physics_dt", "control_dt"):
@@ -225,12 +223,10 @@ class PlantConfig:
         if inertia is None:
             inertia = self.chain.inertia
         if inertia is None:
-            if n != N_JOINTS:
-                raise ValueError(
-                    f"inertia: expected a LinkInertia for a {n}-joint chain (the default is "
-                    "the Panda's, 7 joints)"
-                )
-            inertia = panda_inertia()
+            raise ValueError(
+                f"inertia: expected a LinkInertia of {n} links (chain {self.chain.name!r} has "
+                "none: build it with inertia= or pass one here)"
+            )
         if not isinstance(inertia, LinkInertia) or inertia.n != n:
             raise ValueError(f"inertia: expected a LinkInertia of {n} links, got {inertia!r}")
         object.__setattr__(self, "inertia", inertia)
@@ -238,13 +234,7 @@ class PlantConfig:
         object.__setattr__(self, "armature", _vec("armature", arm, (n,), nonneg=True))
         jd = np.zeros(n) if self.joint_damping is None else self.joint_damping
         object.__setattr__(self, "joint_damping", _vec("joint_damping", jd, (n,), nonneg=True))
-        if self.q0 is None:
-            if n == N_JOINTS and self.chain.name == "panda":
-                q0 = Q_READY
-            else:
-                q0 = 0.5 * (self.chain.q_min + self.chain.q_max)
-        else:
-            q0 = self.q0
+        q0 = self.chain.ready_configuration() if self.q0 is None else self.q0
         object.__setattr__(self, "q0", _vec("q0", self.chain.check_q(q0, "q0"), (n,)))
 
     @property
