@@ -32,7 +32,7 @@ def test_functions_stay_inside_the_scratch_row_and_cache_the_jacobian(force_rate
     cached = w[:L.W_J + 6 * 7 + 7 + 4 + 6].copy()
     model.dfdx_vec(out, 0.0, x, u, p, w, vec)
     model.dfdu_vec(np.empty(7), 0.0, x, u, p, w, vec)
-    model.l(0.0, x, u, p, w)
-    model.dldx(out, 0.0, x, u, p, w)
+    ocp.problem.l(0.0, x, u, p, w)
+    ocp.problem.dldx(out, 0.0, x, u, p, w)
     assert np.all(w[lay.nw:] == 123.0)
     assert np.array_equal(w[:cached.size], cached)  # the products leave f's cache alone

@@ -5,7 +5,8 @@ point it evaluates, and one *scratch row* ``w``. The interaction OCP packs into 
 its compiled functions read -- the chain, the gains, the equivalent stiffness, the contact
 model, the references, the weights and the box constraints -- and writes a header of offsets at
 its start, so the compiled functions never need a second copy of this layout: they read
-``int(p[HEADER + FIELD])``.
+``int(p[HEADER + FIELD])``. The cost terms' weights follow the fields (:attr:`OcpLayout.
+data_start`); the generated cost functions hold their offsets as constants.
 
 State ``x = [q, q_d, F_ext, p]`` (eq. (19)):
 
@@ -47,19 +48,13 @@ F_CONTACT = 6  # (10,) geometric flag, plane point (3), outward normal (3), marg
 F_Q_REF = 7  # (n,) [rad]
 F_P_REF = 8  # (6,) [m, rad]
 F_F_REF = 9  # (6,) [N, N*m]
-F_W_Q = 10  # (n,) running weights
-F_W_P = 11  # (6,)
-F_W_F = 12  # (6,)
-F_W_U = 13  # (n,)
-F_WT_Q = 14  # (n,) terminal weights
-F_WT_P = 15  # (6,)
-F_WT_F = 16  # (6,)
-F_H_IDX = 17  # (nh,) state index of each box constraint (stored as float)
-F_H_SIGN = 18  # (nh,) +1 for an upper bound, -1 for a lower bound
-F_H_BOUND = 19  # (nh,) the bound, in the state's unit; +-inf: a masked (unbounded) row
-F_W_PFREE = 20  # (6,) pose weights that apply only out of contact, scaled by (1 - s)
-F_LAG = 21  # (1,) velocity lag tau_v [s] of the second-order robot model; 0: first order (7)
-N_FIELDS = 22
+F_H_IDX = 10  # (nh,) state index of each box constraint (stored as float)
+F_H_SIGN = 11  # (nh,) +1 for an upper bound, -1 for a lower bound
+F_H_BOUND = 12  # (nh,) the bound, in the state's unit; +-inf: a masked (unbounded) row
+F_LAG = 13  # (1,) velocity lag tau_v [s] of the second-order robot model; 0: first order (7)
+N_FIELDS = 14
+# After the fields: the cost terms' constant data (the weights, :mod:`mpic.ocp.terms`), at
+# offsets the generated cost functions hold as constants (OcpLayout.data_start).
 
 N_CONTACT = 10
 
@@ -90,17 +85,9 @@ def field_sizes(n: int, nh: int) -> list[int]:
     sizes[F_Q_REF] = n
     sizes[F_P_REF] = 6
     sizes[F_F_REF] = 6
-    sizes[F_W_Q] = n
-    sizes[F_W_P] = 6
-    sizes[F_W_F] = 6
-    sizes[F_W_U] = n
-    sizes[F_WT_Q] = n
-    sizes[F_WT_P] = 6
-    sizes[F_WT_F] = 6
     sizes[F_H_IDX] = nh
     sizes[F_H_SIGN] = nh
     sizes[F_H_BOUND] = nh
-    sizes[F_W_PFREE] = 6
     sizes[F_LAG] = 1
     return sizes
 
@@ -116,6 +103,8 @@ class OcpLayout:
     lag: bool = False
     #: Box rows with a finite bound (the first ``n_active`` of ``nh``); None: all ``nh``.
     n_active: int | None = None
+    #: Length of the cost terms' constant data at the end of the row (:attr:`data_start`).
+    n_data: int = 0
 
     @property
     def nx(self) -> int:
@@ -160,9 +149,19 @@ class OcpLayout:
         return slice(start, start + field_sizes(self.n, self.nh)[index])
 
     @property
+    def data_start(self) -> int:
+        """Offset of the cost terms' constant data in a parameter row (after the fields)."""
+        return N_HEADER + N_FIELDS + sum(field_sizes(self.n, self.nh))
+
+    @property
     def np(self) -> int:
         """Parameter row length."""
-        return N_HEADER + N_FIELDS + sum(field_sizes(self.n, self.nh))
+        return self.data_start + self.n_data
+
+    @property
+    def w_s(self) -> int:
+        """Scratch-row offset of the contact indicator s, followed by ds/dp (3,) [1/m]."""
+        return W_J + 7 * self.n
 
     @property
     def nw(self) -> int:

@@ -1,4 +1,5 @@
-r"""The interaction OCP's compiled functions: dynamics (19), cost (20), box constraints (21)-(22).
+r"""The interaction OCP's compiled functions: dynamics (19) and box constraints (21)-(22); the
+cost (20) is a sum of terms (:mod:`mpic.ocp.terms`, assembled by :mod:`mpic.ocp.assemble`).
 
 All functions follow the solver's kernel signatures (output first; ``p`` the parameter row of the
 grid point, ``w`` its scratch row, see :mod:`mpic.ocp.layout`).
@@ -41,12 +42,8 @@ and ``c = b∘ṽ``
 where ``∇_q(w^T J v)`` is :func:`mpic.robot.kinematics.grad_wjv_kernel` (evaluated from the
 Jacobian ``f`` caches in the scratch row, two of them in one sweep).
 
-Cost (20) with diagonal weights and ``‖e‖²_A = ½ eᵀAe``:
-``l = ½Σ W_q (q-q_ref)² + ½Σ (W_p + (1-s) W_p,free) (p-p_ref)² + ½Σ W_F (F-F_ref)² + ½Σ W_u u²``,
-terminal ``V`` alike with the terminal weights. ``W_p,free`` (zero unless asked for) weighs the
-pose only out of contact, as the contact indicator ``s`` sees it: with it a task can approach
-along a pose reference and hand the contact direction over to the force term on touching -- a
-hybrid force/motion selection switched by the environment model (17) instead of fixed.
+The cost terms read the contact indicator ``s`` and ``ds/dp`` that ``f`` stores in the scratch
+row (``layout.OcpLayout.w_s``): the pose term's out-of-contact weight is scaled by ``1 - s``.
 Box constraints: ``h_k = sign_k (x[idx_k] - bound_k) ≤ 0``.
 
 Implementation notes (speed; an MPC step calls f ~300 and dfdx_vec ~230 times): the functions
@@ -359,102 +356,6 @@ def dfdu_vec(out, t, x, u, p, w, vec):
             row = wj + r * n
             for i in range(n):
                 out[i] += w[row + i] * kv0
-
-
-# ---------------------------------------------------------------------------------------------
-# cost (20)
-# ---------------------------------------------------------------------------------------------
-@njit(inline="always", **_NB)
-def _tracking_cost(x, u, p, w, running):
-    """½ Σ weighted squared tracking errors of q, F_ext and p (+ ½ Σ W_u u² and the
-    out-of-contact pose weights when ``running``; the terminal weights otherwise)."""
-    n = int(p[0])
-    oq = int(p[L.N_HEADER + L.F_Q_REF])
-    opr = int(p[L.N_HEADER + L.F_P_REF])
-    ofr = int(p[L.N_HEADER + L.F_F_REF])
-    wq = int(p[L.N_HEADER + (L.F_W_Q if running else L.F_WT_Q)])
-    wp = int(p[L.N_HEADER + (L.F_W_P if running else L.F_WT_P)])
-    wF = int(p[L.N_HEADER + (L.F_W_F if running else L.F_WT_F)])
-    wu = int(p[L.N_HEADER + L.F_W_U])
-    wpf = int(p[L.N_HEADER + L.F_W_PFREE])
-    free = 1.0 - w[_w_s(n)] if running else 0.0
-    acc = 0.0
-    for i in range(n):
-        e = x[i] - p[oq + i]
-        if running:
-            acc += p[wq + i] * e * e + p[wu + i] * u[i] * u[i]
-        else:
-            acc += p[wq + i] * e * e
-    for k in range(6):
-        e = x[2 * n + k] - p[ofr + k]
-        acc += p[wF + k] * e * e
-        e = x[2 * n + 6 + k] - p[opr + k]
-        if running:
-            acc += (p[wp + k] + free * p[wpf + k]) * e * e
-        else:
-            acc += p[wp + k] * e * e
-    return 0.5 * acc
-
-
-@njit(inline="always", **_NB)
-def _tracking_grad(out, x, p, w, running):
-    """∂/∂x of :func:`_tracking_cost` (the input term has none)."""
-    n = int(p[0])
-    oq = int(p[L.N_HEADER + L.F_Q_REF])
-    opr = int(p[L.N_HEADER + L.F_P_REF])
-    ofr = int(p[L.N_HEADER + L.F_F_REF])
-    wq = int(p[L.N_HEADER + (L.F_W_Q if running else L.F_WT_Q)])
-    wp = int(p[L.N_HEADER + (L.F_W_P if running else L.F_WT_P)])
-    wF = int(p[L.N_HEADER + (L.F_W_F if running else L.F_WT_F)])
-    wpf = int(p[L.N_HEADER + L.F_W_PFREE])
-    ws = _w_s(n)
-    free = 1.0 - w[ws] if running else 0.0
-    half = 0.0
-    for i in range(n):
-        out[i] = p[wq + i] * (x[i] - p[oq + i])
-        out[n + i] = 0.0
-    for j in range(2 * n + 12, out.shape[0]):
-        out[j] = 0.0
-    for k in range(6):
-        out[2 * n + k] = p[wF + k] * (x[2 * n + k] - p[ofr + k])
-        e = x[2 * n + 6 + k] - p[opr + k]
-        if running:
-            out[2 * n + 6 + k] = (p[wp + k] + free * p[wpf + k]) * e
-            half += 0.5 * p[wpf + k] * e * e
-        else:
-            out[2 * n + 6 + k] = p[wp + k] * e
-    if running:
-        # d(1 - s)/dp_t = -ds/dp_t (stored by f)
-        for k in range(3):
-            out[2 * n + 6 + k] -= w[ws + 1 + k] * half
-
-
-@njit(**_NB)
-def l(t, x, u, p, w):
-    return _tracking_cost(x, u, p, w, True)
-
-
-@njit(**_NB)
-def dldx(out, t, x, u, p, w):
-    _tracking_grad(out, x, p, w, True)
-
-
-@njit(**_NB)
-def dldu(out, t, x, u, p, w):
-    n = int(p[0])
-    wu = int(p[L.N_HEADER + L.F_W_U])
-    for i in range(n):
-        out[i] = p[wu + i] * u[i]
-
-
-@njit(**_NB)
-def V(t, x, p, w):
-    return _tracking_cost(x, x, p, w, False)
-
-
-@njit(**_NB)
-def dVdx(out, t, x, p, w):
-    _tracking_grad(out, x, p, w, False)
 
 
 # ---------------------------------------------------------------------------------------------

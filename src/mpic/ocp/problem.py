@@ -8,31 +8,30 @@ writes the per-step parts: the references on the horizon grid and the equivalent
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from mpic._checks import finite_array
 from mpic.ocp import layout as L
 from mpic.ocp import model
+from mpic.ocp.assemble import cost_functions
 from mpic.ocp.references import Function, References
+from mpic.ocp.terms import (
+    W_MAX,
+    InputPenalty,
+    JointTracking,
+    PoseTracking,
+    Stage,
+    Term,
+    WrenchTracking,
+)
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import forward_kinematics, jacobian, orientation_error_kernel
 from mpic.solver.options import Integrator
 from mpic.solver.problem import Problem
 from mpic.solver.stability import max_stable_step
-
-#: Largest cost weight accepted (any of :class:`Weights`). Only the weights' ratios shape the
-#: optimum, so any weighting scales into [0, W_MAX]; the absolute scale matters to the solver:
-#: the gradient grows with the weights while the step-size rule cannot step below
-#: ``SolverOptions.line_search_min`` (1e-10), so too large weights make every gradient step
-#: overshoot to the input box. Measured (closed loop, Table I options): a force weight of 1e6
-#: tracks in the foam, rigid-table and chalk runs, 1e7 breaks the chalk run (331 mm off the
-#: path, 124 N) and degrades the rigid one, 1e8 loses the foam contact; scaling all weights of
-#: the foam run by 1e8 degrades it, by 1e10 it never touches -- and with line_search_min =
-#: 1e-30 the same weights times 1e20 track exactly, so the limit is the step-size bound, not
-#: the float range. 1e6 is 10x the largest weight of the paper's scenarios (w_p_free = 1e5).
-W_MAX = 1e6
 
 #: Fewest grid points: two intervals. With one, the input is a single linear segment over the
 #: whole horizon and one Runge-Kutta step spans it: the lagged model's position does not depend
@@ -197,7 +196,8 @@ def _diag_weight(name: str, value, dim: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Weights:
-    """Diagonal weights of the cost (20), ``‖e‖²_A = ½ eᵀ A e``; any may be zero.
+    """Diagonal weights of the cost (20), ``‖e‖²_A = ½ eᵀ A e``; any may be zero. They make the
+    OCP's standard cost terms (:func:`weight_terms`, :mod:`mpic.ocp.terms`).
 
     Parameters
     ----------
@@ -207,7 +207,10 @@ class Weights:
     u : (n,) [s^2/rad^2]    control effort on u = dq_d/dt
     q_T, p_T, F_T           terminal weights (default 0)
     p_free : (6,)           pose weights applied only out of contact, scaled by 1 - s with s the
-                            geometric contact indicator (default 0; see :mod:`mpic.ocp.model`)
+                            geometric contact indicator (default 0; see :mod:`mpic.ocp.terms`)
+    frame : (3, 3) or None  ``R_world_task``: the frame of the pose and wrench weights (p, F,
+                            p_free, p_T, F_T), columns the task axes in world coordinates (e.g.
+                            z along a contact's outward normal); None: the world frame
 
     Scalars are broadcast; a diagonal matrix is accepted. Every weight is finite and in
     [0, :data:`W_MAX`] (scale all weights together to fit: only their ratios matter).
@@ -222,6 +225,7 @@ class Weights:
     p_T: np.ndarray = 0.0
     F_T: np.ndarray = 0.0
     p_free: np.ndarray = 0.0
+    frame: np.ndarray | None = None
 
     def __post_init__(self):
         if not isinstance(self.n, int) or self.n < 1:
@@ -229,6 +233,32 @@ class Weights:
         for name, dim in (("q", self.n), ("p", 6), ("F", 6), ("u", self.n),
                           ("q_T", self.n), ("p_T", 6), ("F_T", 6), ("p_free", 6)):
             object.__setattr__(self, name, _diag_weight(name, getattr(self, name), dim))
+        if self.frame is not None:
+            R = np.asarray(self.frame, dtype=float)
+            if (R.shape != (3, 3) or not np.all(np.isfinite(R))
+                    or np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0):
+                raise ValueError(f"frame: expected None (world) or a rotation matrix "
+                                 f"R_world_task (3, 3), got {self.frame!r}")
+            R = R.copy()
+            R.setflags(write=False)
+            object.__setattr__(self, "frame", R)
+
+
+def weight_terms(weights: Weights) -> list[Term]:
+    """The cost (20) of ``weights`` as terms: joint, pose (with the out-of-contact weight),
+    wrench and input tracking, and the terminal joint, pose and wrench terms. Every term is
+    there whatever its weight (zero weights included), so every choice of weights shares one
+    compiled solver."""
+    R = weights.frame
+    return [
+        JointTracking(weights.q),
+        PoseTracking(weights.p, free=weights.p_free, frame=R),
+        WrenchTracking(weights.F, frame=R),
+        InputPenalty(weights.u),
+        JointTracking(weights.q_T, stage=Stage.TERMINAL, name="joint_T"),
+        PoseTracking(weights.p_T, frame=R, stage=Stage.TERMINAL, name="pose_T"),
+        WrenchTracking(weights.F_T, frame=R, stage=Stage.TERMINAL, name="wrench_T"),
+    ]
 
 
 def _bound(name: str, value, dim: int, default: float) -> np.ndarray:
@@ -387,6 +417,9 @@ class InteractionOCP:
         Δτ <= 2 min D/K_P for the first-order model, lag_s enters for the lagged one; the
         contact spring's share, which depends on the K̄ the caller passes, is checked by
         :class:`~mpic.control.InteractionMPC`, which caps it).
+    terms : sequence of Term
+        Cost terms added to those of ``weights`` (:func:`weight_terms`), e.g. a penalty of your
+        own (:mod:`mpic.ocp.terms`); :attr:`terms` lists them all.
 
     Every reference is evaluated once on the horizon grid here (shape and finite values), so
     a wrong reference fails at construction, by name (``references.F``, ...).
@@ -395,7 +428,8 @@ class InteractionOCP:
     def __init__(self, chain: SerialChain, kp, kd, weights: Weights, constraints: Constraints,
                  references: References, horizon: float, n_hor: int,
                  contact: GeometricContact | None = None, force_rate: str = "desired",
-                 lag_s: float = 0.0, integrator: Integrator = Integrator.HEUN):
+                 lag_s: float = 0.0, integrator: Integrator = Integrator.HEUN,
+                 terms: Sequence[Term] = ()):
         n = chain.n
         if force_rate not in ("desired", "actual"):
             raise ValueError(f"force_rate: expected 'desired' or 'actual', got {force_rate!r}")
@@ -451,8 +485,20 @@ class InteractionOCP:
         idx, sign, bound = ([r[k] for r in rows] for k in range(3))
         #: Number of box rows with a finite bound (the first ``n_active`` of ``layout.nh``).
         self.n_active = len(active)
-        self.layout = L.OcpLayout(n, L.box_rows(n), lag=lag_s > 0, n_active=len(active))
-        lay = self.layout
+        lay = L.OcpLayout(n, L.box_rows(n), lag=lag_s > 0, n_active=len(active))
+        #: The cost terms: those of ``weights`` (:func:`weight_terms`), then ``terms``.
+        self.terms = weight_terms(weights) + list(terms)
+        for i, term in enumerate(self.terms):
+            if not isinstance(term, Term):
+                raise ValueError(f"terms[{i}]: expected a mpic.ocp.terms.Term, got "
+                                 f"{type(term).__name__}")
+        data = [np.asarray(term.data(lay), dtype=float).reshape(-1) for term in self.terms]
+        starts = lay.data_start + np.cumsum([0] + [d.size for d in data[:-1]])
+        lay = replace(lay, n_data=int(sum(d.size for d in data)))
+        self.layout = lay
+        self._term_args = [term.args(lay, int(o)) for term, o in zip(self.terms, starts,
+                                                                     strict=True)]
+        cost = cost_functions(self.terms, self._term_args)
         P = np.zeros((n_hor, lay.np))
         P[:, : L.N_HEADER + L.N_FIELDS] = lay.header()
         P[:, lay.field(L.F_JOINT_T)] = chain.joint_transforms.reshape(-1)
@@ -465,14 +511,8 @@ class InteractionOCP:
                 [[1.0], contact.point, contact.normal, [contact.margin, contact.band, 0.0]])
         P[:, lay.field(L.F_CONTACT).stop - 1] = 1.0 if force_rate == "actual" else 0.0
         self.force_rate = force_rate
-        P[:, lay.field(L.F_W_Q)] = weights.q
-        P[:, lay.field(L.F_W_P)] = weights.p
-        P[:, lay.field(L.F_W_F)] = weights.F
-        P[:, lay.field(L.F_W_U)] = weights.u
-        P[:, lay.field(L.F_WT_Q)] = weights.q_T
-        P[:, lay.field(L.F_WT_P)] = weights.p_T
-        P[:, lay.field(L.F_WT_F)] = weights.F_T
-        P[:, lay.field(L.F_W_PFREE)] = weights.p_free
+        for d, o in zip(data, starts, strict=True):
+            P[:, o : o + d.size] = d
         P[:, lay.field(L.F_LAG)] = lag_s
         P[:, lay.field(L.F_H_IDX)] = np.asarray(idx, dtype=float)
         P[:, lay.field(L.F_H_SIGN)] = np.asarray(sign, dtype=float)
@@ -489,12 +529,23 @@ class InteractionOCP:
         self.problem = Problem(
             nx=lay.nx, nu=lay.nu, np=lay.np, nw=lay.nw, nh=lay.nh,
             f=model.f, dfdx_vec=model.dfdx_vec, dfdu_vec=model.dfdu_vec,
-            l=model.l, dldx=model.dldx, dldu=model.dldu, V=model.V, dVdx=model.dVdx,
+            l=cost.l, dldx=cost.dldx, dldu=cost.dldu, V=cost.V, dVdx=cost.dVdx,
             h=model.h, dhdx_vec=model.dhdx_vec, dhdu_vec=model.dhdu_vec,
             name="interaction_ocp", nh_active=self.n_active,
         )
 
     # -----------------------------------------------------------------------------------------
+    def term_problems(self) -> dict[str, Problem]:
+        """One solver :class:`~mpic.solver.Problem` per cost term (its name: the problem with
+        this OCP's dynamics and constraints and that term as the whole cost), e.g. to run
+        :func:`mpic.solver.derivatives.check_derivatives` over every term by itself."""
+        out = {}
+        for term, args in zip(self.terms, self._term_args, strict=True):
+            c = cost_functions([term], [args])
+            out[term.name] = replace(self.problem, l=c.l, dldx=c.dldx, dldu=c.dldu, V=c.V,
+                                     dVdx=c.dVdx, name=f"interaction_ocp[{term.name}]")
+        return out
+
     def constraint_labels(self) -> list[str]:
         """A label per box constraint row with a finite bound (the first :attr:`n_active`
         rows), e.g. ``'q[3] <= -0.1198'``."""

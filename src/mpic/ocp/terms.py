@@ -1,0 +1,406 @@
+r"""Cost terms of the interaction OCP (20), each a small unit: residual, weight, products.
+
+The cost is a sum of terms (Crocoddyl's composition, kept at generated-kernel speed: the
+term list is unrolled into one compiled module per list, :mod:`mpic.ocp.assemble`). A term is
+an instance of a :class:`Term` subclass that supplies
+
+* its **stage** (:class:`Stage`: the running cost ``l`` or the terminal cost ``V``);
+* its **constant data** (:meth:`Term.data`: the weights, written once into the parameter row);
+* the **literal integer arguments** its kernels get (:meth:`Term.args`: state block, data and
+  reference offsets -- compile-time constants of the generated module, so the compiler can fold
+  them);
+* three numba kernels with fixed signatures (output first, then the solver's arguments, then
+  the literal integers)::
+
+      cost(t, x, u, p, w, *args) -> float          the term's value
+      grad_x(out, t, x, u, p, w, *args)            out += ∂cost/∂x   (nx,)
+      grad_u(out, t, x, u, p, w, *args)            out += ∂cost/∂u   (nu,); None: no u
+
+  A terminal term's kernels get ``u = x`` (they must not read it).
+
+Adding a term is one new unit (a subclass with its kernels) and one line where the task is set
+up (``InteractionOCP(..., terms=[...])``); :func:`mpic.ocp.assemble.cost_functions` builds
+``l, dldx, dldu, V, dVdx`` from the list, and the OCP tests run the derivative checker over
+every term they build.
+
+Weights and frames
+------------------
+A weight is a symmetric positive semi-definite matrix ``W`` with ``‖e‖²_W = ½ eᵀ W e``. The
+tracking terms of the pose and the wrench take a 6×6 weight *in a named frame*: ``frame`` a
+rotation ``R_world_task`` (3, 3) whose columns are the task axes in world coordinates (e.g. the
+contact's task frame: z along the surface's outward normal), or None for the world frame. The
+weight acts on the error expressed in that frame, ``e_task = blockdiag(R, R)ᵀ e``, i.e. on the
+world error with ``W_world = blockdiag(R, R) W blockdiag(R, R)ᵀ``, computed once here, so the
+compiled kernels see one full 6×6 matrix. For a diagonal world weight the full product adds only
+exact zeros: the results are bit-identical to a diagonal implementation.
+
+Contact-switched weight: the pose term's ``W_free`` applies only out of contact, scaled by
+``1 - s`` with ``s`` the geometric contact indicator that ``f`` stores in the scratch row (see
+:mod:`mpic.ocp.model`): a hybrid force/motion selection switched by the environment model (17).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from mpic.ocp import layout as L
+
+__all__ = ["Stage", "Term", "JointTracking", "PoseTracking", "WrenchTracking", "InputPenalty",
+           "weight_matrix", "frame_weight", "W_MAX"]
+
+#: Kernel options of every term (and of the generated cost functions).
+KERNEL_OPTIONS = {"cache": True, "fastmath": False, "error_model": "numpy", "_nrt": False}
+_INLINE = {"inline": "always", **KERNEL_OPTIONS}
+
+#: Largest cost weight accepted (any entry). Only the weights' ratios shape the optimum, so any
+#: weighting scales into [0, W_MAX]; the absolute scale matters to the solver: the gradient grows
+#: with the weights while the step-size rule cannot step below ``SolverOptions.line_search_min``
+#: (1e-10), so too large weights make every gradient step overshoot to the input box. Measured
+#: (closed loop, Table I options): a force weight of 1e6 tracks in the foam, rigid-table and
+#: chalk runs, 1e7 breaks the chalk run (331 mm off the path, 124 N) and degrades the rigid one,
+#: 1e8 loses the foam contact; scaling all weights of the foam run by 1e8 degrades it, by 1e10 it
+#: never touches -- and with line_search_min = 1e-30 the same weights times 1e20 track exactly,
+#: so the limit is the step-size bound, not the float range. 1e6 is 10x the largest weight of the
+#: paper's scenarios (w_p_free = 1e5).
+W_MAX = 1e6
+
+
+class Stage(enum.Enum):
+    """Where a term enters the cost: the running cost ``l`` or the terminal cost ``V``."""
+
+    RUNNING = "running"
+    TERMINAL = "terminal"
+
+
+# ---------------------------------------------------------------------------------------------
+# weights
+# ---------------------------------------------------------------------------------------------
+def weight_matrix(name: str, value, dim: int) -> np.ndarray:
+    """A weight as a (dim, dim) symmetric PSD matrix from a scalar (broadcast), a diagonal
+    (dim,) or a full (dim, dim) matrix; every entry finite with |entry| <= :data:`W_MAX`.
+
+    Raises ValueError naming ``name``, the expectation and the value."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(dim, float(arr))
+    if arr.shape == (dim,):
+        arr = np.diag(arr)
+    if arr.shape != (dim, dim):
+        raise ValueError(f"{name}: expected a scalar, shape ({dim},) or ({dim}, {dim}), "
+                         f"got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(np.abs(arr) > W_MAX):
+        raise ValueError(f"{name}: expected finite weights in [0, {W_MAX:g}] (only the ratios "
+                         f"of the weights matter, see W_MAX), got {arr.tolist()!r}")
+    if np.any(np.abs(arr - arr.T) > 1e-12 * max(1.0, float(np.abs(arr).max()))):
+        raise ValueError(f"{name}: expected a symmetric weight matrix, got {arr.tolist()!r}")
+    if np.any(np.diag(arr) < 0) or np.linalg.eigvalsh(arr).min() < -1e-9 * max(
+            1.0, float(np.abs(arr).max())):
+        raise ValueError(f"{name}: expected a positive semi-definite weight (finite values in "
+                         f"[0, {W_MAX:g}]), got {arr.tolist()!r}")
+    out = np.ascontiguousarray(arr)
+    out.setflags(write=False)
+    return out
+
+
+def _rotation(name: str, R) -> np.ndarray:
+    R = np.asarray(R, dtype=float)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        raise ValueError(f"{name}: expected a finite (3, 3) rotation matrix, got {R!r}")
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0:
+        raise ValueError(f"{name}: expected a rotation matrix (orthonormal, det +1), "
+                         f"got {R.tolist()!r}")
+    return R
+
+
+def frame_weight(W: np.ndarray, frame) -> np.ndarray:
+    """The 6×6 weight ``W`` of a (linear, angular) error in the task frame ``frame``
+    (``R_world_task`` (3, 3), None: world) as the weight of the world-frame error:
+    ``blockdiag(R, R) W blockdiag(R, R)ᵀ``. None returns ``W`` itself (no rounding)."""
+    if frame is None:
+        return W
+    R = _rotation("frame", frame)
+    B = np.zeros((6, 6))
+    B[:3, :3] = R
+    B[3:, 3:] = R
+    out = B @ W @ B.T
+    out = 0.5 * (out + out.T)  # exactly symmetric
+    out.setflags(write=False)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# the term interface
+# ---------------------------------------------------------------------------------------------
+class Term:
+    """A cost term (see the module docstring). Subclasses set the class attributes ``cost``,
+    ``grad_x`` and ``grad_u`` (numba dispatchers; ``grad_u`` None if the term has no u) and
+    implement :meth:`data` and :meth:`args`; instances carry ``name`` and ``stage``."""
+
+    name: str = "term"
+    stage: Stage = Stage.RUNNING
+    cost = None
+    grad_x = None
+    grad_u = None
+
+    def data(self, lay: L.OcpLayout) -> np.ndarray:
+        """The term's constant data (1-D float64), written once into the parameter row."""
+        raise NotImplementedError  # pragma: no cover - interface
+
+    def args(self, lay: L.OcpLayout, offset: int) -> tuple[int, ...]:
+        """The literal integer arguments of the kernels, ``offset`` the start of the term's
+        data in the parameter row."""
+        raise NotImplementedError  # pragma: no cover - interface
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r}, {self.stage.value})"
+
+
+# ---------------------------------------------------------------------------------------------
+# kernels: a diagonal quadratic in a state block, a full 6x6 one, the pose's with W_free, u's
+# ---------------------------------------------------------------------------------------------
+@njit(**_INLINE)
+def _diag_cost(t, x, u, p, w, b, m, oref, ow):
+    """½ Σ_i W_i (x[b+i] - ref_i)²."""
+    acc = 0.0
+    for i in range(m):
+        e = x[b + i] - p[oref + i]
+        acc += p[ow + i] * e * e
+    return 0.5 * acc
+
+
+@njit(**_INLINE)
+def _diag_grad_x(out, t, x, u, p, w, b, m, oref, ow):
+    for i in range(m):
+        out[b + i] += p[ow + i] * (x[b + i] - p[oref + i])
+
+
+@njit(**_INLINE)
+def _full6_cost(t, x, u, p, w, b, oref, ow):
+    """½ eᵀ W e with e = x[b:b+6] - ref and a full 6x6 W (row-major at ow)."""
+    e0 = x[b] - p[oref]
+    e1 = x[b + 1] - p[oref + 1]
+    e2 = x[b + 2] - p[oref + 2]
+    e3 = x[b + 3] - p[oref + 3]
+    e4 = x[b + 4] - p[oref + 4]
+    e5 = x[b + 5] - p[oref + 5]
+    acc = 0.0
+    for k in range(6):
+        o = ow + 6 * k
+        r = 0.0
+        r += p[o] * e0
+        r += p[o + 1] * e1
+        r += p[o + 2] * e2
+        r += p[o + 3] * e3
+        r += p[o + 4] * e4
+        r += p[o + 5] * e5
+        acc += r * (x[b + k] - p[oref + k])
+    return 0.5 * acc
+
+
+@njit(**_INLINE)
+def _full6_grad_x(out, t, x, u, p, w, b, oref, ow):
+    e0 = x[b] - p[oref]
+    e1 = x[b + 1] - p[oref + 1]
+    e2 = x[b + 2] - p[oref + 2]
+    e3 = x[b + 3] - p[oref + 3]
+    e4 = x[b + 4] - p[oref + 4]
+    e5 = x[b + 5] - p[oref + 5]
+    for k in range(6):
+        o = ow + 6 * k
+        r = 0.0
+        r += p[o] * e0
+        r += p[o + 1] * e1
+        r += p[o + 2] * e2
+        r += p[o + 3] * e3
+        r += p[o + 4] * e4
+        r += p[o + 5] * e5
+        out[b + k] += r
+
+
+@njit(**_INLINE)
+def _pose_cost(t, x, u, p, w, b, oref, ow, owf, ws):
+    """½ eᵀ (W + (1 - s) W_free) e, s = w[ws] the contact indicator stored by f."""
+    free = 1.0 - w[ws]
+    e0 = x[b] - p[oref]
+    e1 = x[b + 1] - p[oref + 1]
+    e2 = x[b + 2] - p[oref + 2]
+    e3 = x[b + 3] - p[oref + 3]
+    e4 = x[b + 4] - p[oref + 4]
+    e5 = x[b + 5] - p[oref + 5]
+    acc = 0.0
+    for k in range(6):
+        o = ow + 6 * k
+        of = owf + 6 * k
+        r = 0.0
+        r += (p[o] + free * p[of]) * e0
+        r += (p[o + 1] + free * p[of + 1]) * e1
+        r += (p[o + 2] + free * p[of + 2]) * e2
+        r += (p[o + 3] + free * p[of + 3]) * e3
+        r += (p[o + 4] + free * p[of + 4]) * e4
+        r += (p[o + 5] + free * p[of + 5]) * e5
+        acc += r * (x[b + k] - p[oref + k])
+    return 0.5 * acc
+
+
+@njit(**_INLINE)
+def _pose_grad_x(out, t, x, u, p, w, b, oref, ow, owf, ws):
+    """∂/∂x of :func:`_pose_cost`: (W + (1 - s) W_free) e, and -ds/dp ½ eᵀ W_free e on the
+    position (ds/dp stored by f after s)."""
+    free = 1.0 - w[ws]
+    e0 = x[b] - p[oref]
+    e1 = x[b + 1] - p[oref + 1]
+    e2 = x[b + 2] - p[oref + 2]
+    e3 = x[b + 3] - p[oref + 3]
+    e4 = x[b + 4] - p[oref + 4]
+    e5 = x[b + 5] - p[oref + 5]
+    half = 0.0
+    for k in range(6):
+        o = ow + 6 * k
+        of = owf + 6 * k
+        r = 0.0
+        r += (p[o] + free * p[of]) * e0
+        r += (p[o + 1] + free * p[of + 1]) * e1
+        r += (p[o + 2] + free * p[of + 2]) * e2
+        r += (p[o + 3] + free * p[of + 3]) * e3
+        r += (p[o + 4] + free * p[of + 4]) * e4
+        r += (p[o + 5] + free * p[of + 5]) * e5
+        out[b + k] += r
+        rf = 0.0
+        rf += p[of] * e0
+        rf += p[of + 1] * e1
+        rf += p[of + 2] * e2
+        rf += p[of + 3] * e3
+        rf += p[of + 4] * e4
+        rf += p[of + 5] * e5
+        half += 0.5 * rf * (x[b + k] - p[oref + k])
+    # d(1 - s)/dp_t = -ds/dp_t
+    for k in range(3):
+        out[b + k] -= w[ws + 1 + k] * half
+
+
+@njit(**_INLINE)
+def _input_cost(t, x, u, p, w, m, ow):
+    """½ Σ_i W_i u_i²."""
+    acc = 0.0
+    for i in range(m):
+        acc += p[ow + i] * u[i] * u[i]
+    return 0.5 * acc
+
+
+@njit(**_INLINE)
+def _input_grad_x(out, t, x, u, p, w, m, ow):
+    return
+
+
+@njit(**_INLINE)
+def _input_grad_u(out, t, x, u, p, w, m, ow):
+    for i in range(m):
+        out[i] += p[ow + i] * u[i]
+
+
+# ---------------------------------------------------------------------------------------------
+# the terms
+# ---------------------------------------------------------------------------------------------
+def _diagonal(name: str, value, dim: int) -> np.ndarray:
+    W = weight_matrix(name, value, dim)
+    if np.any(np.diag(np.diag(W)) != W):
+        raise ValueError(f"{name}: expected a diagonal weight (one value per joint), "
+                         f"got {W.tolist()!r}")
+    return np.diag(W).copy()
+
+
+@dataclass(frozen=True, repr=False, eq=False)
+class JointTracking(Term):
+    """½ Σ W_i (q_i - q_ref,i)², W (n,) [1/rad²] diagonal; q_ref the per-grid joint reference."""
+
+    weight: object
+    stage: Stage = Stage.RUNNING
+    name: str = "joint"
+
+    cost = _diag_cost
+    grad_x = _diag_grad_x
+
+    def data(self, lay):
+        return _diagonal(f"{self.name}.weight", self.weight, lay.n)
+
+    def args(self, lay, offset):
+        return (lay.q.start, lay.n, lay.field(L.F_Q_REF).start, offset)
+
+
+@dataclass(frozen=True, repr=False, eq=False)
+class WrenchTracking(Term):
+    """½ eᵀ W e, e = F_ext - F_ref (6,) [N, N*m]; W 6×6 [1/N², 1/(N*m)²] (scalar, diagonal or
+    full) in the frame ``frame`` (``R_world_task`` (3, 3); None: world)."""
+
+    weight: object
+    frame: object = None
+    stage: Stage = Stage.RUNNING
+    name: str = "wrench"
+
+    cost = _full6_cost
+    grad_x = _full6_grad_x
+
+    def data(self, lay):
+        W = frame_weight(weight_matrix(f"{self.name}.weight", self.weight, 6), self.frame)
+        return W.reshape(-1)
+
+    def args(self, lay, offset):
+        return (lay.F.start, lay.field(L.F_F_REF).start, offset)
+
+
+@dataclass(frozen=True, repr=False, eq=False)
+class PoseTracking(Term):
+    """½ eᵀ (W + (1 - s) W_free) e, e = pose - pose_ref (6,) [m, rad] (position; orientation as
+    the rotation vector relative to the step's anchor); W, W_free 6×6 [1/m², 1/rad²] in the
+    frame ``frame`` (``R_world_task``; None: world). ``free`` (W_free) applies only out of
+    contact, scaled by 1 - s (running terms only)."""
+
+    weight: object
+    free: object = 0.0
+    frame: object = None
+    stage: Stage = Stage.RUNNING
+    name: str = "pose"
+
+    cost = _pose_cost
+    grad_x = _pose_grad_x
+
+    def __post_init__(self):
+        if self.stage is Stage.TERMINAL and np.any(np.asarray(self.free, dtype=float) != 0):
+            raise ValueError(f"{self.name}.free: expected 0 for a terminal pose term (the "
+                             f"contact-switched weight is a running weight), got {self.free!r}")
+
+    def data(self, lay):
+        W = frame_weight(weight_matrix(f"{self.name}.weight", self.weight, 6), self.frame)
+        Wf = frame_weight(weight_matrix(f"{self.name}.free", self.free, 6), self.frame)
+        return np.concatenate([W.reshape(-1), Wf.reshape(-1)])
+
+    def args(self, lay, offset):
+        return (lay.p.start, lay.field(L.F_P_REF).start, offset, offset + 36, lay.w_s)
+
+
+@dataclass(frozen=True, repr=False, eq=False)
+class InputPenalty(Term):
+    """½ Σ W_i u_i², W (n,) [s²/rad²] diagonal: the control effort on u = dq_d/dt."""
+
+    weight: object
+    stage: Stage = Stage.RUNNING
+    name: str = "input"
+
+    cost = _input_cost
+    grad_x = _input_grad_x
+    grad_u = _input_grad_u
+
+    def __post_init__(self):
+        if self.stage is not Stage.RUNNING:
+            raise ValueError(f"{self.name}.stage: expected Stage.RUNNING (the terminal cost "
+                             f"has no input), got {self.stage!r}")
+
+    def data(self, lay):
+        return _diagonal(f"{self.name}.weight", self.weight, lay.n)
+
+    def args(self, lay, offset):
+        return (lay.n, offset)
