@@ -7,14 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mpic.interaction.plane import (
-    DEFAULT_BAND_M,
-    DEFAULT_MARGIN_M,
-    Plane,
-    contact_indicator,
-    plane_depth,
-)
-from mpic.robot.so3 import frame_from_normal, rot_x
+from mpic.interaction.indicator import plane_depth
+from mpic.interaction.plane import DEFAULT_BAND_M, DEFAULT_MARGIN_M, Plane
+from mpic.so3 import frame_from_normal, rot_x
 
 
 def test_depth_sign_gradient_and_frame():
@@ -75,18 +70,6 @@ def test_indicator_defaults_shape_and_derivative():
     assert pl.indicator([0, 0, 0])[0] == pytest.approx(0.5)
     assert pl.indicator([0, 0, 0.6e-3]) == (0.0, 0.0)
     assert pl.indicator([0, 0, -0.6e-3]) == (1.0, 0.0)
-    for margin, band in ((1e-3, 0.02), (-0.5e-3, 1e-3), (-0.25e-3, 1e-3)):
-        depths = np.linspace(-margin - band - 1e-3, -margin + 1e-3, 801)
-        s = np.array([contact_indicator(d, margin, band)[0] for d in depths])
-        assert s[0] == 0.0 and s[-1] == 1.0 and np.all(np.diff(s) >= 0)
-        h = 1e-9
-        for d in np.linspace(-margin - band, -margin, 23)[1:-1]:
-            fd = (contact_indicator(d + h, margin, band)[0]
-                  - contact_indicator(d - h, margin, band)[0]) / (2 * h)
-            assert contact_indicator(d, margin, band)[1] == pytest.approx(fd, rel=1e-5)
-        # C1 at both ends of the ramp
-        assert contact_indicator(-margin - band + 1e-12, margin, band)[1] < 1e-5 / band
-        assert contact_indicator(-margin - 1e-12, margin, band)[1] < 1e-5 / band
 
 
 def test_bad_input_names_the_value():

@@ -395,6 +395,34 @@ def test_the_limits_copied_from_the_lower_layers_match_them():
     assert FoamBlock().travel == C._FOAM_TRAVEL
 
 
+def test_the_model_defaults_are_the_librarys_and_the_config_imports_no_numba():
+    """One source of each default: ModelConfig reads the contact model's from the Plane and
+    the modes (the tuned values of the paper's force scenarios), the force scenarios use them,
+    and the configuration module stays numba-free (the CLI's fast errors)."""
+    import subprocess
+    import sys
+
+    from mpic.control import ContactModel, InteractionMPC
+    from mpic.interaction.plane import Plane
+    from mpic.ocp import InteractionOCP
+    from mpic.scenarios.registry import force_foam
+
+    m, plane = C.ModelConfig(), Plane([0, 0, 0], [0, 0, 1])
+    assert (m.margin, m.band) == (plane.margin, plane.band) == (-0.5e-3, 1e-3)
+    assert m.stiffness == plane.normal_stiffness == 500.0
+    cm = ContactModel(plane=plane)
+    assert m.contact == cm.kind == "geometric" and m.force_rate == cm.force_rate == "actual"
+    import inspect
+
+    assert inspect.signature(InteractionOCP).parameters["force_rate"].default == "actual"
+    assert inspect.signature(InteractionMPC).parameters["lag_s"].default == 0.0
+    assert force_foam().model == C.ModelConfig()
+    code = "import sys, mpic.scenarios.config; print('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"
+
+
 def test_the_issues_items_on_the_paper_scenarios():
     """Each used to be accepted silently by a registered scenario's config."""
     from mpic.scenarios.registry import chalk, force_foam, force_rigid, force_sine

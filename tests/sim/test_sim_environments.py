@@ -7,8 +7,8 @@ import pytest
 from sim_helpers import ik
 
 from mpic.robot.chain import Tool, panda, rot_x, rot_z
-from mpic.robot.so3 import frame_from_normal
 from mpic.sim import FoamBlock, ObserverConfig, Plant, PlantConfig, RigidSurface
+from mpic.so3 import frame_from_normal
 
 P = importlib.import_module("mpic.robot.panda")  # the parameter module, not chain.panda()
 

@@ -32,7 +32,13 @@ from mpic.control.workspace import HalfSpaces, project_command
 from mpic.estimation.environment import EnvironmentEstimate, EnvironmentEstimator
 from mpic.estimation.plausibility import MeasurementFault, MeasurementGuard
 from mpic.interaction.contact import ThresholdContact
-from mpic.interaction.modes import ContactKind, ForceRate, contact_kind
+from mpic.interaction.modes import (
+    DEFAULT_CONTACT_KIND,
+    DEFAULT_FORCE_RATE,
+    ContactKind,
+    ForceRate,
+    contact_kind,
+)
 from mpic.interaction.modes import force_rate as as_force_rate
 from mpic.interaction.plane import Plane
 from mpic.interaction.stiffness import cartesian_stiffness, equivalent_stiffness
@@ -88,12 +94,12 @@ class ContactModel:
         its member.
     """
 
-    kind: ContactKind = ContactKind.GEOMETRIC
+    kind: ContactKind = DEFAULT_CONTACT_KIND
     plane: Plane | None = None
     epsilon: np.ndarray = field(default_factory=lambda: np.array([0.5, 0.5, 0.5, 0.1, 0.1, 0.1]))
     hysteresis: np.ndarray = field(default_factory=lambda: np.array([0.2, 0.2, 0.2, 0.04, 0.04,
                                                                      0.04]))
-    force_rate: ForceRate = ForceRate.ACTUAL
+    force_rate: ForceRate = DEFAULT_FORCE_RATE
 
     def __post_init__(self):
         object.__setattr__(self, "kind", contact_kind(self.kind, "kind"))

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from enum import StrEnum
 
-__all__ = ["ContactKind", "ForceRate", "contact_kind", "force_rate"]
+__all__ = ["DEFAULT_CONTACT_KIND", "DEFAULT_FORCE_RATE", "ContactKind", "ForceRate",
+           "contact_kind", "force_rate"]
 
 
 class ContactKind(StrEnum):
@@ -34,6 +35,14 @@ class ForceRate(StrEnum):
     #: Ḟ = K J(q) q̇ with q̇ the prediction's joint velocity (7): the force also follows the PD
     #: loop's lag behind q_d (tuned: the paper's force scenarios use it).
     ACTUAL = "actual"
+
+
+#: The defaults of :class:`mpic.control.ContactModel`, :class:`mpic.ocp.InteractionOCP` and the
+#: scenario configuration's ``model.contact`` / ``model.force_rate``: the tuned ones (the paper's
+#: five scenarios use the geometric model and the actual rate; the desired rate overshoots the
+#: foam by 200-400 %, README "How mpic differs from the paper").
+DEFAULT_CONTACT_KIND = ContactKind.GEOMETRIC
+DEFAULT_FORCE_RATE = ForceRate.ACTUAL
 
 
 def _member(enum: type[StrEnum], name: str, value) -> StrEnum:

@@ -9,15 +9,15 @@ and the scenario runner builds one from ``environment.*`` and ``model.*``.
 Conventions
 -----------
 * The object fills the half-space ``(p - point) . normal < 0``; the *penetration depth*
-  ``d = -(p - point) . normal`` [m] is positive inside (:func:`plane_depth`,
-  ``dd/dp = -normal``).
+  ``d = -(p - point) . normal`` [m] is positive inside
+  (:func:`mpic.interaction.indicator.plane_depth`, ``dd/dp = -normal``).
 * The task frame ``R_world_obj`` (3, 3) has z along the outward normal and x, y by the one
-  convention of :func:`mpic.robot.so3.frame_from_normal`.
+  convention of :func:`mpic.so3.frame_from_normal`.
 * ``stiffness`` is the diagonal of ``K_e`` in the task frame, [N/m, N/m, N/m, N*m/rad,
   N*m/rad, N*m/rad]; a frictionless surface has only the normal (z) entry; ``inf`` = rigid.
 
-Contact indicator of the prediction (:func:`contact_indicator`)
----------------------------------------------------------------
+Contact indicator of the prediction (:func:`mpic.interaction.indicator.contact_indicator`)
+------------------------------------------------------------------------------------------
 A hard switch ``K_e = 0 / K_e > 0`` has no useful gradient, so the prediction uses a C1
 smoothstep ``s(d)`` in [0, 1]: ``s = 1`` once the predicted tool point is within ``margin``
 [m] of the surface or inside it (``d >= -margin``), ``s = 0`` farther out than ``margin +
@@ -26,7 +26,8 @@ band``, in between ``3r^2 - 2r^3`` with ``r = (d + margin + band) / band``. A ne
 so that the force model's ``∫ s K dd`` equals ``K d`` once the tool is ``band/2`` inside (no
 force predicted before the real contact on average, none at all above ``band/2``). The
 defaults (:data:`DEFAULT_MARGIN_M`, :data:`DEFAULT_BAND_M`) are the tuned ones of the paper's
-force scenarios.
+force scenarios. This module imports no numba (the scenario configuration takes its defaults
+from here); the compiled kernels are in :mod:`mpic.interaction.indicator`.
 """
 
 from __future__ import annotations
@@ -34,19 +35,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
 from mpic._checks import finite_array, number
-from mpic.robot.so3 import frame_from_normal, unit_normal
+from mpic.so3 import frame_from_normal, unit_normal
 
-__all__ = [
-    "DEFAULT_BAND_M",
-    "DEFAULT_MARGIN_M",
-    "DEFAULT_STIFFNESS_N_M",
-    "Plane",
-    "contact_indicator",
-    "plane_depth",
-]
+__all__ = ["DEFAULT_BAND_M", "DEFAULT_MARGIN_M", "DEFAULT_STIFFNESS_N_M", "Plane"]
 
 #: The indicator's ramp: 1 mm wide, centred on the surface (the force scenarios' tuning:
 #: a 20 mm band from 1 mm outside made the prediction press before it touched).
@@ -54,28 +47,6 @@ DEFAULT_BAND_M = 1e-3
 DEFAULT_MARGIN_M = -0.5e-3
 #: The paper's foam [N/m].
 DEFAULT_STIFFNESS_N_M = 500.0
-
-_NB = {"cache": True, "fastmath": False, "error_model": "numpy", "_nrt": False}
-
-
-@njit(inline="always", **_NB)
-def contact_indicator(depth, margin, band):
-    """The contact indicator ``(s, ds/ddepth)`` [1, 1/m] at penetration ``depth`` [m] (the
-    module docstring); ``band`` > 0 [m], ``margin`` >= -band [m]."""
-    r = (depth + margin + band) / band
-    if r >= 1.0:
-        return 1.0, 0.0
-    if r <= 0.0:
-        return 0.0, 0.0
-    return r * r * (3.0 - 2.0 * r), 6.0 * r * (1.0 - r) / band
-
-
-@njit(inline="always", **_NB)
-def plane_depth(px, py, pz, point_x, point_y, point_z, nx, ny, nz):
-    """Penetration depth [m] of the point ``(px, py, pz)`` below the plane through ``point``
-    with unit outward normal ``n`` (positive inside; ``d depth / dp = -n``)."""
-    return -((px - point_x) * nx + (py - point_y) * ny + (pz - point_z) * nz)
-
 
 def _stiffness(value) -> np.ndarray:
     arr = np.asarray(value, dtype=np.float64)
@@ -107,7 +78,7 @@ class Plane:
         The contact indicator (module docstring) [m]: ``band > 0``, ``margin >= -band``.
     x_axis : (3,) array, optional
         A hint for the task frame's x axis (projected onto the plane) instead of the
-        convention of :func:`~mpic.robot.so3.frame_from_normal`.
+        convention of :func:`~mpic.so3.frame_from_normal`.
 
     Attributes
     ----------
@@ -154,18 +125,14 @@ class Plane:
 
     def depth(self, p) -> float:
         """Penetration depth [m] of the point ``p`` (3,) (world frame), positive inside."""
+        from mpic.interaction.indicator import plane_depth  # numba, imported when used
+
         p = finite_array("p", p, (3,))
         pt, n = self.point, self.normal
         return float(plane_depth(p[0], p[1], p[2], pt[0], pt[1], pt[2], n[0], n[1], n[2]))
 
     def indicator(self, p) -> tuple[float, float]:
         """The contact indicator at the point ``p`` (3,): ``(s, ds/ddepth)`` [1, 1/m]."""
+        from mpic.interaction.indicator import contact_indicator  # numba, imported when used
+
         return contact_indicator(self.depth(p), self.margin, self.band)
-
-    def moved_to(self, point) -> Plane:
-        """The same plane through another ``point`` (3,) [m] (e.g. an estimated surface)."""
-        return Plane(point, self.normal, self.stiffness, self.margin, self.band, self.x_axis)
-
-    def with_stiffness(self, stiffness) -> Plane:
-        """The same plane with another ``stiffness`` (a float: the normal one, or (6,))."""
-        return Plane(self.point, self.normal, stiffness, self.margin, self.band, self.x_axis)

@@ -27,8 +27,8 @@ and ``(∂f/∂v)^T v = v_q - ṽ + J^T v_pe`` (``v_pe = v_p + s K̄^T v_F`` for
 the horizon (the paper's eq. (14) is local). ``s(p)`` is the contact indicator: 1 for the
 threshold model (16), whose free directions are already zeroed in ``K̄``; for the geometric
 model (17) a smooth function of the predicted tool position's penetration ``d`` into the
-modelled plane (:func:`mpic.interaction.plane.contact_indicator` of the depth
-:func:`~mpic.interaction.plane.plane_depth`), so the prediction sees a contact coming.
+modelled plane (:func:`mpic.interaction.indicator.contact_indicator` of the depth
+:func:`~mpic.interaction.indicator.plane_depth`), so the prediction sees a contact coming.
 
 Transposed products (the adjoint's): with ``v = [v_q, v_qd, v_F, v_p]``, ``ṽ = v_q + J^T v_p``
 and ``c = b∘ṽ``
@@ -65,7 +65,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from mpic.interaction.plane import contact_indicator, plane_depth
+from mpic.interaction.indicator import contact_indicator, plane_depth
 from mpic.ocp import layout as L
 from mpic.robot.kinematics import (
     fk_jacobian_flat_kernel,

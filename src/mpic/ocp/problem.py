@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from mpic._checks import finite_array
-from mpic.interaction.modes import ForceRate
+from mpic.interaction.modes import DEFAULT_FORCE_RATE, ForceRate
 from mpic.interaction.modes import force_rate as as_force_rate
 from mpic.interaction.plane import Plane
 from mpic.ocp import layout as L
@@ -401,7 +401,7 @@ class InteractionOCP:
 
     def __init__(self, chain: SerialChain, kp, kd, weights: Weights, constraints: Constraints,
                  references: References, horizon: float, n_hor: int,
-                 contact: Plane | None = None, force_rate: ForceRate = ForceRate.ACTUAL,
+                 contact: Plane | None = None, force_rate: ForceRate = DEFAULT_FORCE_RATE,
                  lag_s: float = 0.0, integrator: Integrator = Integrator.HEUN,
                  terms: Sequence[Term] = ()):
         n = chain.n

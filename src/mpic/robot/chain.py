@@ -19,7 +19,7 @@ from mpic._checks import finite_array as _as_array
 from mpic._checks import rotation_matrix
 from mpic.robot import panda as _panda
 from mpic.robot.inertia import LinkInertia
-from mpic.robot.so3 import rot_x, rot_z, rpy_to_matrix  # noqa: F401 (rpy_to_matrix: re-export)
+from mpic.so3 import rot_x, rot_z, rpy_to_matrix
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:

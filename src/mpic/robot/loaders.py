@@ -40,7 +40,7 @@ import numpy as np
 
 from mpic.robot.chain import SerialChain, Tool, _align_z_to, homogeneous
 from mpic.robot.inertia import LinkInertia, combine, inertia_six, inertia_tensor
-from mpic.robot.so3 import quat_to_matrix, rpy_to_matrix
+from mpic.so3 import quat_to_matrix, rpy_to_matrix
 
 __all__ = ["RobotFileError", "chain_from_mjcf", "chain_from_urdf"]
 

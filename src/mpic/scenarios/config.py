@@ -32,6 +32,9 @@ from typing import Any
 import numpy as np
 import tomli_w
 
+from mpic.interaction.modes import DEFAULT_CONTACT_KIND, DEFAULT_FORCE_RATE, ContactKind, ForceRate
+from mpic.interaction.plane import Plane
+
 __all__ = [
     "RobotConfig",
     "EnvironmentConfig",
@@ -71,6 +74,14 @@ _N_HOR_MIN = 3
 #: SolverOptions' penalty_max and line_search_min (the runner keeps the solver's defaults).
 _PENALTY_MAX = 1e6
 _LINE_SEARCH_MIN = 1e-10
+
+
+def _default(cls, name: str):
+    """The default of the dataclass ``cls``'s field ``name``: a configuration default that is a
+    library default is read from its one source (numba-free modules only)."""
+    return cls.__dataclass_fields__[name].default
+
+
 #: mpic.sim.environments.FoamBlock.travel: the foam's largest compression [m].
 _FOAM_TRAVEL = 0.05
 
@@ -388,6 +399,13 @@ class SensorConfig(_Section):
 class ModelConfig(_Section):
     """What the MPC's prediction assumes about the contact (eqs. (12), (16), (17)).
 
+    The defaults of ``contact``, ``stiffness``, ``margin``, ``band`` and ``force_rate`` are the
+    library's (:class:`mpic.interaction.plane.Plane`, :mod:`mpic.interaction.modes`), read
+    from there: the tuned values of the paper's force scenarios. ``lag_s`` defaults to None
+    (computed from the robot's inertia at the start, which needs the plant);
+    :class:`mpic.control.InteractionMPC`'s ``lag_s`` defaults to 0, the paper's model (7),
+    since the controller has no inertia model.
+
     Parameters
     ----------
     contact : {"geometric", "threshold", "none"}
@@ -428,16 +446,19 @@ class ModelConfig(_Section):
         > 0 (above the force noise; independent of ``safety.contact_force_N``).
     """
 
-    contact: str = _fld("geometric", "str", doc="MPC contact model",
-                        choices=("geometric", "threshold", "none"))
-    stiffness: float = _fld(500.0, "float", "N/m", "assumed environment stiffness", lo=0.0,
-                            allow_inf=True)
-    margin: float = _fld(1e-3, "float", "m", "geometric contact margin (>= -band)")
-    band: float = _fld(0.02, "float", "m", "geometric contact band", lo=0.0, lo_open=True)
+    contact: str = _fld(DEFAULT_CONTACT_KIND.value, "str", doc="MPC contact model",
+                        choices=tuple(k.value for k in ContactKind))
+    stiffness: float = _fld(_default(Plane, "stiffness"), "float", "N/m",
+                            "assumed environment stiffness", lo=0.0, allow_inf=True)
+    margin: float = _fld(_default(Plane, "margin"), "float", "m",
+                         "geometric contact margin (>= -band)")
+    band: float = _fld(_default(Plane, "band"), "float", "m", "geometric contact band", lo=0.0,
+                       lo_open=True)
     epsilon: float = _fld(0.5, "float", "N", "threshold model switch force", lo=0.0,
                           lo_open=True)
-    force_rate: str = _fld("actual", "str", doc="force model driven by q_d or by q",
-                           choices=("desired", "actual"))
+    force_rate: str = _fld(DEFAULT_FORCE_RATE.value, "str",
+                           doc="force model driven by q_d or by q",
+                           choices=tuple(r.value for r in ForceRate))
     lag_s: float | None = _fld(None, "float", "s", "second-order lag of the robot model "
                                "(none: from the robot's inertia at the start)", lo=0.0,
                                optional=True)

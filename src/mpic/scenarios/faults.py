@@ -399,8 +399,8 @@ class Injector:
 
     def attach(self, setup) -> None:
         """Called by the runner once the plant and the controller are built."""
-        from mpic.robot.so3 import frame_from_normal
         from mpic.scenarios.runner import contact_axis, surface_normal
+        from mpic.so3 import frame_from_normal
 
         cfg = setup.cfg
         self.chain = setup.chain

@@ -66,8 +66,7 @@ _FORCE_MPC = MPCConfig(
 #: The MPC's contact model for the force tasks: the geometric plane (17) with a 1 mm indicator
 #: ramp centred on the surface, the force driven by the predicted motion, the robot's inertial
 #: lag computed from its M(q) at the start (model.lag_s = None).
-_FORCE_MODEL = ModelConfig(contact="geometric", stiffness=500.0, margin=-0.5e-3, band=1e-3,
-                           force_rate="actual", lag_s=None)
+_FORCE_MODEL = ModelConfig()  # the defaults: they are this tuning (one source: interaction.plane)
 #: The chalk's contact model: the geometric plane (17), rigid, its 1 mm indicator ramp from
 #: 0.75 mm outside the board to 0.25 mm inside (s = 0.84 on the surface), the force driven by
 #: the predicted motion; the paper's first-order robot model (7) (lag_s = 0: with the inertial

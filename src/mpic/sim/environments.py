@@ -31,7 +31,7 @@ import numpy as np
 
 from mpic._checks import finite_array
 from mpic.interaction.plane import Plane
-from mpic.robot.so3 import frame_from_normal, matrix_to_quat, unit_normal
+from mpic.so3 import frame_from_normal, matrix_to_quat, unit_normal
 
 #: Stiff contact: time constant 4 ms, critically damped, impedance 0.9 -> 0.95 over 1 mm of
 #: penetration. A 2 ms time constant (MuJoCo's minimum at a 1 ms step) with impedance 0.99
@@ -142,7 +142,7 @@ class FoamBlock:
     @property
     def R_world_obj(self) -> np.ndarray:
         """Task frame (3, 3), z along the outward normal
-        (:func:`mpic.robot.so3.frame_from_normal`)."""
+        (:func:`mpic.so3.frame_from_normal`)."""
         return frame_from_normal(self.normal)
 
     @property
@@ -267,7 +267,7 @@ class RigidSurface:
     @property
     def R_world_obj(self) -> np.ndarray:
         """Task frame (3, 3), z along the outward normal
-        (:func:`mpic.robot.so3.frame_from_normal`)."""
+        (:func:`mpic.so3.frame_from_normal`)."""
         return frame_from_normal(self.normal)
 
     @property

@@ -22,8 +22,8 @@ import numpy as np
 from mpic.robot.chain import SerialChain
 from mpic.robot.inertia import LinkInertia
 from mpic.robot.panda import LINK_COM, LINK_INERTIA, LINK_MASS
-from mpic.robot.so3 import matrix_to_quat as _quat
 from mpic.sim.environments import _fmt
+from mpic.so3 import matrix_to_quat as _quat
 
 
 def panda_inertia() -> LinkInertia:

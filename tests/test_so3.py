@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mpic.robot.so3 import (
+from mpic.so3 import (
     frame_from_normal,
     matrix_to_quat,
     quat_to_matrix,
