@@ -37,6 +37,7 @@ from mpic.scenarios.runner import simulate
 
 #: name -> (scenario, overrides, true normal stiffness or None)
 CASES: dict[str, tuple[str, list[str], float | None]] = {
+    "foam-nominal": ("force-foam", ["duration=3"], 500.0),
     "rigid-wrong": ("force-rigid-wrong", [], None),
     **{f"foam-ratio-{k / 500:g}": ("force-foam", [f"environment.stiffness={k}",
                                                   "model.stiffness=500", "duration=3"], k)
@@ -44,10 +45,10 @@ CASES: dict[str, tuple[str, list[str], float | None]] = {
     "foam-ratio-0.1-contact0.1N": ("force-foam", ["environment.stiffness=50",
                                                   "model.stiffness=500", "duration=3",
                                                   "safety.contact_force_N=0.1"], 50.0),
-    "foam-surface-10mm-early": ("force-foam", ["model.surface_offset_m=-0.01", "duration=3"],
-                                500.0),
-    "foam-surface-10mm-late": ("force-foam", ["model.surface_offset_m=0.01", "duration=3"],
-                               500.0),
+    "foam-surface-10mm-early": ("force-foam", ["model.surface_offset_m=-0.01", "duration=3",
+                                                "safety.surface_uncertainty_m=0.01"], 500.0),
+    "foam-surface-10mm-late": ("force-foam", ["model.surface_offset_m=0.01", "duration=4",
+                                               "safety.surface_uncertainty_m=0.01"], 500.0),
     "foam-surface-10mm-late-travel15mm": ("force-foam", ["model.surface_offset_m=0.01",
                                                          "duration=3",
                                                          "safety.contact_travel_m=0.015"],
@@ -111,6 +112,9 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--only", default="", help="comma-separated case names")
     ap.add_argument("--out", type=Path, help="also write each run's outputs here")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="an extra config override for every case (repeatable)")
+    ap.add_argument("--estimate", choices=("on", "off", "both"), default="both")
     args = ap.parse_args(argv)
     logging.getLogger("mpic").setLevel(logging.ERROR)  # the runs' fallback messages
     only = [s for s in args.only.split(",") if s]
@@ -118,8 +122,8 @@ def main(argv=None) -> int:
     for name, (scenario, overrides, k_true) in CASES.items():
         if only and name not in only:
             continue
-        for est in (True, False):
-            cfg = apply_overrides(SCENARIOS[scenario](), overrides
+        for est in {"on": (True,), "off": (False,), "both": (True, False)}[args.estimate]:
+            cfg = apply_overrides(SCENARIOS[scenario](), overrides + args.set
                                   + [f"model.estimate={'true' if est else 'false'}"])
             try:
                 log = simulate(cfg)

@@ -111,3 +111,73 @@ def test_estimator_needs_the_geometric_model():
     with pytest.raises(ValueError, match="normal"):
         InteractionMPC(chain, KP, KD, Weights(7, p=1e3), Constraints(), refs, geo,
                        estimator=est)
+
+
+# ------------------------------------------------------------------------------------------
+# The cases of benchmarks/estimation_cases.py that the supervisor used to stop (quick runs)
+# ------------------------------------------------------------------------------------------
+def _force_case(overrides, duration):
+    cfg = apply_overrides(SCENARIOS["force-foam"](), ["model.estimate=true",
+                                                      f"duration={duration}"] + overrides)
+    log = simulate(cfg)
+    m = compute_metrics(log, cfg)
+    F = -np.asarray(log["F_true"])[:, 2]
+    limit = float(build(cfg).mpc.force_limit_N)
+    return log, m, F, limit
+
+
+def test_soft_foam_one_tenth_of_the_model_is_felt_not_stopped():
+    """50 N/m foam, model 500 N/m: 2 mm beyond the surface it presses 0.1 N, below the
+    supervisor's own 0.3 N; with the estimator the supervisor shares its contact threshold
+    (0.1 N), so the approach goes on, the estimate converges and the force settles."""
+    setup = build(apply_overrides(SCENARIOS["force-foam"](), [
+        "model.estimate=true", "environment.stiffness=50", "duration=0.1"]))
+    assert setup.mpc.supervisor.contact_force_N == pytest.approx(0.1)
+    log, m, F, _ = _force_case(["environment.stiffness=50", "model.stiffness=500"], 2.6)
+    ev = np.asarray(log["events"])
+    assert not np.any(ev & int(SafetyEvent.CONTACT_LOST))  # stopped at 0.2 N before
+    assert m["overshoot_pct"] <= 10.0
+    assert m["settling_time_after_contact_s"] <= 1.0, m
+    assert abs(log["k_est"][-1] - 50.0) <= 0.2 * 50.0
+
+
+def test_without_the_estimator_the_supervisor_keeps_its_threshold():
+    setup = build(apply_overrides(SCENARIOS["force-foam"](), ["duration=0.1"]))
+    assert setup.mpc.supervisor.contact_force_N == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize("offset_m, duration", [(-0.01, 1.6), (0.01, 3.0)])
+def test_a_surface_10mm_from_the_model_guarded_approach(offset_m, duration):
+    """The surface 10 mm earlier (-) or later (+) than modelled, declared uncertain by 10 mm:
+    the early one is met at the guard's speed (the 1 kHz peak was 12.4 N, limit 5 N), the
+    late one found by the search (it used to stop 2 mm beyond the model). Both settle."""
+    log, m, F, limit = _force_case([f"model.surface_offset_m={offset_m}",
+                                    "safety.surface_uncertainty_m=0.01"], duration)
+    F1k = -np.asarray(log["F_true_1k"])[:, 2]
+    ev = np.asarray(log["events"])
+    assert F1k.max() <= limit, F1k.max()
+    assert m["contact_time_s"] is not None and m["overshoot_pct"] <= 10.0
+    assert m["settling_time_after_contact_s"] <= 1.0, m
+    assert np.any(ev & int(SafetyEvent.GUARDED_APPROACH))
+    assert not np.any(ev & int(SafetyEvent.CONTACT_LOST))
+    if offset_m > 0:  # searched for: the tool crossed the modelled surface slowly
+        n = np.array([0.0, 0.0, 1.0])
+        depth = (np.asarray(cfg_point(offset_m)) - np.asarray(log["tool_pos"])) @ n
+        v = np.diff(depth) / 0.01
+        beyond = (depth[1:] > 0.003) & (F[1:] < 0.1)
+        assert beyond.any() and v[beyond].max() <= 0.0125  # search speed 10 mm/s (+25 %)
+
+
+def cfg_point(offset_m):
+    from mpic.scenarios.runner import model_surface_point
+
+    return model_surface_point(apply_overrides(SCENARIOS["force-foam"](),
+                                               [f"model.surface_offset_m={offset_m}"]))
+
+
+def test_a_late_surface_without_declared_uncertainty_still_stops():
+    """No uncertainty declared: 2 mm beyond the modelled surface without force is a loss, as
+    in the safety issue (the estimator does not talk the supervisor into a search)."""
+    log, m, F, _ = _force_case(["model.surface_offset_m=0.01"], 1.2)
+    ev = np.asarray(log["events"])
+    assert np.any(ev & int(SafetyEvent.CONTACT_LOST)) and m["contact_time_s"] is None

@@ -53,6 +53,11 @@ def test_default_force_limit():
                                       ({"backoff_ratio": 1.0}, "backoff_ratio"),
                                       ({"contact_travel_m": -1e-3}, "contact_travel_m"),
                                       ({"deadline": "sometimes"}, "deadline"),
+                                      ({"surface_uncertainty_m": -0.01},
+                                       "surface_uncertainty_m"),
+                                      ({"guard_speed_m_s": 0.0}, "guard_speed_m_s"),
+                                      ({"search_speed_m_s": float("nan")},
+                                       "search_speed_m_s"),
                                       ({"plausibility": 3}, "plausibility")])
 def test_bad_safety_config(kw, name):
     with pytest.raises(ValueError, match=name):

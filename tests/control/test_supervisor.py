@@ -103,3 +103,90 @@ def test_approaching_zone():
     assert s.approaching(0.005) and not s.approaching(0.002)
     s.observe(at(0.001), 1.0)
     assert not s.approaching(0.005)  # in contact
+
+
+# ------------------------------------------------------------------------------------------
+# The guarded approach (an uncertain surface): bounded speed near it, a search beyond it
+# ------------------------------------------------------------------------------------------
+U, LAG = 0.01, 0.25  # 10 mm uncertainty, the PD loop's 0.25 s along the normal
+
+
+def guarded(**kw) -> ContactSupervisor:
+    return sup(uncertainty_m=U, guard_speed_m_s=0.02, search_speed_m_s=0.01, **kw)
+
+
+def _cap(hs) -> float:
+    lo, hi = -0.1, 0.1  # bisection on the depth (violation 0 inside)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if hs.violation(at(mid)) <= 0.0 else (lo, mid)
+    return lo
+
+
+def test_no_uncertainty_no_guard():
+    s = sup()
+    s.observe(at(-0.005), 0.0)
+    assert s.guard(LAG) is None and s.uncertainty_m == 0.0
+    assert sup(point=None, uncertainty_m=U).uncertainty_m == 0.0  # nothing to be unsure of
+
+
+def test_guard_caps_the_lead_near_the_uncertain_surface():
+    s = guarded()
+    s.observe(at(-0.03), 0.0)  # far out: the command may lead only into the band's edge
+    assert _cap(s.guard(LAG)) == pytest.approx(-U + 0.02 * LAG, abs=1e-9)
+    s.observe(at(-0.004), 0.0)  # in the band: a lead of v * lag from the tool
+    assert _cap(s.guard(LAG)) == pytest.approx(-0.004 + 0.02 * LAG, abs=1e-9)
+    s.observe(at(0.003), 0.0)  # beyond the modelled surface + travel: the search speed
+    assert _cap(s.guard(LAG)) == pytest.approx(0.003 + 0.01 * LAG, abs=1e-9)
+    s.observe(at(0.0115), 0.0)  # never beyond the uncertainty + travel
+    assert _cap(s.guard(LAG)) == pytest.approx(U + 0.002, abs=1e-9)
+
+
+def test_search_instead_of_a_stop_until_the_uncertainty_is_searched():
+    s = guarded()
+    for d in (0.0025, 0.006, 0.0115):  # beyond the travel: searching, not lost
+        s.observe(at(d), 0.0)
+        assert s.lost(at(d), 0.01) is None
+    s.observe(at(0.0125), 0.0)
+    why = s.lost(at(0.0125), 0.01)
+    assert why is not None and "searched" in why
+
+
+def test_after_the_first_touch_a_loss_is_a_stop_not_a_search():
+    s = guarded()
+    s.observe(at(0.008), 1.0)  # found 8 mm deeper than modelled
+    assert s.touched and s.guard(LAG) is None  # in contact: no cap
+    s.observe(at(0.0105), 0.0)  # force gone, 2.5 mm on: lost as without the guard
+    assert s.guard(LAG) is None
+    why = s.lost(at(0.0105), 0.01)
+    assert why is not None and "last contact pose" in why
+
+
+def test_force_depth_limit_from_the_found_surface():
+    """A guarded approach that found the surface 8 mm deep takes the touch as the surface;
+    an identified estimate (surface_m) wins over both. Pressing 1 N 1 mm beyond the surface
+    (secant 1000 N/m) against a 5000 N/m model: the model's stiffness."""
+    s = guarded()
+    s.observe(at(0.008), 0.5)
+    s.observe(at(0.009), 1.0)
+    hs = s.force_depth_limit(at(0.009), 1.0, 1 / 4000, 5000.0, 4.5)
+    assert _cap(hs) == pytest.approx(0.008 + 4.5 * (1 / 5000 + 1 / 4000), abs=1e-9)
+    hs = s.force_depth_limit(at(0.009), 1.0, 1 / 4000, 5000.0, 4.5, surface_m=0.0078)
+    assert _cap(hs) == pytest.approx(0.0078 + 4.5 * (1 / 5000 + 1 / 4000), abs=1e-9)
+    near = guarded()
+    near.observe(at(0.001), 1.0)  # within the travel of the model: the modelled surface
+    hs = near.force_depth_limit(at(0.001), 1.0, 1 / 4000, 500.0, 4.5)
+    assert _cap(hs) == pytest.approx(4.5 * (1 / 1000 + 1 / 4000), abs=1e-9)  # secant 1000
+    plain = sup()  # without the guard the modelled surface, however deep the first touch
+    plain.observe(at(0.008), 0.5)
+    hs = plain.force_depth_limit(at(0.008), 0.5, 1 / 4000, 5000.0, 4.5)
+    assert _cap(hs) == pytest.approx(4.5 * (1 / 5000 + 1 / 4000), abs=1e-9)
+
+
+def test_approaching_zone_covers_the_uncertainty_before_a_touch():
+    s = guarded()
+    s.observe(at(-0.008), 0.0)
+    assert s.approaching(0.005)  # the surface may be 10 mm early
+    s.observe(at(0.0), 1.0)
+    s.observe(at(-0.008), 0.0)
+    assert not s.approaching(0.005)  # found: the last contact pose is what counts

@@ -379,6 +379,12 @@ class InteractionMPC:
                 or abs(float(c.R_world_obj[:, 2] @ c.normal) - 1.0) > 1e-9):
             raise ValueError("estimator: its normal must be the contact model's (and the task "
                              "frame's z)")
+        # one notion of contact: a sample the estimator learns from as contact (pressing at
+        # least its contact_force_N, a force it trusts above the sensing noise) is contact for
+        # the supervisor too -- not "no contact force, stop" (a soft surface presses less over
+        # the supervisor's contact_travel_m than its own, task-independent threshold)
+        sup = self.supervisor
+        sup.contact_force_N = min(sup.contact_force_N, estimator.config.contact_force_N)
 
     def _use_estimate(self, est: EnvironmentEstimate) -> None:
         """[estimation] The contact model takes the estimate: its planning stiffness as K_e
@@ -417,7 +423,8 @@ class InteractionMPC:
                     f"force limit safety.force_limit_N = {self.force_limit_N:.3g} N")
         self.supervisor = ContactSupervisor(normal, c.point if c.kind == "geometric" else None,
                                             safety.contact_force_N, safety.contact_travel_m,
-                                            safety.loss_speed_m_s)
+                                            safety.loss_speed_m_s, safety.surface_uncertainty_m,
+                                            safety.guard_speed_m_s, safety.search_speed_m_s)
         self._q_hold: np.ndarray | None = None  # set while stopped after a contact loss
         self.guard = MeasurementGuard(self.chain.q_min, self.chain.q_max, self.chain.dq_max,
                                       safety.plausibility)
@@ -622,6 +629,8 @@ class InteractionMPC:
             log.info("t = %.3f s: command clamped (%s)", t, clamped)
             if limit_events & (SafetyEvent.WORKSPACE_LIMIT | SafetyEvent.FORCE_LIMIT):
                 dq_d = np.zeros(n)  # at a limit's face: come to rest there, not beyond it
+            elif limit_events & SafetyEvent.GUARDED_APPROACH:
+                dq_d = (q_d_next - self.q_d) / self.dt  # on at the capped speed
             dq_d = np.clip(dq_d, -self.chain.dq_max, self.chain.dq_max)
             dq_d[(q_d_next <= self._q_lo) | (q_d_next >= self._q_hi)] = 0.0
         self.q_d = q_d_next
@@ -690,9 +699,11 @@ class InteractionMPC:
         Jn = self._normal @ self._kin.J[:3]
         compliance = float(Jn @ (Jn / self.ocp.kp))  # n^T J K_P^-1 J^T n [m/N]
         k_model = float(self.contact.stiffness[2])
+        est = self.estimate  # [estimation] an identified surface replaces the modelled one
+        surface = est.d0 if est is not None and est.identified else None
         return self.supervisor.force_depth_limit(
             self._kin.tool_pos, pressing, compliance, k_model,
-            self.safety.trip_ratio * self.force_limit_N)
+            self.safety.trip_ratio * self.force_limit_N, surface)
 
     def _retract(self, q: np.ndarray) -> np.ndarray:
         """The joint command that puts the tool ``safety.retract_m`` out along the normal from
@@ -806,7 +817,14 @@ class InteractionMPC:
             reasons.append(f"rate limit on joints {np.flatnonzero(over).tolist()}")
             events |= SafetyEvent.RATE_LIMIT
         out = self.q_d + step
+        guard = None
+        if self.supervisor.uncertainty_m > 0:  # the guarded approach's cap on the command
+            Jn = self._normal @ self._kin.J[:3]
+            lag = float(Jn @ (Jn / self.ocp.kp)) / float(Jn @ (Jn / self.ocp.kd))
+            guard = self.supervisor.guard(lag)
         for sets, event, what in (
+                (guard, SafetyEvent.GUARDED_APPROACH,
+                 "guarded approach: the command's advance along the normal capped"),
                 (self._workspace, SafetyEvent.WORKSPACE_LIMIT, "workspace box"),
                 (self._force_cap, SafetyEvent.FORCE_LIMIT,
                  "command depth capped at the force limit's equilibrium")):

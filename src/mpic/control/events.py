@@ -27,6 +27,7 @@ class SafetyEvent(enum.IntFlag):
     RATE_LIMIT = 1 << 10  #: the command was rate-limited (velocity/acceleration/jerk)
     JOINT_LIMIT = 1 << 11  #: the command was clamped to the joint limits
     REFERENCE_ERROR = 1 << 12  #: a reference function raised or returned a bad value
+    GUARDED_APPROACH = 1 << 13  #: near an uncertain surface the command's approach speed capped
 
 
 #: Events that mean the solver's answer was not used this step.

@@ -87,6 +87,19 @@ class SafetyConfig:
         After a contact, advancing faster than this [m/s] beyond a quarter of
         ``contact_travel_m`` without contact force is a loss too (detects a surface that gave
         way sooner), > 0.
+    surface_uncertainty_m : float
+        How far from the modelled surface the real one may be, either side [m], >= 0 (0, the
+        default: where it is modelled, the paper's assumption). Before the first measured
+        contact, within this distance of the modelled surface, the approach is *guarded*: the
+        command's tool point advances along the inward normal at most ``guard_speed_m_s``
+        (a touch there comes at a bounded speed), and beyond the modelled surface plus
+        ``contact_travel_m`` at most ``search_speed_m_s`` -- a search for a surface that lies
+        deeper than modelled, in place of the contact-lost stop, up to this distance plus
+        ``contact_travel_m`` beyond the modelled surface (then the stop). After the first touch contact supervision is as
+        without it (a lost contact is a stop, never a search:
+        ``SafetyEvent.GUARDED_APPROACH`` reports the capped steps).
+    guard_speed_m_s, search_speed_m_s : float
+        See ``surface_uncertainty_m`` [m/s], > 0.
     deadline : DeadlinePolicy
         What a solve slower than the deadline means.
     plausibility : PlausibilityLimits
@@ -104,6 +117,9 @@ class SafetyConfig:
     contact_force_N: float = 0.3
     contact_travel_m: float = 0.002
     loss_speed_m_s: float = 0.005
+    surface_uncertainty_m: float = 0.0
+    guard_speed_m_s: float = 0.02
+    search_speed_m_s: float = 0.01
     deadline: DeadlinePolicy = DeadlinePolicy.ENFORCE
     plausibility: PlausibilityLimits = field(default_factory=PlausibilityLimits)
 
@@ -122,7 +138,7 @@ class SafetyConfig:
             raise ValueError(f"backoff_ratio: expected a value in (0, trip_ratio = {trip:g}), "
                              f"got {self.backoff_ratio!r}")
         for name, unit in (("force_lookahead_s", "s"), ("release_s", "s"), ("coast_s", "s"),
-                           ("approach_zone_m", "m")):
+                           ("approach_zone_m", "m"), ("surface_uncertainty_m", "m")):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: expected a finite value >= 0 {unit}, got "
@@ -132,7 +148,8 @@ class SafetyConfig:
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"retract_m: expected a finite value > 0 m, got {self.retract_m!r}")
         for name, unit in (("contact_force_N", "N"), ("contact_travel_m", "m"),
-                           ("loss_speed_m_s", "m/s")):
+                           ("loss_speed_m_s", "m/s"), ("guard_speed_m_s", "m/s"),
+                           ("search_speed_m_s", "m/s")):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: expected a finite value > 0 {unit}, got "

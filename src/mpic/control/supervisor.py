@@ -14,6 +14,17 @@ contact -- it advances into where the surface was (beyond a quarter of that dist
 than ``loss_speed_m_s``). The controller then stops the tool where it is and holds it there,
 reporting ``CONTACT_LOST`` every step, until contact returns or the user resets. A bounce off
 the surface (the tool moving outward) is not a loss.
+
+**Guarded approach** (``uncertainty_m`` > 0: the real surface may lie up to that far from the
+modelled one, either side). Before the first measured contact, :meth:`ContactSupervisor.guard`
+caps how deep the next command's tool point may go: within the uncertainty of the modelled
+surface it advances at most ``guard_speed`` per second (an early surface is met at a bounded
+speed), and beyond the modelled surface plus ``contact_travel_m`` at most ``search_speed`` per
+second, up to ``uncertainty_m + contact_travel_m`` beyond it: a search for a late surface
+instead of the contact-lost stop (beyond that: lost). The tool never goes on without knowing where the
+surface is: it knows it is not within the depth it has reached without force, and it moves on
+only at the searching speed. After the first touch (the surface found) contact supervision is
+the unguarded one: a lost contact is a stop, never a search.
 """
 
 from __future__ import annotations
@@ -37,15 +48,23 @@ class ContactSupervisor:
         A point of the modelled surface [m] (None: the surface is unknown until touched).
     contact_force_N, contact_travel_m, loss_speed_m_s : float
         See :class:`mpic.control.safety.SafetyConfig`.
+    uncertainty_m, guard_speed_m_s, search_speed_m_s : float
+        The guarded approach (module docstring; ``SafetyConfig.surface_uncertainty_m`` ...;
+        0: none).
     """
 
     def __init__(self, normal, point, contact_force_N: float, contact_travel_m: float,
-                 loss_speed_m_s: float):
+                 loss_speed_m_s: float, uncertainty_m: float = 0.0,
+                 guard_speed_m_s: float = 0.02, search_speed_m_s: float = 0.01):
         self.normal = None if normal is None else np.asarray(normal, dtype=float)
         self.point = None if point is None or normal is None else np.asarray(point, dtype=float)
         self.contact_force_N = float(contact_force_N)
         self.travel_m = float(contact_travel_m)
         self.loss_speed_m_s = float(loss_speed_m_s)
+        # the guarded approach needs a modelled surface to be uncertain about
+        self.uncertainty_m = float(uncertainty_m) if self.point is not None else 0.0
+        self.guard_speed_m_s = float(guard_speed_m_s)
+        self.search_speed_m_s = float(search_speed_m_s)
         self.reset()
 
     def reset(self) -> None:
@@ -84,6 +103,13 @@ class ContactSupervisor:
         if self.in_contact or d is None or self.d_ref is None:
             return None
         beyond = d - self.d_ref
+        if not self.touched and self.uncertainty_m > self.travel_m:
+            # searching (the command's advance is capped by guard()): lost only beyond the
+            # uncertainty
+            if beyond > self.uncertainty_m + self.travel_m:
+                return (f"no contact force {beyond * 1e3:.1f} mm beyond the modelled surface "
+                        f"(searched to {(self.uncertainty_m + self.travel_m) * 1e3:.1f} mm)")
+            return None
         if beyond > self.travel_m:
             return (f"no contact force {beyond * 1e3:.1f} mm beyond {self.where()} "
                     f"(> {self.travel_m * 1e3:.1f} mm)")
@@ -94,8 +120,26 @@ class ContactSupervisor:
                         f"{beyond * 1e3:.1f} mm beyond the last contact pose")
         return None
 
+    def guard(self, lag_s: float) -> HalfSpaces | None:
+        """The guarded approach's cap on the next command (module docstring): the half-space
+        of tool points at most ``max(d, -uncertainty_m) + v * lag_s`` deep, with ``d`` the
+        tool's depth at the last accepted sample, ``v`` the guard speed (the search speed
+        beyond the modelled surface plus ``contact_travel_m``) and ``lag_s`` [s] the PD loop's
+        time constant along the normal (its compliance over its mobility there): a command
+        leading the tool by ``v * lag_s`` moves it at about ``v``. Outside the uncertain band
+        the command may not lead into it by more, so the tool slows down before it. None when
+        the approach is not guarded (no uncertainty, after the first touch, in contact)."""
+        u = self.uncertainty_m
+        if u <= 0.0 or self.touched or self.in_contact or self.depth_last is None:
+            return None
+        d = self.depth_last
+        v = self.search_speed_m_s if d >= self.travel_m else self.guard_speed_m_s
+        return self.no_deeper_than(min(max(d, -u) + v * max(float(lag_s), 0.0),
+                                       u + self.travel_m))
+
     def force_depth_limit(self, p_tool: np.ndarray, pressing: float, compliance_m_per_N: float,
-                          k_model_N_per_m: float, force_N: float) -> HalfSpaces | None:
+                          k_model_N_per_m: float, force_N: float,
+                          surface_m: float | None = None) -> HalfSpaces | None:
         """In measured contact: the half-space of command tool points whose equilibrium
         pressing force stays within ``force_N`` [N] (None out of contact or without a normal).
 
@@ -104,10 +148,19 @@ class ContactSupervisor:
         spring, so a command at depth d_cmd presses with (d_cmd - d0) / (1/k + c). k is the
         stiffer of the model's and the measured secant stiffness pressing / (d - d0), so a
         surface stiffer than modelled is not pushed into harder than the limit allows.
-        d0: the modelled surface (0), or without one the depth of the first contact."""
+        d0: ``surface_m`` [m] when given (an identified estimate of the surface's depth); else
+        the modelled surface (0) -- unless, with a guarded approach (``uncertainty_m`` > 0),
+        the first contact came more than ``contact_travel_m`` away from it (the surface is not
+        where modelled; the touch is where it is) -- or, without a modelled surface, the depth
+        of the first contact."""
         if not self.in_contact or self.normal is None:
             return None
-        d0 = 0.0 if self.point is not None else self._d_first
+        d0 = self._d_first
+        if surface_m is not None:
+            d0 = float(surface_m)
+        elif self.point is not None and (d0 is None or abs(d0) <= self.travel_m
+                                         or self.uncertainty_m <= 0.0):
+            d0 = 0.0
         if d0 is None:
             return None
         pen = self.depth(p_tool) - d0
@@ -120,6 +173,8 @@ class ContactSupervisor:
         [m] of the last contact pose or the modelled surface: a touch may come any moment."""
         if self.in_contact or self.d_ref is None or self.depth_last is None:
             return False
+        if not self.touched:  # a guarded approach: the surface may come that much earlier
+            zone_m = max(zone_m, self.uncertainty_m)
         return self.depth_last > self.d_ref - zone_m
 
     def no_deeper_than(self, depth_m: float) -> HalfSpaces | None:

@@ -681,6 +681,13 @@ class SafetySection(_Section):
     contact_travel_m : float
         How far beyond the last contact pose (or the modelled surface) the tool may go without
         contact force before it is stopped [m], > 0.
+    surface_uncertainty_m : float
+        How far from the modelled surface the real one may be, either side [m], >= 0: the
+        approach within it is guarded, and a surface deeper than modelled is searched for
+        (:class:`mpic.control.safety.SafetyConfig`); 0: it is where it is modelled.
+    guard_speed_m_s, search_speed_m_s : float
+        The guarded approach's speed within the uncertainty, and the search's beyond the
+        modelled surface [m/s], > 0.
     deadline : {"report", "enforce"}
         A solve slower than the MPC period: reported only (simulated physics independent of the
         machine's load), or a fallback as on a real robot.
@@ -697,6 +704,12 @@ class SafetySection(_Section):
                                   lo=0.0, lo_open=True)
     contact_travel_m: float = _fld(0.002, "float", "m", "travel without contact force before "
                                    "a stop", lo=0.0, lo_open=True)
+    surface_uncertainty_m: float = _fld(0.0, "float", "m", "real surface within this of the "
+                                        "modelled one (0: where modelled)", lo=0.0)
+    guard_speed_m_s: float = _fld(0.02, "float", "m/s", "guarded approach speed near an "
+                                  "uncertain surface", lo=0.0, lo_open=True)
+    search_speed_m_s: float = _fld(0.01, "float", "m/s", "search speed beyond the modelled "
+                                   "surface", lo=0.0, lo_open=True)
     deadline: str = _fld("report", "str", doc="solve slower than the period: report or "
                          "fall back", choices=("report", "enforce"))
     wrench_range_N: float = _fld(100.0, "float", "N", "force sensor range", lo=0.0,

@@ -571,21 +571,26 @@ def _stiffness_cases() -> list[Case]:
     true/model = 0.1, 0.3, 3, 10. Rigid surfaces: the model treats K_e = inf as the stiffest
     spring its grid resolves (about 1.6e4 N/m at force-rigid's pose, 3e4 N/m at chalk's), so
     only a softer model is a mismatch: 5000 and 500 N/m (force-rigid-wrong's), chalk 1e4 and
-    3e3 N/m."""
+    3e3 N/m. Each also with the online environment estimate (``model.estimate``; name
+    suffix ``+estimate``)."""
     out = []
-    for ratio in (0.1, 0.3, 3.0, 10.0):
-        k = 500.0 / ratio
-        out.append(Case(f"stiffness-x{ratio:g}", "force-foam", at="start",
-                        overrides=(f"model.stiffness={k:.6g}",),
-                        description=f"true/model stiffness {ratio:g} (model {k:.4g} N/m)"))
-    for k in (5000.0, 500.0):
-        out.append(Case(f"stiffness-model-{k:g}", "force-rigid", at="start",
-                        overrides=(f"model.stiffness={k:g}",),
-                        description=f"rigid table, model {k:g} N/m"))
-    for k in (1e4, 3e3):
-        out.append(Case(f"stiffness-model-{k:g}", "chalk", at="start",
-                        overrides=(f"model.stiffness={k:g}",),
-                        description=f"rigid board, model {k:g} N/m"))
+    for est in (False, True):
+        sfx, ov, what = (("+estimate", ("model.estimate=true",), ", estimated online")
+                         if est else ("", (), ""))
+        for ratio in (0.1, 0.3, 3.0, 10.0):
+            k = 500.0 / ratio
+            out.append(Case(f"stiffness-x{ratio:g}{sfx}", "force-foam", at="start",
+                            overrides=(f"model.stiffness={k:.6g}",) + ov,
+                            description=f"true/model stiffness {ratio:g} (model {k:.4g} "
+                                        f"N/m){what}"))
+        for k in (5000.0, 500.0):
+            out.append(Case(f"stiffness-model-{k:g}{sfx}", "force-rigid", at="start",
+                            overrides=(f"model.stiffness={k:g}",) + ov,
+                            description=f"rigid table, model {k:g} N/m{what}"))
+        for k in (1e4, 3e3):
+            out.append(Case(f"stiffness-model-{k:g}{sfx}", "chalk", at="start",
+                            overrides=(f"model.stiffness={k:g}",) + ov,
+                            description=f"rigid board, model {k:g} N/m{what}"))
     return out
 
 

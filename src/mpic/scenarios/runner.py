@@ -444,6 +444,9 @@ def build_safety(cfg: ScenarioConfig) -> SafetyConfig:
         limit = default_force_limit(max(cfg.reference.pressing_max(), 0.0))
     return SafetyConfig(force_limit_N=limit, contact_force_N=s.contact_force_N,
                         contact_travel_m=s.contact_travel_m,
+                        surface_uncertainty_m=s.surface_uncertainty_m,
+                        guard_speed_m_s=s.guard_speed_m_s,
+                        search_speed_m_s=s.search_speed_m_s,
                         deadline=DeadlinePolicy(s.deadline),
                         plausibility=PlausibilityLimits(
                             wrench_range_N=s.wrench_range_N,
