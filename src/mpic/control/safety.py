@@ -95,9 +95,9 @@ class SafetyConfig:
         (a touch there comes at a bounded speed), and beyond the modelled surface plus
         ``contact_travel_m`` at most ``search_speed_m_s`` -- a search for a surface that lies
         deeper than modelled, in place of the contact-lost stop, up to this distance plus
-        ``contact_travel_m`` beyond the modelled surface (then the stop). After the first touch contact supervision is as
-        without it (a lost contact is a stop, never a search:
-        ``SafetyEvent.GUARDED_APPROACH`` reports the capped steps).
+        ``contact_travel_m`` beyond the modelled surface (then the stop). After the first
+        touch contact supervision is as without it (a lost contact is a stop, never a
+        search). ``SafetyEvent.GUARDED_APPROACH`` reports the capped steps.
     guard_speed_m_s, search_speed_m_s : float
         See ``surface_uncertainty_m`` [m/s], > 0.
     deadline : DeadlinePolicy

@@ -21,10 +21,10 @@ caps how deep the next command's tool point may go: within the uncertainty of th
 surface it advances at most ``guard_speed`` per second (an early surface is met at a bounded
 speed), and beyond the modelled surface plus ``contact_travel_m`` at most ``search_speed`` per
 second, up to ``uncertainty_m + contact_travel_m`` beyond it: a search for a late surface
-instead of the contact-lost stop (beyond that: lost). The tool never goes on without knowing where the
-surface is: it knows it is not within the depth it has reached without force, and it moves on
-only at the searching speed. After the first touch (the surface found) contact supervision is
-the unguarded one: a lost contact is a stop, never a search.
+instead of the contact-lost stop (beyond that: lost). The tool never goes on without knowing
+where the surface is: it knows it is not within the depth it has reached without force, and it
+moves on only at the searching speed. After the first touch (the surface found) contact
+supervision is the unguarded one: a lost contact is a stop, never a search.
 """
 
 from __future__ import annotations
