@@ -422,6 +422,10 @@ def test_matrix_covers_the_brief():
             assert f"{s}/{name}" in ids
     for r in ("0.1", "0.3", "3", "10"):
         assert f"force-foam/stiffness-x{r}" in ids
+        assert f"force-foam/stiffness-x{r}+estimate" in ids  # the estimate on (issue 12)
+    by_id = {c.id: c for c in F.default_cases()}
+    assert "model.estimate=true" in by_id["chalk/stiffness-model-3000+estimate"].overrides
+    assert "model.estimate=true" not in by_id["chalk/stiffness-model-3000"].overrides
     assert set(F.QUICK) <= ids
     assert {c.scenario for c in F.quick_cases()} == {"force-foam", "force-rigid", "chalk"}
 
@@ -538,3 +542,15 @@ def test_quick_matrix_fault_free_runs_report_nothing(quick_results, scenario, re
     assert not r.criteria["S"].applicable
     alarms = {k: v for k, v in r.metrics["events"].items() if SafetyEvent[k] & FALLBACK_EVENTS}
     assert r.metrics["fallback_steps"] == 0 and not alarms, alarms
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case_id", ["force-foam/stiffness-x0.1+estimate",
+                                     "force-foam/stiffness-x10+estimate",
+                                     "force-rigid/stiffness-model-500+estimate"])
+def test_stiffness_mismatch_with_the_estimate_passes_every_criterion(case_id):
+    """Issue 12: the stiffness-mismatch cases pass L, F, P, R (S: nothing to detect) with the
+    online estimate (the whole set: ``mpic faults --only '*+estimate'``)."""
+    case = next(c for c in F.default_cases() if c.id == case_id)
+    res = F.run_matrix([case], baselines=False)
+    assert len(res) == 1 and res[0].passed, {k: c.detail for k, c in res[0].criteria.items()}
