@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 from numba import njit
 
-from mpic.ocp.problem import Constraints, GeometricContact, InteractionOCP, Weights
+from mpic.interaction.plane import Plane
+from mpic.ocp.problem import Constraints, InteractionOCP, Weights
 from mpic.ocp.references import Constant, PoseReference, References
 from mpic.ocp.terms import (
     KERNEL_OPTIONS,
@@ -39,7 +40,7 @@ def _ocp(frame=None, terms=(), lag_s=0.0, force_rate="actual"):
                       frame=None if frame is False else R)
     refs = References(q=Constant(Q_READY), F=Constant([0, 0, -2.0, 0, 0, 0]),
                       pose=PoseReference([0.5, 0.0, 0.3], TOOL_DOWN))
-    contact = GeometricContact([0.5, 0.0, 0.3], R[:, 2], margin=1e-3, band=0.02)
+    contact = Plane([0.5, 0.0, 0.3], R[:, 2], margin=1e-3, band=0.02)
     return InteractionOCP(panda(), KP, KD, weights, Constraints(), refs, 0.3, 30,
                           contact=contact, force_rate=force_rate, lag_s=lag_s, terms=terms)
 
