@@ -129,7 +129,7 @@ def test_required_keys_exist_and_override():
         ("duration=inf", ["duration", "finite"]),
         ("seed=1.5", ["seed", "integer"]),
         ("seed=-1", ["seed", ">= 0"]),
-        ("robot.kp=[1, 2]", ["robot.kp", "7 values", "got 2"]),
+        ("robot.kp=[]", ["robot.kp", "one per joint", "empty"]),
         ("robot.kp=[1, 2, 3, 4, 5, 6, -7]", ["robot.kp[6]", "> 0"]),
         ("sensor.use_ft_sensor=1", ["sensor.use_ft_sensor", "bool"]),
         ("reference.force=true", ["reference.force", "number"]),
@@ -157,11 +157,12 @@ def test_required_keys_exist_and_override():
         # the issue's items: every one used to be accepted
         ("model.stiffness=0", ["model.stiffness", "'force' reference", "stiffness > 0 N/m",
                                "inf = rigid", "got 0.0"]),
-        ("robot.kd[0]=0", ["robot.kd[0]", "> 0", "N*m*s/rad", "got 0"]),
+        ("robot.kd[0]=0", ["robot.kd", "is none", "whole list"]),  # none: the robot's
+        ("robot.kd=[0, 80, 80, 80, 10, 10, 10]", ["robot.kd[0]", "> 0", "N*m*s/rad", "got 0"]),
         ("robot.kd=[80, 80, 80, 80, 10, 10, 0]", ["robot.kd[6]", "> 0"]),
         ("mpc.w_F[2]=1e200", ["mpc.w_F[2]", "<= 1e+06", "1/N^2", "1e+200"]),
         ("mpc.w_p_free=[0, 0, 1e7, 0, 0, 0]", ["mpc.w_p_free[2]", "<= 1e+06"]),
-        ("mpc.w_u[0]=inf", ["mpc.w_u[0]", "finite", "inf"]),
+        ("mpc.w_u=[inf, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]", ["mpc.w_u[0]", "finite", "inf"]),
         ("mpc.n_hor=2", ["mpc.n_hor", ">= 3", "got 2"]),
         ("mpc.n_hor=100000", ["mpc.n_hor", "<= 10000"]),
         ("mpc.max_grad_iter=1e300", ["mpc.max_grad_iter", "<= 1000"]),
@@ -394,6 +395,34 @@ def test_the_limits_copied_from_the_lower_layers_match_them():
     assert FoamBlock().travel == C._FOAM_TRAVEL
 
 
+def test_the_model_defaults_are_the_librarys_and_the_config_imports_no_numba():
+    """One source of each default: ModelConfig reads the contact model's from the Plane and
+    the modes (the tuned values of the paper's force scenarios), the force scenarios use them,
+    and the configuration module stays numba-free (the CLI's fast errors)."""
+    import subprocess
+    import sys
+
+    from mpic.control import ContactModel, InteractionMPC
+    from mpic.interaction.plane import Plane
+    from mpic.ocp import InteractionOCP
+    from mpic.scenarios.registry import force_foam
+
+    m, plane = C.ModelConfig(), Plane([0, 0, 0], [0, 0, 1])
+    assert (m.margin, m.band) == (plane.margin, plane.band) == (-0.5e-3, 1e-3)
+    assert m.stiffness == plane.normal_stiffness == 500.0
+    cm = ContactModel(plane=plane)
+    assert m.contact == cm.kind == "geometric" and m.force_rate == cm.force_rate == "actual"
+    import inspect
+
+    assert inspect.signature(InteractionOCP).parameters["force_rate"].default == "actual"
+    assert inspect.signature(InteractionMPC).parameters["lag_s"].default == 0.0
+    assert force_foam().model == C.ModelConfig()
+    code = "import sys, mpic.scenarios.config; print('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"
+
+
 def test_the_issues_items_on_the_paper_scenarios():
     """Each used to be accepted silently by a registered scenario's config."""
     from mpic.scenarios.registry import chalk, force_foam, force_rigid, force_sine
@@ -403,7 +432,8 @@ def test_the_issues_items_on_the_paper_scenarios():
                                           r"modelled contact stiffness > 0 N/m"),
         (force_sine, "model.stiffness=0", r"model.stiffness: a 'force_sine' reference"),
         (chalk, "model.stiffness=0", r"model.stiffness: a 'lissajous' reference"),
-        (force_foam, "robot.kd[3]=0", r"robot.kd\[3\]: expected a number > 0"),
+        (force_foam, "robot.kd=[80, 80, 80, 0, 10, 10, 10]",
+         r"robot.kd\[3\]: expected a number > 0"),
         (force_rigid, "mpc.w_F[2]=1e200", r"mpc.w_F\[2\]: expected a number >= 0 and <= "
                                           r"1e\+06"),
         (force_foam, "mpc.n_hor=2", r"mpc.n_hor: expected an integer >= 3"),

@@ -32,6 +32,9 @@ from typing import Any
 import numpy as np
 import tomli_w
 
+from mpic.interaction.modes import DEFAULT_CONTACT_KIND, DEFAULT_FORCE_RATE, ContactKind, ForceRate
+from mpic.interaction.plane import Plane
+
 __all__ = [
     "RobotConfig",
     "EnvironmentConfig",
@@ -71,6 +74,14 @@ _N_HOR_MIN = 3
 #: SolverOptions' penalty_max and line_search_min (the runner keeps the solver's defaults).
 _PENALTY_MAX = 1e6
 _LINE_SEARCH_MIN = 1e-10
+
+
+def _default(cls, name: str):
+    """The default of the dataclass ``cls``'s field ``name``: a configuration default that is a
+    library default is read from its one source (numba-free modules only)."""
+    return cls.__dataclass_fields__[name].default
+
+
 #: mpic.sim.environments.FoamBlock.travel: the foam's largest compression [m].
 _FOAM_TRAVEL = 0.05
 
@@ -89,7 +100,7 @@ class _Spec:
     lo_open: bool = False  # lo itself excluded
     hi_open: bool = False
     allow_inf: bool = False  # +-inf accepted (within the bounds)
-    length: int | None = None  # for "vec"
+    length: int | None = None  # for "vec" (None: one value per joint of the robot, any length)
     optional: bool = False  # None accepted (written to TOML by omitting the key)
     choices: tuple[str, ...] | None = None  # for "str"
 
@@ -116,7 +127,9 @@ class _Spec:
                 what += f" [{self.unit}]"
             if self.kind != "int":
                 what += " (inf allowed)" if self.allow_inf else " (finite)"
-            text = f"a list of {self.length} values, each {what}" if self.kind == "vec" else what
+            count = (f"{self.length} values" if self.length is not None
+                     else "values, one per joint of the robot")
+            text = f"a list of {count}, each {what}" if self.kind == "vec" else what
         if self.optional:
             text += ", or none"
         return text
@@ -174,7 +187,9 @@ def _check_value(name: str, spec: _Spec, value):
         if isinstance(value, str | bytes) or not hasattr(value, "__len__"):
             raise _bad(name, spec, value)
         items = list(value)
-        if len(items) != spec.length:
+        if spec.length is None and not items:
+            raise ValueError(f"{name}: expected {spec.expected()}, got an empty list")
+        if spec.length is not None and len(items) != spec.length:
             raise ValueError(
                 f"{name}: expected {spec.expected()}, got {len(items)} values: {value!r}"
             )
@@ -213,39 +228,71 @@ def _vec_norm(v) -> float:
 # --------------------------------------------------------------------------------------------
 # Sections
 # --------------------------------------------------------------------------------------------
+#: The in-tree arms ``robot.model`` names (:data:`mpic.robot.chain.MODELS`; a test pins the two).
+ROBOT_MODELS = ("panda", "iiwa14", "ur5e", "fr3")
+
+
 @dataclass(frozen=True)
 class RobotConfig(_Section):
     """The robot, its tool, its joint PD gains (eq. (5)) and where it starts.
 
+    The per-joint fields (``kp``, ``kd``, ``q0``, ``ik_seed``) have one value per joint of the
+    robot (7 for the Panda, the iiwa 14 and the FR3, 6 for the UR5e); their length is checked
+    against the robot by :func:`mpic.scenarios.runner.build_chain`.
+
     Parameters
     ----------
+    model : {"panda", "iiwa14", "ur5e", "fr3"}
+        The in-tree arm (:data:`mpic.robot.chain.MODELS`), ignored when ``urdf`` is given.
+    urdf : str or None
+        A URDF file of another arm (:meth:`mpic.robot.chain.SerialChain.from_urdf`), from
+        ``base_link`` to ``tip_link``; a relative path is taken from the working directory.
+        It must give link inertias (the simulator builds the plant from them); it gives no
+        gains, so ``kp`` and ``kd`` are required with it.
+    base_link, tip_link : str or None
+        The URDF's base and tip (flange) links; required with ``urdf``.
     tool : {"pushing_tip", "chalk"}
         Tool on the flange (:class:`mpic.robot.chain.Tool` factories).
     tool_length : float
         Flange to the tool's contact point along the flange z axis [m], in (0, 1].
-    kp : (7,) tuple
-        Joint stiffness K_P [N*m/rad], > 0.
-    kd : (7,) tuple
-        Joint damping D [N*m*s/rad], > 0 (the prediction model (7) divides by it).
-    q0 : (7,) tuple or None
+    kp : (n,) tuple or None
+        Joint stiffness K_P [N*m/rad], > 0; None: the robot's default gains
+        (:meth:`mpic.robot.chain.SerialChain.default_gains`).
+    kd : (n,) tuple or None
+        Joint damping D [N*m*s/rad], > 0 (the prediction model (7) divides by it); None: the
+        robot's default.
+    q0 : (n,) tuple or None
         Initial joint configuration [rad]; None: solve the inverse kinematics for
         ``start_position`` / ``start_rotation``.
+    ik_seed : (n,) tuple or None
+        Where that inverse kinematics starts [rad]; None: the robot's ready configuration
+        (:meth:`mpic.robot.chain.SerialChain.ready_configuration`).
     start_position : (3,) tuple
         Initial tool position, world frame [m] (used when ``q0`` is None).
     start_rotation : (9,) tuple
         Initial tool orientation R_world_tool, row-major; a rotation matrix (default: tool down).
     """
 
+    model: str = _fld("panda", "str", doc="in-tree arm (ignored with robot.urdf)",
+                      choices=ROBOT_MODELS)
+    urdf: str | None = _fld(None, "str", doc="URDF file of another arm (none: robot.model)",
+                            optional=True)
+    base_link: str | None = _fld(None, "str", doc="URDF base link (with robot.urdf)",
+                                 optional=True)
+    tip_link: str | None = _fld(None, "str", doc="URDF tip (flange) link (with robot.urdf)",
+                                optional=True)
     tool: str = _fld("pushing_tip", "str", doc="tool on the flange",
                      choices=("pushing_tip", "chalk"))
     tool_length: float = _fld(0.10, "float", "m", "flange to contact point", lo=0.0, lo_open=True,
                               hi=1.0)
-    kp: tuple = _fld((300.0, 300.0, 300.0, 300.0, 50.0, 50.0, 50.0), "vec", "N*m/rad",
-                     "joint stiffness K_P", length=7, lo=0.0, lo_open=True)
-    kd: tuple = _fld((80.0, 80.0, 80.0, 80.0, 10.0, 10.0, 10.0), "vec", "N*m*s/rad",
-                     "joint damping D", length=7, lo=0.0, lo_open=True)
+    kp: tuple | None = _fld(None, "vec", "N*m/rad", "joint stiffness K_P (none: the robot's "
+                            "default)", lo=0.0, lo_open=True, optional=True)
+    kd: tuple | None = _fld(None, "vec", "N*m*s/rad", "joint damping D (none: the robot's "
+                            "default)", lo=0.0, lo_open=True, optional=True)
     q0: tuple | None = _fld(None, "vec", "rad", "initial joints (none: IK of start pose)",
-                            length=7, optional=True)
+                            optional=True)
+    ik_seed: tuple | None = _fld(None, "vec", "rad", "IK seed of the start pose (none: the "
+                                 "robot's ready configuration)", optional=True)
     start_position: tuple = _fld((0.5, 0.0, 0.3), "vec", "m", "initial tool position",
                                  length=3)
     start_rotation: tuple = _fld(TOOL_DOWN, "vec", "", "initial tool rotation, row-major",
@@ -352,6 +399,13 @@ class SensorConfig(_Section):
 class ModelConfig(_Section):
     """What the MPC's prediction assumes about the contact (eqs. (12), (16), (17)).
 
+    The defaults of ``contact``, ``stiffness``, ``margin``, ``band`` and ``force_rate`` are the
+    library's (:class:`mpic.interaction.plane.Plane`, :mod:`mpic.interaction.modes`), read
+    from there: the tuned values of the paper's force scenarios. ``lag_s`` defaults to None
+    (computed from the robot's inertia at the start, which needs the plant);
+    :class:`mpic.control.InteractionMPC`'s ``lag_s`` defaults to 0, the paper's model (7),
+    since the controller has no inertia model.
+
     Parameters
     ----------
     contact : {"geometric", "threshold", "none"}
@@ -392,16 +446,19 @@ class ModelConfig(_Section):
         > 0 (above the force noise; independent of ``safety.contact_force_N``).
     """
 
-    contact: str = _fld("geometric", "str", doc="MPC contact model",
-                        choices=("geometric", "threshold", "none"))
-    stiffness: float = _fld(500.0, "float", "N/m", "assumed environment stiffness", lo=0.0,
-                            allow_inf=True)
-    margin: float = _fld(1e-3, "float", "m", "geometric contact margin (>= -band)")
-    band: float = _fld(0.02, "float", "m", "geometric contact band", lo=0.0, lo_open=True)
+    contact: str = _fld(DEFAULT_CONTACT_KIND.value, "str", doc="MPC contact model",
+                        choices=tuple(k.value for k in ContactKind))
+    stiffness: float = _fld(_default(Plane, "stiffness"), "float", "N/m",
+                            "assumed environment stiffness", lo=0.0, allow_inf=True)
+    margin: float = _fld(_default(Plane, "margin"), "float", "m",
+                         "geometric contact margin (>= -band)")
+    band: float = _fld(_default(Plane, "band"), "float", "m", "geometric contact band", lo=0.0,
+                       lo_open=True)
     epsilon: float = _fld(0.5, "float", "N", "threshold model switch force", lo=0.0,
                           lo_open=True)
-    force_rate: str = _fld("actual", "str", doc="force model driven by q_d or by q",
-                           choices=("desired", "actual"))
+    force_rate: str = _fld(DEFAULT_FORCE_RATE.value, "str",
+                           doc="force model driven by q_d or by q",
+                           choices=tuple(r.value for r in ForceRate))
     lag_s: float | None = _fld(None, "float", "s", "second-order lag of the robot model "
                                "(none: from the robot's inertia at the start)", lo=0.0,
                                optional=True)
@@ -452,19 +509,20 @@ class MPCConfig(_Section):
     penalty_min : float
         The augmented Lagrangian's initial and smallest penalty (GRAMPC's PenaltyMin, 1),
         <= 1e6 (PenaltyMax).
-    w_q : (7,) tuple
-        Joint position weights Q_q [1/rad^2], >= 0.
+    w_q : (n,) tuple or None
+        Joint position weights Q_q [1/rad^2], >= 0, one per joint; None: 0.
     w_p : (6,) tuple
         Pose weights Q_p (position [1/m^2], orientation [1/rad^2]), >= 0.
     w_F : (6,) tuple
         Wrench weights Q_F [1/N^2, 1/(N*m)^2], >= 0.
-    w_u : (7,) tuple
-        Control weights R on u = dq_d/dt [s^2/rad^2], >= 0.
+    w_u : (n,) tuple or None
+        Control weights R on u = dq_d/dt [s^2/rad^2], >= 0, one per joint; None: 0.1 each
+        (:class:`mpic.ocp.problem.Weights`' default).
     w_p_free : (6,) tuple
         Pose weights that act only out of contact (scaled by 1 - s, s the geometric contact
         indicator): how a force task approaches its surface along the pose reference, >= 0.
-    w_q_T, w_p_T, w_F_T : tuples (7,), (6,), (6,)
-        Terminal weights, >= 0.
+    w_q_T, w_p_T, w_F_T : tuples (n,) or None, (6,), (6,)
+        Terminal weights, >= 0 (``w_q_T`` None: 0).
 
         Every weight is in [0, 1e6] (:data:`mpic.ocp.problem.W_MAX`): only their ratios
         matter, larger ones outrun the solver's step-size bounds.
@@ -492,17 +550,17 @@ class MPCConfig(_Section):
     line_search_max: float = _fld(0.75, "float", "", "largest step size", lo=0.0, lo_open=True)
     penalty_min: float = _fld(1.0, "float", "", "smallest augmented-Lagrangian penalty", lo=0.0,
                               lo_open=True, hi=_PENALTY_MAX)
-    w_q: tuple = _fld((0.0,) * 7, "vec", "1/rad^2", "joint weights", length=7, lo=0.0,
-                      hi=_W_MAX)
+    w_q: tuple | None = _fld(None, "vec", "1/rad^2", "joint weights (none: 0)", lo=0.0,
+                             hi=_W_MAX, optional=True)
     w_p: tuple = _fld((0.0,) * 6, "vec", "1/m^2", "pose weights", length=6, lo=0.0, hi=_W_MAX)
     w_F: tuple = _fld((0.0, 0.0, 1.0, 0.0, 0.0, 0.0), "vec", "1/N^2", "wrench weights",
                       length=6, lo=0.0, hi=_W_MAX)
-    w_u: tuple = _fld((0.1,) * 7, "vec", "s^2/rad^2", "control weights", length=7, lo=0.0,
-                      hi=_W_MAX)
+    w_u: tuple | None = _fld(None, "vec", "s^2/rad^2", "control weights (none: 0.1 each)",
+                             lo=0.0, hi=_W_MAX, optional=True)
     w_p_free: tuple = _fld((0.0,) * 6, "vec", "1/m^2", "pose weights out of contact only",
                            length=6, lo=0.0, hi=_W_MAX)
-    w_q_T: tuple = _fld((0.0,) * 7, "vec", "1/rad^2", "terminal joint weights", length=7,
-                        lo=0.0, hi=_W_MAX)
+    w_q_T: tuple | None = _fld(None, "vec", "1/rad^2", "terminal joint weights (none: 0)",
+                               lo=0.0, hi=_W_MAX, optional=True)
     w_p_T: tuple = _fld((0.0,) * 6, "vec", "1/m^2", "terminal pose weights", length=6, lo=0.0,
                         hi=_W_MAX)
     w_F_T: tuple = _fld((0.0,) * 6, "vec", "1/N^2", "terminal wrench weights", length=6,
@@ -681,6 +739,13 @@ class SafetySection(_Section):
     contact_travel_m : float
         How far beyond the last contact pose (or the modelled surface) the tool may go without
         contact force before it is stopped [m], > 0.
+    surface_uncertainty_m : float
+        How far from the modelled surface the real one may be, either side [m], >= 0: the
+        approach within it is guarded, and a surface deeper than modelled is searched for
+        (:class:`mpic.control.safety.SafetyConfig`); 0: it is where it is modelled.
+    guard_speed_m_s, search_speed_m_s : float
+        The guarded approach's speed within the uncertainty, and the search's beyond the
+        modelled surface [m/s], > 0.
     deadline : {"report", "enforce"}
         A solve slower than the MPC period: reported only (simulated physics independent of the
         machine's load), or a fallback as on a real robot.
@@ -697,6 +762,12 @@ class SafetySection(_Section):
                                   lo=0.0, lo_open=True)
     contact_travel_m: float = _fld(0.002, "float", "m", "travel without contact force before "
                                    "a stop", lo=0.0, lo_open=True)
+    surface_uncertainty_m: float = _fld(0.0, "float", "m", "real surface within this of the "
+                                        "modelled one (0: where modelled)", lo=0.0)
+    guard_speed_m_s: float = _fld(0.02, "float", "m/s", "guarded approach speed near an "
+                                  "uncertain surface", lo=0.0, lo_open=True)
+    search_speed_m_s: float = _fld(0.01, "float", "m/s", "search speed beyond the modelled "
+                                   "surface", lo=0.0, lo_open=True)
     deadline: str = _fld("report", "str", doc="solve slower than the period: report or "
                          "fall back", choices=("report", "enforce"))
     wrench_range_N: float = _fld(100.0, "float", "N", "force sensor range", lo=0.0,
@@ -1295,12 +1366,12 @@ def apply_overrides(cfg: ScenarioConfig, overrides) -> ScenarioConfig:
         if m:
             if spec.kind != "vec":
                 raise ValueError(f"{key}: not a list, cannot index it with [{index}]")
-            if index >= spec.length:
-                raise ValueError(f"{key}[{index}]: index out of range, {key} has "
-                                 f"{spec.length} values (0..{spec.length - 1})")
             current = getattr(cfg if sec is None else getattr(cfg, sec), f.name)
             if current is None:
                 raise ValueError(f"{key}: is none, set the whole list first")
+            if index >= len(current):
+                raise ValueError(f"{key}[{index}]: index out of range, {key} has "
+                                 f"{len(current)} values (0..{len(current) - 1})")
             elem = _parse_literal(f"{key}[{index}]", text, dataclasses.replace(
                 spec, optional=False))
             value = list(current)

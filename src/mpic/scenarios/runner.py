@@ -32,12 +32,13 @@ from mpic.control.safety import DeadlinePolicy, SafetyConfig, default_force_limi
 from mpic.control.stream import CommandStream
 from mpic.estimation.environment import EnvironmentEstimator, EstimatorConfig
 from mpic.estimation.plausibility import PlausibilityLimits
+from mpic.interaction.modes import ContactKind, ForceRate
+from mpic.interaction.plane import Plane
 from mpic.ocp.problem import Constraints, InteractionOCP, Weights, check_grid_step
 from mpic.ocp.references import Function, PoseReference, References
-from mpic.robot.chain import SerialChain, Tool, panda
+from mpic.robot.chain import MODELS, SerialChain, Tool
 from mpic.robot.ik import IKError, inverse_kinematics
 from mpic.robot.kinematics import forward_kinematics
-from mpic.robot.panda import Q_READY
 from mpic.scenarios.config import ScenarioConfig, validate
 from mpic.scenarios.metrics import compute_metrics
 from mpic.scenarios.report import write_outputs
@@ -48,11 +49,58 @@ from mpic.solver.options import Integrator, LineSearchType, SolverOptions
 
 
 def build_chain(cfg: ScenarioConfig) -> SerialChain:
-    """The Panda with the configured tool."""
+    """The robot ``robot.model`` names (or ``robot.urdf`` from ``robot.base_link`` to
+    ``robot.tip_link``) with the configured tool; the per-joint config fields checked against
+    its number of joints.
+
+    Raises
+    ------
+    ValueError
+        Naming the key: a URDF that cannot be loaded (the file and element), a per-joint field
+        of another length than the robot's joints, a robot without default gains and no
+        ``robot.kp``/``robot.kd``.
+    """
     r = cfg.robot
     tool = Tool.chalk(length=r.tool_length) if r.tool == "chalk" else Tool.pushing_tip(
         length=r.tool_length)
-    return panda(tool)
+    if r.urdf is None:
+        chain = MODELS[r.model](tool)
+        what = f"robot.model = {r.model!r}"
+    else:
+        for key in ("base_link", "tip_link", "kp", "kd"):
+            if getattr(r, key) is None:
+                raise ValueError(f"robot.{key}: expected a value with robot.urdf = {r.urdf!r} "
+                                 f"(a URDF names no base or tip link and gives no gains), got "
+                                 f"none")
+        try:
+            chain = SerialChain.from_urdf(r.urdf, r.base_link, r.tip_link, tool=tool)
+        except (OSError, ValueError) as e:
+            raise ValueError(f"robot.urdf: expected a URDF file with a serial chain from "
+                             f"robot.base_link = {r.base_link!r} to robot.tip_link = "
+                             f"{r.tip_link!r}, got {r.urdf!r}: {e}") from None
+        what = f"robot.urdf = {r.urdf!r}"
+    n = chain.n
+    for key, value in (("robot.kp", r.kp), ("robot.kd", r.kd), ("robot.q0", r.q0),
+                       ("robot.ik_seed", r.ik_seed), ("mpc.w_q", cfg.mpc.w_q),
+                       ("mpc.w_u", cfg.mpc.w_u), ("mpc.w_q_T", cfg.mpc.w_q_T)):
+        if value is not None and len(value) != n:
+            raise ValueError(f"{key}: expected {n} values, one per joint of {what} "
+                             f"({chain.name!r}), got {len(value)}: {list(value)!r}")
+    if (r.kp is None or r.kd is None) and chain.default_kp is None:
+        raise ValueError(f"robot.kp, robot.kd: expected the joint gains ({n} values each): "
+                         f"{what} has no default gains")
+    return chain
+
+
+def joint_gains(cfg: ScenarioConfig, chain: SerialChain) -> tuple[np.ndarray, np.ndarray]:
+    """``(kp [N*m/rad], kd [N*m*s/rad])``, each (n,): ``robot.kp``/``robot.kd``, or (none) the
+    robot's default gains (each on its own)."""
+    r = cfg.robot
+    if r.kp is not None and r.kd is not None:
+        return np.asarray(r.kp, dtype=float), np.asarray(r.kd, dtype=float)
+    kp, kd = chain.default_gains()
+    return (kp.copy() if r.kp is None else np.asarray(r.kp, dtype=float),
+            kd.copy() if r.kd is None else np.asarray(r.kd, dtype=float))
 
 
 def start_rotation(cfg: ScenarioConfig) -> np.ndarray:
@@ -61,11 +109,12 @@ def start_rotation(cfg: ScenarioConfig) -> np.ndarray:
 
 
 def start_configuration(cfg: ScenarioConfig, chain: SerialChain) -> np.ndarray:
-    """``robot.q0`` if given, else the IK solution for the start pose seeded at Franka's ready
-    pose (or the board-reaching seed for the chalk tool)."""
+    """``robot.q0`` if given, else the IK solution for the start pose seeded at
+    ``robot.ik_seed`` (none: the robot's ready configuration)."""
     if cfg.robot.q0 is not None:
         return chain.check_q(cfg.robot.q0, "robot.q0")
-    seed = CHALK_SEED if cfg.robot.tool == "chalk" else Q_READY
+    seed = (chain.ready_configuration() if cfg.robot.ik_seed is None
+            else chain.check_q(cfg.robot.ik_seed, "robot.ik_seed"))
     try:
         return inverse_kinematics(chain, np.asarray(cfg.robot.start_position, dtype=float),
                                   start_rotation(cfg), seed)
@@ -73,10 +122,6 @@ def start_configuration(cfg: ScenarioConfig, chain: SerialChain) -> np.ndarray:
         raise ValueError(f"robot.start_position, robot.start_rotation: expected a start pose the "
                          f"robot reaches inside its joint limits, got {cfg.robot.start_position!r}"
                          f" m: {e}") from None
-
-
-#: An IK seed that reaches the paper's board height with the chalk horizontal [rad].
-CHALK_SEED = np.array([0.866, -0.646, -0.539, -1.779, -1.076, 2.685, -0.098])
 
 
 def surface_normal(cfg: ScenarioConfig) -> np.ndarray:
@@ -89,6 +134,14 @@ def model_surface_point(cfg: ScenarioConfig) -> np.ndarray:
     ``model.surface_offset_m`` along the outward normal [m]."""
     return (np.asarray(cfg.environment.point, dtype=float)
             + cfg.model.surface_offset_m * surface_normal(cfg))
+
+
+def model_plane(cfg: ScenarioConfig) -> Plane:
+    """The contact plane the MPC assumes: at :func:`model_surface_point`, the environment's
+    normal, ``model.stiffness`` along it, the indicator's ``model.margin`` and ``model.band``."""
+    mo = cfg.model
+    return Plane(model_surface_point(cfg), surface_normal(cfg), stiffness=mo.stiffness,
+                 margin=mo.margin, band=mo.band)
 
 
 def contact_axis(cfg: ScenarioConfig) -> int:
@@ -111,12 +164,13 @@ def build_environment(cfg: ScenarioConfig):
 
 
 def build_plant(cfg: ScenarioConfig, chain: SerialChain, q0: np.ndarray) -> Plant:
-    """The simulated Panda with the configured gains, environment and sensing."""
+    """The simulated robot (built from ``chain``: its inertia and limits) with the configured
+    gains, environment and sensing."""
     s = cfg.sensor
     obs = ObserverConfig(gain=s.observer_gain, force_noise_std=s.force_noise_std,
                          torque_noise_std=s.torque_noise_std, force_bias=s.force_bias)
-    return Plant(PlantConfig(chain=chain, kp=np.asarray(cfg.robot.kp),
-                             kd=np.asarray(cfg.robot.kd), physics_dt=cfg.physics_dt,
+    kp, kd = joint_gains(cfg, chain)
+    return Plant(PlantConfig(chain=chain, kp=kp, kd=kd, physics_dt=cfg.physics_dt,
                              control_dt=cfg.mpc.dt, environment=build_environment(cfg),
                              observer=obs, ft_sensor=s.use_ft_sensor, seed=cfg.seed, q0=q0))
 
@@ -187,7 +241,7 @@ def model_lag(cfg: ScenarioConfig, plant: Plant, q0: np.ndarray) -> float:
         return float(cfg.model.lag_s)
     direction = surface_normal(cfg) if cfg.environment.kind != "none" else (0.0, 0.0, 1.0)
     return velocity_lag(plant.tool_jacobian(q0), plant.mass_matrix(q0),
-                        np.asarray(cfg.robot.kd), direction)
+                        plant.config.kd, direction)
 
 
 def build_constraints(cfg: ScenarioConfig) -> Constraints:
@@ -222,17 +276,18 @@ def solver_key(cfg: ScenarioConfig) -> str:
     cons = build_constraints(cfg)
     options = build_solver_options(cfg, chain, cons)
     lagged = cfg.model.lag_s is None or cfg.model.lag_s > 0  # None: from M(q0), always > 0
-    ocp = InteractionOCP(chain, np.asarray(cfg.robot.kp), np.asarray(cfg.robot.kd),
-                         Weights(chain.n), cons, References(), horizon=options.horizon,
-                         n_hor=options.n_hor, lag_s=options.horizon if lagged else 0.0)
+    kp, kd = joint_gains(cfg, chain)
+    ocp = InteractionOCP(chain, kp, kd, Weights(chain.n), cons, References(),
+                         horizon=options.horizon, n_hor=options.n_hor,
+                         lag_s=options.horizon if lagged else 0.0)
     return build_key(ocp.problem, options.integrator)
 
 
 def _contact_spring(cfg: ScenarioConfig) -> bool:
     """The prediction has a contact spring driven by the predicted motion (grid-step limit)."""
     mo = cfg.model
-    return (mo.contact != "none" and cfg.environment.kind != "none"
-            and mo.force_rate == "actual" and mo.stiffness > 0)
+    return (mo.contact != ContactKind.NONE and cfg.environment.kind != "none"
+            and mo.force_rate == ForceRate.ACTUAL and mo.stiffness > 0)
 
 
 def _start_names(cfg: ScenarioConfig) -> str:
@@ -256,7 +311,7 @@ def _check_physics(cfg: ScenarioConfig, chain: SerialChain, q0: np.ndarray, plan
     # the grid step against the prediction model's time constants
     lag = model_lag(cfg, plant, q0)
     try:
-        check_grid_step(np.asarray(cfg.robot.kp), np.asarray(cfg.robot.kd), lag,
+        check_grid_step(plant.config.kp, plant.config.kd, lag,
                         Integrator.HEUN, _contact_spring(cfg), cfg.mpc.horizon, cfg.mpc.n_hor,
                         ("mpc.horizon", "mpc.n_hor", "robot.kp", "robot.kd", "model.lag_s"))
     except ValueError as e:
@@ -380,8 +435,8 @@ def build_baseline(cfg: ScenarioConfig, chain: SerialChain, task: Task):
     """The baseline ``controller.kind`` with the ``controller.*`` gains, for the same task
     (pose and force references, contact normal, period) the MPC gets."""
     c = cfg.controller
-    common = dict(dt=cfg.mpc.dt, contact_force_N=cfg.safety.contact_force_N,
-                  pd_lag=np.asarray(cfg.robot.kd) / np.asarray(cfg.robot.kp),
+    kp, kd = joint_gains(cfg, chain)
+    common = dict(dt=cfg.mpc.dt, contact_force_N=cfg.safety.contact_force_N, pd_lag=kd / kp,
                   F_min=cfg.mpc.F_min, F_max=cfg.mpc.F_max)
     gains = {
         "pi": dict(k_p=c.pi_k_p, k_i=c.pi_k_i, integral_limit_N=c.pi_integral_limit_N),
@@ -399,26 +454,23 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
     ``controller_kw`` go to :class:`InteractionMPC` as they are (e.g. a fault harness's
     clock)."""
     m, mo = cfg.mpc, cfg.model
-    weights = Weights(chain.n, q=m.w_q, p=m.w_p, F=m.w_F, u=m.w_u, q_T=m.w_q_T, p_T=m.w_p_T,
-                      F_T=m.w_F_T, p_free=m.w_p_free)
+    per_joint = {k: v for k, v in (("q", m.w_q), ("u", m.w_u), ("q_T", m.w_q_T))
+                 if v is not None}  # none: Weights' defaults
+    weights = Weights(chain.n, p=m.w_p, F=m.w_F, p_T=m.w_p_T, F_T=m.w_F_T, p_free=m.w_p_free,
+                      **per_joint)
     cons = build_constraints(cfg)
     options = build_solver_options(cfg, chain, cons)
-    n = surface_normal(cfg)
-    if mo.contact == "none" or cfg.environment.kind == "none":
-        contact = ContactModel(kind="none")
+    if mo.contact == ContactKind.NONE or cfg.environment.kind == "none":
+        contact = ContactModel(kind=ContactKind.NONE)
     else:
-        k = np.zeros(6)
-        k[2] = mo.stiffness  # task frame: z along the outward normal
         eps = np.full(6, mo.epsilon)
         eps[3:] = max(mo.epsilon / 10.0, 1e-6)
-        contact = ContactModel(kind=mo.contact, stiffness=k,
-                               point=model_surface_point(cfg), normal=n,
-                               margin=mo.margin, band=mo.band, epsilon=eps,
+        contact = ContactModel(kind=mo.contact, plane=model_plane(cfg), epsilon=eps,
                                hysteresis=0.4 * eps, force_rate=mo.force_rate)
-    return InteractionMPC(chain, np.asarray(cfg.robot.kp), np.asarray(cfg.robot.kd), weights,
-                          cons, task.references, contact, options, lag_s=lag_s,
-                          safety=build_safety(cfg), estimator=build_estimator(cfg, contact),
-                          **controller_kw)
+    kp, kd = joint_gains(cfg, chain)
+    return InteractionMPC(chain, kp, kd, weights, cons, task.references, contact, options,
+                          lag_s=lag_s, safety=build_safety(cfg),
+                          estimator=build_estimator(cfg, contact), **controller_kw)
 
 
 def build_estimator(cfg: ScenarioConfig, contact: ContactModel) -> EnvironmentEstimator | None:
@@ -426,7 +478,7 @@ def build_estimator(cfg: ScenarioConfig, contact: ContactModel) -> EnvironmentEs
     stiffness and plane as the prior, the force sensing's lag (the momentum observer's 1/K_O;
     none for the F/T sensor), contact data from ``model.estimate_contact_N``."""
     mo = cfg.model
-    if not mo.estimate or contact.kind != "geometric":
+    if not mo.estimate or contact.kind is not ContactKind.GEOMETRIC:
         return None
     lag = 0.0 if cfg.sensor.use_ft_sensor else 1.0 / cfg.sensor.observer_gain
     est_cfg = EstimatorConfig(k_min=mo.estimate_k_min, k_max=mo.estimate_k_max,
@@ -444,6 +496,9 @@ def build_safety(cfg: ScenarioConfig) -> SafetyConfig:
         limit = default_force_limit(max(cfg.reference.pressing_max(), 0.0))
     return SafetyConfig(force_limit_N=limit, contact_force_N=s.contact_force_N,
                         contact_travel_m=s.contact_travel_m,
+                        surface_uncertainty_m=s.surface_uncertainty_m,
+                        guard_speed_m_s=s.guard_speed_m_s,
+                        search_speed_m_s=s.search_speed_m_s,
                         deadline=DeadlinePolicy(s.deadline),
                         plausibility=PlausibilityLimits(
                             wrench_range_N=s.wrench_range_N,
