@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mpic.interaction.plane import Plane
 from mpic.ocp import model as generic
 from mpic.ocp.chain_model import KINEMATICS_GLOBAL, N_STATEMENT, chain_model, chain_model_source
-from mpic.ocp.problem import Constraints, GeometricContact, InteractionOCP, Weights
+from mpic.ocp.problem import Constraints, InteractionOCP, Weights
 from mpic.ocp.references import Constant, PoseReference, References
 from mpic.robot.chain import Tool, homogeneous, panda, rot_z
 from mpic.robot.codegen import chain_kernels
@@ -24,7 +25,7 @@ KD = np.array([80.0, 80, 80, 80, 10, 10, 10])
 def _ocp(chain, force_rate="desired"):
     refs = References(q=Constant(Q_READY), F=Constant([0, 0, -2.0, 0, 0, 0]),
                       pose=PoseReference([0.5, 0.0, 0.3], np.diag([1.0, -1.0, -1.0])))
-    contact = GeometricContact([0.5, 0.0, 0.3], [0.0, 0.2, 1.0], margin=1e-3, band=0.02)
+    contact = Plane([0.5, 0.0, 0.3], [0.0, 0.2, 1.0], margin=1e-3, band=0.02)
     w = Weights(7, q=0.3, p=[1e4, 1e4, 5, 10, 10, 10], F=[0.5, 0, 1, 0, 0, 0], u=0.1,
                 q_T=0.1, p_T=1.0, F_T=0.2, p_free=[0, 0, 30, 0, 0, 0])
     return InteractionOCP(chain, KP, KD, w, Constraints(), refs, 0.3, 30, contact=contact,
@@ -60,13 +61,13 @@ def test_specialised_functions_equal_the_generic_ones(force_rate):
         res = []
         for m in (mod, generic):
             w = np.zeros(lay.nw)
-            fx, gx, gu, lx = (np.empty(lay.nx), np.empty(lay.nx), np.empty(7),
-                              np.empty(lay.nx))
+            fx, gx, gu, h = (np.empty(lay.nx), np.empty(lay.nx), np.empty(7),
+                             np.empty(lay.nh))
             m.f(fx, 0.0, x, u, p, w)
             m.dfdx_vec(gx, 0.0, x, u, p, w, vec)
             m.dfdu_vec(gu, 0.0, x, u, p, w, vec)
-            m.dldx(lx, 0.0, x, u, p, w)
-            res.append([fx, gx, gu, lx, np.array([m.l(0.0, x, u, p, w)]), w])
+            m.h(h, 0.0, x, u, p, w)
+            res.append([fx, gx, gu, h[:ocp.n_active], w])
         for got, ref in zip(*res, strict=True):  # each output relative to its own scale
             worst = max(worst, float(np.max(np.abs(got - ref)) / max(np.max(np.abs(ref)), 1.0)))
     assert worst <= 1e-12
