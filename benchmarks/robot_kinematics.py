@@ -48,15 +48,6 @@ def _loop_fk_jac_generated(fk, inner, buf, row, o_tool, o_base, qs, n):
 
 
 @njit(cache=True)
-def _loop_jv(inner, out, buf, n, vs):
-    acc = 0.0
-    for k in range(inner):
-        kin.jv_dq_flat_kernel(out, buf, 16, n, vs[k % vs.shape[0]])
-        acc += out[0, 0]
-    return acc
-
-
-@njit(cache=True)
 def _loop_jtw(inner, out, buf, n, ws):
     acc = 0.0
     for k in range(inner):
@@ -125,7 +116,7 @@ def main(argv=None) -> int:
     kd.update(Q_READY)
     buf, row, n = kd.buffer, kd.chain_row, chain.n
     o_tool, o_base = 16 * n, 16 * n + 16
-    dJv, dJtw, g = np.empty((6, 7)), np.empty((7, 7)), np.empty(7)
+    dJtw, g = np.empty((7, 7)), np.empty(7)
     work = np.empty_like(buf)
     fk_gen = chain_kernels(chain).fk_jacobian
 
@@ -135,7 +126,6 @@ def main(argv=None) -> int:
         ("codegen fk_jacobian (first-class)",
          lambda inner, *args: _loop_fk_jac_generated(fk_gen, inner, *args),
          (work, row, o_tool, o_base, qs, n)),
-        ("jv_dq_flat_kernel", _loop_jv, (dJv, buf, n, vs)),
         ("jtw_dq_flat_kernel", _loop_jtw, (dJtw, buf, n, ws)),
         ("grad_wjv_flat_kernel", _loop_grad, (g, buf, n, vs, ws)),
     ]

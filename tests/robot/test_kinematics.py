@@ -402,7 +402,8 @@ def test_pure_python_kernels_equal_compiled(panda_chain):
     kin.fk_jacobian_flat_kernel.py_func(buf, 0, 16, kd.chain_row, 0, 112, 128, q, 7)
     assert np.allclose(buf, kd.buffer, atol=1e-14)
     out = np.empty((6, 7))
-    kin.jv_dq_flat_kernel.py_func(out, buf, 16, 7, v)
+    for k in range(6):  # row k of d(Jv)/dq is grad_q(e_k^T J v)
+        kin.grad_wjv_flat_kernel.py_func(out[k], buf, 16, 7, v, np.eye(6)[k])
     assert np.allclose(out, kd.jacobian_vector_derivative(v), atol=1e-14)
     out = np.empty((7, 7))
     kin.jtw_dq_flat_kernel.py_func(out, buf, 16, 7, w)
@@ -441,7 +442,7 @@ def test_kernel_signatures_are_pinned():
     import inspect
 
     expected = {
-        "jv_dq_flat_kernel": ["out", "buf", "o_J", "n", "v"],
+        "grad_wjv_flat_kernel": ["out", "buf", "o_J", "n", "v", "w"],
         "jtw_dq_flat_kernel": ["out", "buf", "o_J", "n", "w"],
         "so3_log_kernel": ["out", "R"],
         "so3_exp_kernel": ["out", "w"],

@@ -5,7 +5,8 @@ cost kernels (``l, dldx, dldu, V, dVdx``, see :mod:`mpic.solver.problem`): a sma
 module whose functions call each term's (inlined) kernels with its literal integer arguments,
 so the compiled code is that of a hand-written sum -- no loop over terms, no function
 pointers, offsets folded as constants. The module is written to the solver's cache directory
-as ``terms_<hash>.py`` and imported; numba caches it on disk like any module (``cache=True``).
+as ``terms/ocp_terms_<hash>.py`` and imported (:func:`mpic._cache.import_generated`); numba
+caches it on disk like any module (``cache=True``).
 
 ``<hash>`` covers the generated source (the term list, its kernels' names and literal
 arguments) and the byte code and constants of every kernel it calls, recursively (the same
@@ -16,14 +17,11 @@ new module instead of loading stale inlined code.
 from __future__ import annotations
 
 import hashlib
-import importlib.util
-import os
-import sys
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from types import ModuleType
 
+from mpic import _cache
 from mpic.ocp.terms import KERNEL_OPTIONS, Stage, Term
 from mpic.solver import _build
 
@@ -135,21 +133,8 @@ def cost_functions(terms: Sequence[Term], args: Sequence[tuple[int, ...]]) -> Co
 
 
 def _load(key: str, src: str, context: dict) -> ModuleType:
-    directory = _build.cache_dir()
-    directory.mkdir(parents=True, exist_ok=True)
-    path = directory / f"terms_{key}.py"
-    if not path.exists() or path.read_text() != src:
-        fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(src)
-        os.replace(tmp, path)
-    name = f"mpic_ocp_terms_{key}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
     _BUILDING.append(context)
     try:
-        spec.loader.exec_module(mod)
+        return _cache.import_generated("terms", f"ocp_terms_{key}", src)
     finally:
         _BUILDING.pop()
-    return mod

@@ -75,7 +75,6 @@ __all__ = [
     "jacobian_transpose_derivative",
     "jacobian_vector_derivative",
     "jtw_dq_flat_kernel",
-    "jv_dq_flat_kernel",
     "orientation_error",
     "orientation_error_kernel",
     "so3_exp",
@@ -275,66 +274,6 @@ def fk_jacobian_flat_kernel(out, o_T, o_J, chain, o_joint, o_tool, o_base, q, n)
 
 
 @njit(inline="always", **_NB_FLAT)
-def jv_dq_flat_kernel(out, buf, o_J, n, v):
-    """Derivative of the twist J(q) v with respect to q: ``out[:, j] = d(J v)/dq_j``.
-
-    Parameters
-    ----------
-    out : (6, n) float64 array, written
-        ``d(J(q) v)/dq`` (per unit v); rows as in ``J``.
-    buf : 1-D float64 array
-        ``buf[o_J : o_J + 6n]`` the Jacobian at q, row-major, as written by
-        :func:`fk_jacobian_flat_kernel` (rows 3-5: the joint axes).
-    o_J, n : int
-        Offset of the Jacobian in ``buf``; number of joints.
-    v : (n,) float64 array
-        Joint-space vector (typically a joint velocity [rad/s]).
-
-    Notes
-    -----
-    O(n): a forward sweep accumulates ``P_j = sum_{i<=j} v_i z_i``, a backward sweep
-    ``S_j = sum_{i>j} v_i Jv_i`` and ``A_j = sum_{i>j} v_i z_i`` (see the module docstring).
-    """
-    # forward sweep: linear part P_j x Jv_j
-    Px = 0.0
-    Py = 0.0
-    Pz = 0.0
-    for j in range(n):
-        J0 = buf[o_J + j]
-        J1 = buf[o_J + n + j]
-        J2 = buf[o_J + 2 * n + j]
-        Px += v[j] * buf[o_J + 3 * n + j]
-        Py += v[j] * buf[o_J + 4 * n + j]
-        Pz += v[j] * buf[o_J + 5 * n + j]
-        out[0, j] = Py * J2 - Pz * J1
-        out[1, j] = Pz * J0 - Px * J2
-        out[2, j] = Px * J1 - Py * J0
-    # backward sweep: suffix sums over i > j
-    Sx = 0.0
-    Sy = 0.0
-    Sz = 0.0
-    Ax = 0.0
-    Ay = 0.0
-    Az = 0.0
-    for j in range(n - 1, -1, -1):
-        zx = buf[o_J + 3 * n + j]
-        zy = buf[o_J + 4 * n + j]
-        zz = buf[o_J + 5 * n + j]
-        out[0, j] += zy * Sz - zz * Sy
-        out[1, j] += zz * Sx - zx * Sz
-        out[2, j] += zx * Sy - zy * Sx
-        out[3, j] = zy * Az - zz * Ay
-        out[4, j] = zz * Ax - zx * Az
-        out[5, j] = zx * Ay - zy * Ax
-        Sx += v[j] * buf[o_J + j]
-        Sy += v[j] * buf[o_J + n + j]
-        Sz += v[j] * buf[o_J + 2 * n + j]
-        Ax += v[j] * zx
-        Ay += v[j] * zy
-        Az += v[j] * zz
-
-
-@njit(inline="always", **_NB_FLAT)
 def jtw_dq_flat_kernel(out, buf, o_J, n, w):
     """Derivative of the generalized force J(q)^T w with respect to q.
 
@@ -344,8 +283,11 @@ def jtw_dq_flat_kernel(out, buf, o_J, n, w):
     ----------
     out : (n, n) float64 array, written
         ``d(J(q)^T w)/dq`` (per unit w; for a wrench w in N, N*m the entries are N*m/rad).
-    buf, o_J, n
-        As in :func:`jv_dq_flat_kernel`.
+    buf : 1-D float64 array
+        ``buf[o_J : o_J + 6n]`` the Jacobian at q, row-major, as written by
+        :func:`fk_jacobian_flat_kernel` (rows 3-5: the joint axes).
+    o_J, n : int
+        Offset of the Jacobian in ``buf``; number of joints.
     w : (6,) float64 array
         World-frame wrench-like vector ``[f, m]``.
 
@@ -384,8 +326,11 @@ def grad_wjv_flat_kernel(out, buf, o_J, n, v, w):
     ``out`` (n,) the gradient (per unit v and w); ``buf[o_J : o_J + 6n]`` the Jacobian as
     written by :func:`fk_jacobian_flat_kernel` (its rows 3-5 are the joint axes); ``v`` (n,) a
     joint-space vector, ``w`` (6,) a world-frame twist/wrench-like vector ``[linear, angular]``.
-    O(n) with the sweeps of :func:`jv_dq_flat_kernel`, dotted with w on the fly:
-    ``out_j = f . (z_j x S_j + P_j x Jv_j) + m . (z_j x A_j)``.
+    O(n): a forward sweep accumulates ``P_j = sum_{i<=j} v_i z_i``, a backward sweep
+    ``S_j = sum_{i>j} v_i Jv_i`` and ``A_j = sum_{i>j} v_i z_i`` (see the module docstring),
+    dotted with w on the fly: ``out_j = f . (z_j x S_j + P_j x Jv_j) + m . (z_j x A_j)``.
+    With w a unit vector e_k it is row k of ``d(J v)/dq``
+    (:meth:`KinematicsData.jacobian_vector_derivative`).
     """
     fx, fy, fz = w[0], w[1], w[2]
     mx, my, mz = w[3], w[4], w[5]
@@ -688,6 +633,9 @@ class Pose:
         return T
 
 
+_UNIT6 = np.eye(6)
+
+
 class KinematicsData:
     """Preallocated workspace for one chain (Pinocchio's ``Data``).
 
@@ -751,9 +699,11 @@ class KinematicsData:
         return self.T[:3, :3]
 
     def jacobian_vector_derivative(self, v) -> np.ndarray:
-        """``d(J v)/dq`` (6, n) at the last ``update``; ``v`` (n,)."""
+        """``d(J v)/dq`` (6, n) at the last ``update``; ``v`` (n,): row k is
+        ``grad_q (e_k^T J v)``."""
         self._v[:] = _vec("v", v, (self.n,))
-        jv_dq_flat_kernel(self.dJv, self.buffer, 16, self.n, self._v)
+        for k in range(6):
+            grad_wjv_flat_kernel(self.dJv[k], self.buffer, 16, self.n, self._v, _UNIT6[k])
         return self.dJv
 
     def jacobian_transpose_derivative(self, w) -> np.ndarray:
