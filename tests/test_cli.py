@@ -213,6 +213,24 @@ def test_a_partial_config_is_filled_from_the_named_scenario(fake, capsys, tmp_pa
     assert C.from_toml(capsys.readouterr().out) == C.apply_overrides(_foam(), ["duration=2.5"])
 
 
+def test_run_a_complete_config_of_an_unregistered_scenario_without_a_name(fake, capsys,
+                                                                          tmp_path):
+    cfg = C.apply_overrides(_foam(), ['name="my-foam"', "duration=1.5",
+                                      "environment.stiffness=800"])
+    path = C.save(cfg, tmp_path / "mine.toml")
+    out = tmp_path / "o"
+    assert cli.main(["run", "--config", str(path), "--quiet", "--out", str(out)]) == 0
+    (got, got_out, _p), = fake["run"]
+    assert got == cfg and got_out == out
+    # without NAME and without --config: one line
+    assert cli.main(["run"]) == 2
+    _one_line_error(capsys.readouterr().err, "expected a scenario NAME", "--config FILE")
+    # a partial file of an unregistered scenario has nothing to be filled from
+    path.write_text('name = "my-foam"\nduration = 1.5\n')
+    assert cli.main(["run", "--config", str(path)]) == 2
+    _one_line_error(capsys.readouterr().err, "'my-foam' is not a registered scenario")
+
+
 def test_ctrl_c_exits_130_with_one_line(fake, monkeypatch, capsys, tmp_path):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -238,7 +256,7 @@ def test_an_output_error_at_the_end_is_one_line(fake, monkeypatch, capsys, tmp_p
 
 def test_argparse_errors_are_one_line_and_exit_2(capsys):
     with pytest.raises(SystemExit) as e:
-        cli.main(["run"])
+        cli.main(["compare"])  # (`mpic run` without NAME: a user error, run --config FILE)
     assert e.value.code == 2
     _one_line_error(capsys.readouterr().err, "NAME")
     with pytest.raises(SystemExit) as e:

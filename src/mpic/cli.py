@@ -4,7 +4,7 @@
 
     mpic list                                   the registered scenarios
     mpic run NAME [--out DIR] [--config FILE] [--set KEY=VALUE]... [--show-config] [--video]
-                  [--quiet]
+                  [--quiet]                     (NAME may be left out with a complete --config)
     mpic reproduce [--out DIR] [--steps N] [--strict] [--video] [--quiet]
                                                 all scenarios, the benchmark, report.md
     mpic bench [--json FILE] [--steps N] [--quiet]   MPC computation time
@@ -143,7 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("list", help="list the registered scenarios")
 
     p = sub.add_parser("run", help="run one scenario; write log, config, metrics and plots")
-    p.add_argument("name", metavar="NAME", help="scenario name (see `mpic list`)")
+    p.add_argument("name", metavar="NAME", nargs="?", default=None,
+                   help="scenario name (see `mpic list`); may be left out with --config")
     p.add_argument("--out", metavar="DIR", type=Path,
                    help=f"output folder (default: {RUNS_DIR.as_posix()}/NAME, apart from "
                    "`mpic reproduce`'s folders)")
@@ -266,7 +267,9 @@ def _cmd_list(args) -> int:
 def _resolve_config(args):
     from mpic.scenarios import config
 
-    factory = _factory(args.name)
+    if args.name is None and getattr(args, "config", None) is None:
+        raise UserError("expected a scenario NAME (see `mpic list`) or --config FILE")
+    factory = _factory(args.name) if args.name is not None else None
     try:
         if args.config is not None:
             cfg = _module("mpic.scenarios.registry").load_config(args.config, default=args.name)
@@ -275,7 +278,7 @@ def _resolve_config(args):
         cfg = config.apply_overrides(cfg, args.overrides)
     except ValueError as e:
         raise UserError(str(e)) from None
-    if args.config is not None and cfg.name != args.name:
+    if args.config is not None and args.name is not None and cfg.name != args.name:
         print(f"mpic: note: {args.config} is scenario {cfg.name!r}, run as given",
               file=sys.stderr)
     return cfg

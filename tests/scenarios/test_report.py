@@ -6,6 +6,7 @@ import pytest
 
 from mpic.scenarios import config as C
 from mpic.scenarios import report as R
+from mpic.scenarios.bounds import ARM_SCENARIOS
 from mpic.scenarios.config import EnvironmentConfig, ReferenceConfig, ScenarioConfig
 from mpic.scenarios.metrics import make_log
 
@@ -24,6 +25,10 @@ def _good():
         "force-sine": {"constraint_violation_N": 0.05, "rms_force_error_N": 0.2, **_COMMON},
         "chalk": {"position_rms_mm": 1.5, "force_mean_N": 5.2, "contact_lost_s": 0.0,
                   "force_peak_N": 6.0, **_COMMON},
+        "force-foam-iiwa14": dict(step, notes=[]),
+        "force-foam-ur5e": dict(step, notes=[]),
+        "chalk-iiwa14": {"position_rms_mm": 4.0, "force_mean_N": 5.0, "contact_lost_s": 0.0,
+                         "force_peak_N": 6.0, **_COMMON},
     }
 
 
@@ -31,13 +36,22 @@ def test_bounds_table_covers_the_issue():
     texts = {(b.scenario, b.metric) for b in R.BOUNDS}
     for name in R.PAPER_SCENARIOS:
         assert (name, "fallbacks") in texts and (name, "solve_ms_p99") in texts
-    assert len([b for b in R.BOUNDS if b.metric == "overshoot_pct"]) == 4
-    for name in R.PAPER_SCENARIOS:
+    paper = [b for b in R.BOUNDS if b.scenario in R.PAPER_SCENARIOS]
+    assert len([b for b in paper if b.metric == "overshoot_pct"]) == 4
+    for name in R.PAPER_SCENARIOS + ARM_SCENARIOS:
         for m in ("velocity_violations", "accel_violations", "jerk_violations"):
             assert (name, m) in texts
     for name in ("force-foam", "force-rigid", "chalk"):
         assert (name, "force_peak_N") in texts
-    assert len(R.BOUNDS) == (4 + 1) + (4 + 1) + 2 + 2 + (3 + 1) + 5 * 5
+    assert len(paper) == (4 + 1) + (4 + 1) + 2 + 2 + (3 + 1) + 5 * 5
+    # the robots issue: the foam task on the iiwa and the UR5e, the chalk on the iiwa
+    arms = {(b.scenario, b.text) for b in R.BOUNDS if b.scenario in ARM_SCENARIOS}
+    for name in ("force-foam-iiwa14", "force-foam-ur5e"):
+        for text in ("0.4 s <= contact_time_s <= 0.6 s", "settling_time_after_contact_s <= 0.6 s",
+                     "overshoot_pct <= 5 %", "steady_state_error_N <= 0.05 N"):
+            assert (name, text) in arms
+    assert ("chalk-iiwa14", "position_rms_mm <= 5 mm") in arms
+    assert len(arms) == 2 * (4 + 1) + (3 + 1) + 3 * 5
 
 
 def test_all_good_metrics_meet_every_bound():

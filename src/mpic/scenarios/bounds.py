@@ -22,6 +22,7 @@ __all__ = [
     "PAPER",
     "PAPER_TIMING",
     "PAPER_SCENARIOS",
+    "ARM_SCENARIOS",
     "evaluate_bounds",
     "cause",
     "bound_records",
@@ -29,6 +30,8 @@ __all__ = [
 
 #: The paper's five scenarios, in the order of Section IV.
 PAPER_SCENARIOS = ("force-foam", "force-rigid", "force-rigid-wrong", "force-sine", "chalk")
+#: The paper's tasks on the other in-tree arms (the robots issue's bounds).
+ARM_SCENARIOS = ("force-foam-iiwa14", "force-foam-ur5e", "chalk-iiwa14")
 
 #: The paper's stated results: scenario -> metric -> statement ("*" = the scenario as a whole).
 PAPER: dict[str, dict[str, str]] = {
@@ -144,13 +147,14 @@ _KNOWN_CAUSES: dict[tuple[str, str], str] = {
 }
 
 
-def _force_step_bounds(name: str, overshoot_max: float) -> list[Bound]:
+def _force_step_bounds(name: str, overshoot_max: float, sse_max: float = 0.02) -> list[Bound]:
     return [
         Bound(name, "contact_time_s", "0.4 s <= contact_time_s <= 0.6 s", _within(0.4, 0.6)),
         Bound(name, "settling_time_after_contact_s", "settling_time_after_contact_s <= 0.6 s",
               _le(0.6)),
         Bound(name, "overshoot_pct", f"overshoot_pct <= {overshoot_max:g} %", _le(overshoot_max)),
-        Bound(name, "steady_state_error_N", "steady_state_error_N <= 0.02 N", _le(0.02)),
+        Bound(name, "steady_state_error_N", f"steady_state_error_N <= {sse_max:g} N",
+              _le(sse_max)),
     ]
 
 
@@ -193,6 +197,18 @@ _OWN_BOUNDS: dict[str, list[Bound]] = {
         Bound("chalk", "contact_lost_s", "contact_lost_s = 0", lambda v, _m: v == 0),
         _force_peak("chalk", 10.0),
     ],
+    # the robots issue: the foam task on the iiwa 14 and the UR5e, the chalk on the iiwa
+    "force-foam-iiwa14": _force_step_bounds("force-foam-iiwa14", 5.0, 0.05)
+    + [_force_peak("force-foam-iiwa14", 4.0)],
+    "force-foam-ur5e": _force_step_bounds("force-foam-ur5e", 5.0, 0.05)
+    + [_force_peak("force-foam-ur5e", 4.0)],
+    "chalk-iiwa14": [
+        Bound("chalk-iiwa14", "position_rms_mm", "position_rms_mm <= 5 mm", _le(5.0)),
+        Bound("chalk-iiwa14", "force_mean_N", "4.5 N <= force_mean_N <= 5.5 N",
+              _within(4.5, 5.5)),
+        Bound("chalk-iiwa14", "contact_lost_s", "contact_lost_s = 0", lambda v, _m: v == 0),
+        _force_peak("chalk-iiwa14", 10.0),
+    ],
 }
 
 
@@ -205,7 +221,8 @@ def _with_cause(b: Bound) -> Bound:
 #: fallbacks = 0; solve_ms_p99 <= 1" and the safety issue's "every scenario 0 velocity,
 #: acceleration and jerk violations" are one entry per scenario).
 BOUNDS: tuple[Bound, ...] = tuple(
-    _with_cause(b) for name in PAPER_SCENARIOS for b in _OWN_BOUNDS[name] + _common_bounds(name)
+    _with_cause(b) for name in PAPER_SCENARIOS + ARM_SCENARIOS
+    for b in _OWN_BOUNDS[name] + _common_bounds(name)
 )
 
 

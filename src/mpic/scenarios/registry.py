@@ -1,15 +1,22 @@
-"""The paper's five experiments (Section IV) as registered scenario configs.
+"""The paper's five experiments (Section IV) as registered scenario configs, the same tasks on
+other arms, and the open registry.
 
 Each entry is a factory returning a fresh :class:`~mpic.scenarios.config.ScenarioConfig`; the
 CLI lists and runs them (``mpic list``, ``mpic run NAME``), and every value can be overridden
 (``--set key=value``). The geometry is the simulated Panda's: the foam and the table top at
 z = 0.2 m in front of the robot, the board (normal -x, facing the robot) at x = 0.55 m around
-the paper's z = 0.9 m.
+the paper's z = 0.9 m. The other in-tree arms (``robot.model``) reach the same foam and board
+from the same base position; ``force-foam-iiwa14``, ``force-foam-ur5e`` and ``chalk-iiwa14``
+are the paper's tasks on them with their own default gains.
+
+Scenarios of your own: :func:`register_scenario` (``mpic list`` and ``mpic run NAME`` then know
+them), or a complete TOML file run as ``mpic run --config FILE``.
 """
 
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -200,13 +207,98 @@ def chalk() -> ScenarioConfig:
     )
 
 
+def _on(model: str, base: Callable[[], ScenarioConfig], name: str, **robot) -> ScenarioConfig:
+    cfg = base()
+    return replace(cfg, name=name, description=f"{cfg.description}; on the {model}",
+                   robot=replace(cfg.robot, model=model, **robot))
+
+
+def force_foam_iiwa14() -> ScenarioConfig:
+    """:func:`force_foam` on the KUKA LBR iiwa 14 R820 with its default gains
+    (:data:`mpic.robot.chain.IIWA14_KP`), the start pose solved from its ready
+    configuration."""
+    return _on("iiwa14", force_foam, "force-foam-iiwa14")
+
+
+def force_foam_ur5e() -> ScenarioConfig:
+    """:func:`force_foam` on the Universal Robots UR5e (6 joints) with its default gains."""
+    return _on("ur5e", force_foam, "force-foam-ur5e")
+
+
+#: The iiwa's board plane [m]: 5 cm closer than the Panda's. At the Panda's x = 0.55 m the
+#: iiwa reaches the whole figure, but its upper arc (z > 0.95 m) runs close to the stretched
+#: arm's singularity (smallest singular value of J 0.048 vs 0.073 at 0.5 m along an IK
+#: continuation of the path) and the path error there rose to 17-19 mm: position_rms_mm 5.09
+#: measured at 0.55 m, 4.17 mm at 0.5 m (same run otherwise).
+IIWA_BOARD_X = 0.50
+
+
+def chalk_iiwa14() -> ScenarioConfig:
+    """:func:`chalk` on the iiwa 14: the same Lissajous, force and weights on a board
+    :data:`IIWA_BOARD_X` (5 cm closer, scaled to the iiwa's reach), the start 3 mm off it, the
+    IK seeded at the iiwa's ready configuration instead of the Panda's chalk seed."""
+    cfg = _on("iiwa14", chalk, "chalk-iiwa14", ik_seed=None)
+    x, y, z = cfg.environment.point
+    sx, sy, sz = cfg.robot.start_position
+    return replace(cfg, environment=replace(cfg.environment, point=(IIWA_BOARD_X, y, z)),
+                   robot=replace(cfg.robot, start_position=(sx - x + IIWA_BOARD_X, sy, sz)))
+
+
+#: name -> factory of every registered scenario (:func:`register_scenario` adds to it).
 SCENARIOS: dict[str, Callable[[], ScenarioConfig]] = {
     "force-foam": force_foam,
     "force-rigid": force_rigid,
     "force-rigid-wrong": force_rigid_wrong,
     "force-sine": force_sine,
     "chalk": chalk,
+    "force-foam-iiwa14": force_foam_iiwa14,
+    "force-foam-ur5e": force_foam_ur5e,
+    "chalk-iiwa14": chalk_iiwa14,
 }
+
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+def register_scenario(name: str, factory: Callable[[], ScenarioConfig] | None = None, *,
+                      replace_existing: bool = False):
+    """Register a scenario: ``factory()`` returns a fresh config named ``name``.
+
+    ``mpic list``, ``mpic run NAME``, ``mpic reproduce``, configs whose ``name`` it is
+    (:func:`load_config`) and the bridge's tasks then know it. Usable as a decorator::
+
+        @register_scenario("force-foam-soft")
+        def soft():
+            return replace(force_foam(), name="force-foam-soft", ...)
+
+    The factory is called once here, so a broken one fails at registration, not at the run.
+
+    Raises
+    ------
+    ValueError
+        ``name`` not a plain name (letters, digits, ``-``, ``_``, ``.``), taken (unless
+        ``replace_existing``), or the factory's config not a ScenarioConfig named ``name``.
+    """
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ValueError(f"name: expected a scenario name of letters, digits, '-', '_' and '.' "
+                         f"(no spaces), got {name!r}")
+    if factory is None:
+        return lambda f: register_scenario(name, f, replace_existing=replace_existing)
+    if not callable(factory):
+        raise ValueError(f"factory: expected a callable returning a ScenarioConfig, got "
+                         f"{type(factory).__name__}")
+    if name in SCENARIOS and not replace_existing:
+        raise ValueError(f"name: scenario {name!r} is already registered (pass "
+                         f"replace_existing=True to replace it)")
+    cfg = factory()
+    if not isinstance(cfg, ScenarioConfig):
+        raise ValueError(f"factory: expected it to return a ScenarioConfig, got "
+                         f"{type(cfg).__name__}")
+    if cfg.name != name:
+        raise ValueError(f"factory: expected a config named {name!r} (its `name` is what "
+                         f"outputs and bounds are filed under), got name {cfg.name!r}")
+    _config.validate(cfg)
+    SCENARIOS[name] = factory
+    return factory
 
 
 def load_config(path, default: str | None = None,
