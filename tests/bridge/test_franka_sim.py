@@ -111,12 +111,17 @@ def test_square_on_franka_sim(franka_sim, record_property):
     print(f"franka-sim square: {res.ended} {res.message!r}; {err['steps']} steps in "
           f"{wall:.1f} s wall; rms {err['rms_m'] * 1e3:.2f} mm, max {err['max_m'] * 1e3:.2f} mm;"
           f" robot time {res.log['t'][np.isfinite(res.log['t'])][-1]:.2f} s; "
-          f"events {events_summary(res.log['events'])}")
+          f"events {events_summary(res.log['events'])}; stream limited at steps "
+          f"{np.flatnonzero(res.log['limited']).tolist()}")
     assert res.ok, (res.ended, res.message, franka_sim.read_text()[-3000:])
     assert err["steps"] == int(round(task.duration / task.mpc.dt))
     # deadlines are enforced as on the robot: a solve delayed by the machine's load may fall
-    # back (reported); anything else the safety layer does would be a failure
+    # back (reported); the command stream shapes the start from rest (the MPC's first targets
+    # ask for more speed than the jerk and acceleration limits give in 10 ms: steps 0-3) and,
+    # measured in one of three runs, two single steps mid-run (RATE_LIMIT, the target stretched
+    # into the next period); anything else the safety layer does would be a failure
     events = events_summary(res.log["events"])
-    assert set(events) <= {"DEADLINE_MISSED"}, events
+    assert set(events) <= {"DEADLINE_MISSED", "RATE_LIMIT"}, events
     assert events.get("DEADLINE_MISSED", 0) <= 0.02 * err["steps"], events
+    assert np.count_nonzero(res.log["limited"]) <= 0.02 * err["steps"], events
     assert err["rms_m"] <= RMS_TOL_M and err["max_m"] <= MAX_TOL_M, err

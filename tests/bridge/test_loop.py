@@ -15,7 +15,10 @@ def square():
 
 
 class FakeRobot:
-    """Follows the command exactly; can raise or drop out of control at a given step."""
+    """Follows the command exactly (the last sample of each period); can raise or drop out of
+    control at a given step."""
+
+    servo_dt = 1e-3
 
     def __init__(self, n, fail_at=None, exc=None, leave_at=None, nan_from=None, stop_exc=None):
         self.n, self.k = n, 0
@@ -37,13 +40,13 @@ class FakeRobot:
     def read(self):
         return self._sample()
 
-    def send(self, q_d, dq_d):
+    def send(self, samples):
         if self.k == self.fail_at:
             raise self.exc
         if self.k == self.leave_at:
             return False
-        self.sent.append(np.array(q_d))
-        self.q = np.array(q_d)
+        self.sent.append(np.array(samples))
+        self.q = np.array(samples[-1])
         self.k += 1
         return True
 
@@ -58,8 +61,37 @@ def test_completes_and_stops(square):
     res = run(robot, square.mpc, square.q0, 0.5)
     assert res.ok and robot.stops == 1 and len(robot.sent) == 50
     assert np.isfinite(res.log["q_d"]).all()
-    for q in robot.sent:  # every command inside the limits
-        assert np.all(q >= square.chain.q_min) and np.all(q <= square.chain.q_max)
+    for s in robot.sent:  # one period of 1 ms samples, every one inside the limits
+        assert s.shape == (10, 7)
+        assert np.all(s >= square.chain.q_min) and np.all(s <= square.chain.q_max)
+    np.testing.assert_array_equal(np.vstack(robot.sent), res.log["q_d_servo"])
+
+
+def test_the_robot_gets_the_jerk_limited_command_stream(square):
+    """What the robot is sent is :class:`CommandStream`'s output for the MPC's targets: the same
+    samples a stream fed the logged targets gives, inside the chain's velocity, acceleration and
+    jerk limits at every 1 ms sample from rest at q0 (a linear ramp between targets has a
+    velocity step at every period boundary: an unbounded jerk)."""
+    from mpic.control.stream import CommandStream
+    from mpic.scenarios.metrics import command_rates
+
+    robot = FakeRobot(7)
+    res = run(robot, square.mpc, square.q0, 1.0)
+    assert res.ok
+    stream = CommandStream(square.chain, servo_dt=1e-3, period=square.mpc.dt)
+    stream.reset(square.q0)
+    for k, (target, speed) in enumerate(zip(res.log["q_d"], res.log["dq_d"], strict=True)):
+        stream.set_target(target, speed)
+        np.testing.assert_allclose(stream.period(), robot.sent[k], rtol=0, atol=1e-12)
+    rates = command_rates(res.log["q_d_servo"], square.q0, 1e-3)
+    for x, lim in zip(rates, square.chain.rate_limits(), strict=True):
+        assert np.all(np.abs(x) <= lim), (np.abs(x) / lim).max()
+    # the linear ramp it replaced: its jerk at the period boundaries is far beyond the limit
+    ramp = np.vstack([np.linspace(a, b, 11)[1:] for a, b in
+                      zip(np.vstack([square.q0, res.log["q_d"][:-1]]), res.log["q_d"],
+                          strict=True)])
+    assert np.max(np.abs(command_rates(ramp, square.q0, 1e-3)[2])
+                  / square.chain.dddq_max) > 1.0
 
 
 @pytest.mark.parametrize("exc, ended", [(KeyboardInterrupt(), "interrupted"),

@@ -7,8 +7,10 @@ with the FR3 and franka-sim's simulated FR3 only.
 How mpic drives it: franky's :class:`franky.JointImpedanceTracker` runs a joint impedance law in
 libfranka's 1 kHz torque loop, ``tau = K (q_ref - q) + D (dq_ref - dq) + coriolis`` with the
 robot adding gravity -- exactly eq. (5), the PD loop mpic's model (7) assumes, with K, D = the
-MPC's ``kp``, ``kd``. The bridge streams ``q_ref`` as the linear ramp from the last command to the
-new one over the control period, in ``substeps`` steps (``dq_ref = 0``, as in eq. (5)).
+MPC's ``kp``, ``kd``. The bridge streams ``q_ref`` as the samples of mpic's jerk-limited command
+stream (:class:`mpic.control.stream.CommandStream`, the component the simulated scenarios use;
+:func:`mpic.bridge.loop.run` owns it), ``substeps`` per control period, each held for
+``servo_dt = dt / substeps`` of the robot's clock (``dq_ref = 0``, as in eq. (5)).
 
 Measurements: ``q``, ``dq`` and the robot's clock from ``RobotState``; the external wrench from
 ``O_F_ext_hat_K``. libfranka documents it as the wrench on the stiffness frame K, in the base
@@ -62,7 +64,8 @@ class FrankaRobot:
     dt : float
         The control period [s] (the MPC's).
     substeps : int
-        Reference updates per period (the ramp's resolution; 5 = every 2 ms at dt = 10 ms).
+        Reference updates per period (the command stream's samples; 5 = every 2 ms at
+        dt = 10 ms): ``servo_dt = dt / substeps``.
     realtime : bool
         libfranka's real-time enforcement (``RealtimeConfig.Enforce``; needs a PREEMPT_RT
         kernel). False (``Ignore``) for a VM or franka-sim, where scheduling stalls would trip
@@ -84,11 +87,12 @@ class FrankaRobot:
         self.dt, self.substeps = float(dt), int(substeps)
         if self.substeps < 1:
             raise ValueError(f"substeps: expected an integer >= 1, got {substeps!r}")
+        #: the period of the references send() plays [s]
+        self.servo_dt = self.dt / self.substeps
         self.realtime, self.approach_speed = realtime, float(approach_speed)
         self.zero_wrench = zero_wrench
         self._kin = KinematicsData(chain)
         self.robot = self.tracker = None
-        self._q_prev = None
         self._t0 = 0.0
         self._bias = np.zeros(6)
         self._t_read = 0.0
@@ -134,27 +138,27 @@ class FrankaRobot:
         except fr.Exception as e:
             self.stop_quietly()
             raise RobotError(f"libfranka: {e}") from None
-        sample = self.read()
-        self._q_prev = sample.q.copy()
-        return sample
+        return self.read()
 
     def _robot_time(self) -> float:
         return self.robot.state.time.to_sec() - self._t0
 
-    def send(self, q_d, dq_d) -> bool:
-        """Ramp the reference from the last command to ``q_d`` over one period of the *robot's*
-        clock (``RobotState.time``), in ``substeps`` steps, then return. Paced by the robot's
-        clock rather than the wall clock: on a real FR3 they are the same; a simulator running
-        slower than real time (franka-sim: 0.4-0.95x on a loaded machine) then still sees one
-        10 ms ramp per 10 ms of its own time, the period the MPC's prediction assumes."""
+    def send(self, samples) -> bool:
+        """Play the command stream's ``samples`` (substeps, 7) [rad], each for ``servo_dt`` of
+        the *robot's* clock (``RobotState.time``), then return. Paced by the robot's clock
+        rather than the wall clock: on a real FR3 they are the same; a simulator running slower
+        than real time (franka-sim: 0.4-0.95x on a loaded machine) then still sees one period
+        of samples per 10 ms of its own time, the period the MPC's prediction assumes."""
         fr, tr, robot = self._franky, self.tracker, self.robot
-        q_d = np.asarray(q_d, dtype=float)
-        step = q_d - self._q_prev
+        samples = np.asarray(samples, dtype=float)
+        if samples.shape != (self.substeps, 7) or not np.all(np.isfinite(samples)):
+            raise RobotError(f"samples: expected ({self.substeps}, 7) finite joint references "
+                             f"[rad], got shape {samples.shape}")
         t_start = self._t_read
-        h = self.dt / self.substeps
+        h = self.servo_dt
         try:
             for j in range(1, self.substeps + 1):
-                tr.set_target(self._q_prev + (j / self.substeps) * step)
+                tr.set_target(samples[j - 1])
                 t_end = t_start + j * h - 1e-4
                 wall_limit = time.perf_counter() + self.stall_s
                 while True:
@@ -168,7 +172,6 @@ class FrankaRobot:
                     time.sleep(self.poll_s)
         except fr.Exception as e:
             raise RobotError(f"libfranka: {e}") from None
-        self._q_prev = q_d.copy()
         return True
 
     def stop(self) -> None:

@@ -1,16 +1,24 @@
 """The robot-independent control loop: measure -> InteractionMPC.step -> command, every period.
 
-A :class:`Robot` is anything with four methods (a real Franka through franky,
-:class:`~mpic.bridge.franka.FrankaRobot`; the MuJoCo plant, :class:`~mpic.bridge.sim.SimRobot`;
-a fake in the tests)::
+A :class:`Robot` is anything with a servo period and four methods (a real Franka through
+franky, :class:`~mpic.bridge.franka.FrankaRobot`; the MuJoCo plant,
+:class:`~mpic.bridge.sim.SimRobot`; a fake in the tests)::
 
+    servo_dt                  the period [s] at which the robot takes joint references
     start(q0) -> Sample       go to q0 (slowly, on a real robot), start the joint PD loop there
     read() -> Sample          the state now: t, q, dq, F_ext in mpic's convention
-    send(q_d, dq_d) -> bool   stream the command over the next period (ramp from the last one),
-                              blocking until the period is over; False once the robot stopped
+    send(samples) -> bool     play the (N, n) joint references, one per servo_dt, over the next
+                              period, blocking until it is over; False once the robot stopped
     stop() -> None            end the PD loop and bring the arm to rest; idempotent
 
-:func:`run` drives them with the controller. Safety in the loop: the controller's own layer
+:func:`run` drives them with the controller, and between the two the same jerk-limited command
+stream the simulated scenarios use (:class:`mpic.control.stream.CommandStream`, built from the
+controller's chain: its joint, velocity, acceleration and jerk limits): every period the MPC's
+target goes to the stream, the stream's next period of samples to the robot, and the MPC is told
+the command the robot holds (the stream's position), as in
+:func:`mpic.scenarios.runner.simulate`.
+
+Safety in the loop: the controller's own layer
 (fallbacks, limits, force and contact supervision, reported in ``Command.events`` and
 ``Command.fallback``) is logged every step; a fallback lasting longer than ``max_fallback_s``,
 a robot error, an exception anywhere, or Ctrl-C (``KeyboardInterrupt``) ends the run, and
@@ -28,6 +36,8 @@ from typing import Protocol
 import numpy as np
 
 from mpic.control.events import SafetyEvent
+from mpic.control.protocol import joint_command
+from mpic.control.stream import CommandStream
 
 log = logging.getLogger("mpic.bridge")
 
@@ -60,13 +70,15 @@ class Sample:
 
 
 class Robot(Protocol):
-    """The four calls the loop makes (module docstring)."""
+    """The servo period and the four calls the loop makes (module docstring)."""
+
+    servo_dt: float
 
     def start(self, q0: np.ndarray) -> Sample: ...
 
     def read(self) -> Sample: ...
 
-    def send(self, q_d: np.ndarray, dq_d: np.ndarray) -> bool: ...
+    def send(self, samples: np.ndarray) -> bool: ...
 
     def stop(self) -> None: ...
 
@@ -84,8 +96,12 @@ class BridgeResult:
     message : str
         The reason, for anything but ``"completed"``.
     log : dict of arrays
-        Per MPC step: ``t``, ``q``, ``dq``, ``q_d``, ``F_ext``, ``events`` (SafetyEvent ints),
-        ``fallback`` (bool), ``step_ms`` (controller step), ``loop_ms`` (whole period, wall).
+        Per MPC step: ``t``, ``q``, ``dq``, ``q_d``, ``dq_d`` (the MPC's target), ``F_ext``,
+        ``events``
+        (SafetyEvent ints, the controller's and the command stream's), ``fallback`` (bool),
+        ``limited`` (bool: the stream could not reach the target within the period),
+        ``step_ms`` (controller step), ``loop_ms`` (whole period, wall); per servo sample:
+        ``q_d_servo`` (K * N, n), the references the robot was sent.
     wall_s : float
         Wall time of the loop [s].
     """
@@ -104,20 +120,26 @@ def run(robot: Robot, mpc, q0, duration: float, *, max_fallback_s: float = 0.5,
         on_step: Callable[[Sample, object], None] | None = None) -> BridgeResult:
     """Run ``mpc`` (an :class:`~mpic.control.InteractionMPC`) on ``robot`` for ``duration`` [s].
 
-    ``robot.start(q0)`` first; the controller is reset at the start sample (time, measured q).
-    Every period (``mpc.dt``): ``read`` -> ``mpc.step(t, q, F_ext, dq=dq)`` -> ``send(q_d,
-    dq_d)``. ``on_step(sample, command)`` is called after each step (progress, plots).
+    ``robot.start(q0)`` first; the controller is reset at the start sample (time, measured q),
+    the command stream at rest at the measured q. Every period (``mpc.dt``): ``read`` ->
+    ``mpc.step(t, q, F_ext, dq=dq, q_d=stream.position)`` -> ``stream.set_target(q_d, dq_d)``
+    -> ``send(stream.period())``. ``on_step(sample, command)`` is called after each step
+    (progress, plots).
     ``robot.stop()`` is called however the loop ends; Ctrl-C during the run is caught, stops
     the robot and is reported as ``ended = "interrupted"``.
     """
     dt = float(mpc.dt)
     steps = int(round(duration / dt))
     n = mpc.chain.n
+    stream = CommandStream(mpc.chain, servo_dt=float(robot.servo_dt), period=dt)
+    N = stream.samples_per_period
     lg = {"t": np.full(steps, np.nan), "q": np.full((steps, n), np.nan),
           "dq": np.full((steps, n), np.nan), "q_d": np.full((steps, n), np.nan),
-          "F_ext": np.full((steps, 6), np.nan), "events": np.zeros(steps, np.int64),
-          "fallback": np.zeros(steps, bool), "step_ms": np.full(steps, np.nan),
-          "loop_ms": np.full(steps, np.nan)}
+          "dq_d": np.full((steps, n), np.nan), "F_ext": np.full((steps, 6), np.nan),
+          "events": np.zeros(steps, np.int64),
+          "fallback": np.zeros(steps, bool), "limited": np.zeros(steps, bool),
+          "step_ms": np.full(steps, np.nan), "loop_ms": np.full(steps, np.nan),
+          "q_d_servo": np.full((steps * N, n), np.nan)}
     result = BridgeResult(log=lg)
     max_fallbacks = max(1, int(round(max_fallback_s / dt)))
     fallbacks = 0
@@ -131,14 +153,20 @@ def run(robot: Robot, mpc, q0, duration: float, *, max_fallback_s: float = 0.5,
             raise RobotError(f"the robot is not at the start configuration (joint "
                              f"{int(np.argmax(off)) + 1} off by {off.max():.3f} rad)")
         mpc.reset(sample.q, sample.t)
+        stream.reset(sample.q)
         t_loop = time.perf_counter()
         for k in range(steps):
             if k > 0:
                 sample = robot.read()
-            cmd = mpc.step(sample.t, sample.q, sample.F_ext, dq=sample.dq)
+            cmd = mpc.step(sample.t, sample.q, sample.F_ext, dq=sample.dq, q_d=stream.position)
+            if joint_command(cmd) is not None:
+                stream.set_target(cmd.q_d, cmd.dq_d)
+            else:  # a torque-level command: no joint reference, the stream rests at q
+                stream.reset(sample.q)
             lg["t"][k], lg["q"][k], lg["dq"][k] = sample.t, sample.q, sample.dq
-            lg["q_d"][k], lg["F_ext"][k] = cmd.q_d, sample.F_ext
-            lg["events"][k], lg["fallback"][k] = int(cmd.events), cmd.fallback is not None
+            lg["q_d"][k], lg["dq_d"][k], lg["F_ext"][k] = cmd.q_d, cmd.dq_d, sample.F_ext
+            lg["events"][k] = int(cmd.events | stream.events)
+            lg["fallback"][k], lg["limited"][k] = cmd.fallback is not None, stream.limited
             lg["step_ms"][k] = cmd.step_time_s * 1e3
             if cmd.fallback is not None:
                 fallbacks += 1
@@ -151,7 +179,9 @@ def run(robot: Robot, mpc, q0, duration: float, *, max_fallback_s: float = 0.5,
                 fallbacks = 0
             if on_step is not None:
                 on_step(sample, cmd)
-            if not robot.send(cmd.q_d, cmd.dq_d):
+            samples = stream.period()
+            lg["q_d_servo"][k * N:(k + 1) * N] = samples
+            if not robot.send(samples):
                 result.ended, result.message = "robot_stopped", (
                     f"t = {sample.t:.3f} s: the robot is no longer in control")
                 break

@@ -1,7 +1,7 @@
 """The MuJoCo plant behind the bridge's :class:`~mpic.bridge.loop.Robot` calls (``--dry-run``).
 
 The same loop that drives a Franka drives :class:`mpic.sim.Plant`: ``send`` advances the plant
-by one control period with the command ramped from the previous one (the plant's own 1 kHz PD +
+by one control period, one command-stream sample per physics step (the plant's own 1 kHz PD +
 gravity compensation, eq. (5)), as fast as the computer allows (no wall-clock pacing: the
 simulated physics is deterministic, see the scenario runner).
 """
@@ -27,6 +27,8 @@ class SimRobot:
 
     def __init__(self, plant: Plant, use_ft_sensor: bool = False):
         self.plant = plant
+        #: one reference per physics step [s]
+        self.servo_dt = plant.config.physics_dt
         self.use_ft_sensor = use_ft_sensor
         self._meas = None
         self.stopped = False
@@ -44,9 +46,11 @@ class SimRobot:
     def read(self) -> Sample:
         return self._sample()
 
-    def send(self, q_d, dq_d) -> bool:
+    def send(self, samples) -> bool:
+        """Advance the plant by one control period, ``samples`` (N, n) one per physics step
+        (N = the plant's substeps)."""
         try:
-            self._meas = self.plant.step(q_d)
+            self._meas = self.plant.step(np.asarray(samples, dtype=float))
         except SimulationError as e:
             raise RobotError(f"simulator: {e}") from None
         return True
