@@ -6,9 +6,10 @@ import numpy as np
 
 
 def finite_array(name: str, value, shape: tuple[int, ...] | None = None, *,
-                 frozen: bool = False, positive: bool = False) -> np.ndarray:
+                 frozen: bool = False, positive: bool = False,
+                 nonnegative: bool = False) -> np.ndarray:
     """``value`` as a C-contiguous float64 array of ``shape`` (any if None) with finite values
-    (and all > 0 with ``positive``).
+    (and all > 0 with ``positive``, all >= 0 with ``nonnegative``).
 
     Raises ``ValueError`` naming ``name``, the expected shape and what was given. With
     ``frozen`` the result is a read-only copy (for immutable parameter objects).
@@ -23,6 +24,8 @@ def finite_array(name: str, value, shape: tuple[int, ...] | None = None, *,
         raise ValueError(f"{name}: expected finite values, got {arr!r}")
     if positive and not np.all(arr > 0):
         raise ValueError(f"{name}: expected values > 0, got {arr!r}")
+    if nonnegative and not np.all(arr >= 0):
+        raise ValueError(f"{name}: expected values >= 0, got {arr!r}")
     if frozen:
         arr = np.array(arr, dtype=np.float64, order="C", copy=True)
         arr.setflags(write=False)

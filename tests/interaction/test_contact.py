@@ -52,7 +52,7 @@ def test_threshold_bad_input():
         ct.ThresholdContact(np.zeros(6))
     with pytest.raises(ValueError, match="hysteresis: expected hysteresis <= epsilon"):
         ct.ThresholdContact(np.ones(6), np.full(6, 2.0))
-    with pytest.raises(ValueError, match="hysteresis: expected finite values >= 0"):
+    with pytest.raises(ValueError, match="hysteresis: expected values >= 0"):
         ct.ThresholdContact(np.ones(6), -np.ones(6))
     tc = ct.ThresholdContact(np.ones(6))
     with pytest.raises(ValueError, match=r"F_ext_task: expected shape \(6,\)"):

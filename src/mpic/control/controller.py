@@ -53,6 +53,7 @@ from mpic.ocp.problem import (
 from mpic.ocp.references import References
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import KinematicsData, fk_jacobian_kernel
+from mpic.so3 import unit_normal
 from mpic.solver.options import SolverOptions, Status
 from mpic.solver.solver import Solver
 
@@ -158,16 +159,9 @@ def velocity_lag(J, M, kd, direction=(0.0, 0.0, 1.0)) -> float:
     n = J.shape[1] if J.ndim == 2 else -1
     if J.ndim != 2 or J.shape[0] != 6:
         raise ValueError(f"J: expected shape (6, n), got {J.shape}")
-    M = np.asarray(M, dtype=float)
-    kd = np.asarray(kd, dtype=float)
-    if M.shape != (n, n) or not np.all(np.isfinite(M)):
-        raise ValueError(f"M: expected a finite ({n}, {n}) array, got shape {M.shape}")
-    if kd.shape != (n,) or np.any(kd <= 0):
-        raise ValueError(f"kd: expected shape ({n},) with values > 0, got {kd!r}")
-    e = np.asarray(direction, dtype=float)
-    if e.shape != (3,) or not np.linalg.norm(e) > 0:
-        raise ValueError(f"direction: expected a non-zero (3,) array, got {direction!r}")
-    Je = (e / np.linalg.norm(e)) @ J[:3]
+    M = finite_array("M", M, (n, n))
+    kd = finite_array("kd", kd, (n,), positive=True)
+    Je = unit_normal("direction", direction) @ J[:3]
     return float((Je @ (Je / kd)) / (Je @ np.linalg.solve(M, Je)))
 
 

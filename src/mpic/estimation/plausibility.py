@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mpic._checks import number
+
 __all__ = ["PlausibilityLimits", "MeasurementGuard", "MeasurementFault", "Verdict"]
 
 
@@ -42,11 +44,7 @@ class MeasurementFault(enum.Enum):
 
 
 def _positive(name: str, value, allow_inf: bool = False) -> float:
-    v = float(value)
-    if not (v > 0 and (allow_inf or math.isfinite(v))):
-        raise ValueError(f"{name}: expected a {'' if allow_inf else 'finite '}number > 0, "
-                         f"got {value!r}")
-    return v
+    return number(name, value, lo=0.0, lo_open=True, allow_inf=allow_inf)
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mpic._checks import finite_array
+
 __all__ = ["ThresholdContact", "masked_stiffness"]
 
 
@@ -36,11 +38,8 @@ class ThresholdContact:
             raise ValueError(f"epsilon: expected shape (6,), got {eps.shape}")
         if np.any(np.isnan(eps)) or np.any(eps <= 0):
             raise ValueError(f"epsilon: expected values > 0 [N, N*m], got {eps!r}")
-        hys = np.zeros(6) if hysteresis is None else np.asarray(hysteresis, dtype=np.float64)
-        if hys.shape != (6,):
-            raise ValueError(f"hysteresis: expected shape (6,), got {hys.shape}")
-        if not np.all(np.isfinite(hys)) or np.any(hys < 0):
-            raise ValueError(f"hysteresis: expected finite values >= 0, got {hys!r}")
+        hys = (np.zeros(6) if hysteresis is None
+               else finite_array("hysteresis", hysteresis, (6,), nonnegative=True))
         finite = np.isfinite(eps)
         if np.any(hys[finite] > eps[finite]):
             raise ValueError(
@@ -64,11 +63,7 @@ class ThresholdContact:
 
     def update(self, F_ext_task) -> np.ndarray:
         """Update with a measured wrench in the task frame (6,) [N, N*m]; returns the mask (6,)."""
-        F = np.asarray(F_ext_task, dtype=np.float64)
-        if F.shape != (6,):
-            raise ValueError(f"F_ext_task: expected shape (6,), got {F.shape}")
-        if not np.all(np.isfinite(F)):
-            raise ValueError(f"F_ext_task: expected finite values, got {F!r}")
+        F = finite_array("F_ext_task", F_ext_task, (6,))
         a = np.abs(F)
         self._state = np.where(self._state, a >= self.epsilon - self.hysteresis, a > self.epsilon)
         return self._state.copy()

@@ -79,8 +79,7 @@ def _check_sym_psd(name: str, K: np.ndarray, unit: str) -> None:
         )
 
 
-def _rotation(name: str, R) -> np.ndarray:
-    return rotation_matrix(name, R)
+_rotation = rotation_matrix
 
 
 def _joint_stiffness(kp, n: int) -> np.ndarray:

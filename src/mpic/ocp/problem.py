@@ -408,11 +408,8 @@ class InteractionOCP:
         force_rate = as_force_rate(force_rate)
         if contact is not None and not isinstance(contact, Plane):
             raise ValueError(f"contact: expected a Plane or None, got {type(contact).__name__}")
-        kp = np.asarray(kp, dtype=float)
-        kd = np.asarray(kd, dtype=float)
-        for name, v in (("kp", kp), ("kd", kd)):
-            if v.shape != (n,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
-                raise ValueError(f"{name}: expected shape ({n},) with finite values > 0, got {v!r}")
+        kp = finite_array("kp", kp, (n,), positive=True)
+        kd = finite_array("kd", kd, (n,), positive=True)
         if not isinstance(weights, Weights) or weights.n != n:
             raise ValueError(f"weights: expected Weights for n = {n}, got {weights!r}")
         if not isinstance(references, References):

@@ -47,6 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from mpic._checks import rotation_matrix
 from mpic.ocp import layout as L
 
 __all__ = ["Stage", "Term", "JointTracking", "PoseTracking", "WrenchTracking", "InputPenalty",
@@ -107,13 +108,7 @@ def weight_matrix(name: str, value, dim: int) -> np.ndarray:
 
 
 def _rotation(name: str, R) -> np.ndarray:
-    R = np.asarray(R, dtype=float)
-    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
-        raise ValueError(f"{name}: expected a finite (3, 3) rotation matrix, got {R!r}")
-    if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0:
-        raise ValueError(f"{name}: expected a rotation matrix (orthonormal, det +1), "
-                         f"got {R.tolist()!r}")
-    return R
+    return rotation_matrix(name, R, tol=1e-9)
 
 
 def frame_weight(W: np.ndarray, frame) -> np.ndarray:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mpic._checks import rotation_matrix
+from mpic._checks import finite_array, rotation_matrix
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import KinematicsData, orientation_error
 
@@ -48,9 +48,7 @@ def inverse_kinematics(chain: SerialChain, position, rotation, q_init, *, tol: f
     IKError
         If the pose error is still above ``tol`` after ``max_iter`` iterations.
     """
-    t_ref = np.asarray(position, dtype=float)
-    if t_ref.shape != (3,) or not np.all(np.isfinite(t_ref)):
-        raise ValueError(f"position: expected a finite (3,) array [m], got {position!r}")
+    t_ref = finite_array("position", position, (3,))
     R_ref = rotation_matrix("rotation", rotation)
     q0 = chain.check_q(q_init, "q_init")
     data = KinematicsData(chain)

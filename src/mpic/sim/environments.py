@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mpic._checks import finite_array
+from mpic._checks import finite_array, number
 from mpic.interaction.plane import Plane
 from mpic.so3 import frame_from_normal, matrix_to_quat, unit_normal
 
@@ -48,12 +48,7 @@ def _vec(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
 
 
 def _positive(name: str, value: float, allow_zero: bool = False) -> float:
-    v = float(value)
-    ok = np.isfinite(v) and (v >= 0 if allow_zero else v > 0)
-    if not ok:
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name}: expected a finite value {bound}, got {value!r}")
-    return v
+    return number(name, value, lo=0.0, lo_open=not allow_zero)
 
 
 def _fmt(v) -> str:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mpic._checks import finite_array
 from mpic.robot.chain import SerialChain
 from mpic.robot.inertia import LinkInertia
 from mpic.robot.panda import LINK_COM, LINK_INERTIA, LINK_MASS
@@ -81,11 +82,10 @@ def build_mjcf(
     n = chain.n
     if inertia.n != n:
         raise ValueError(f"inertia: expected {n} links to match the chain, got {inertia.n}")
-    arm = np.zeros(n) if armature is None else np.asarray(armature, dtype=float)
-    damp = np.zeros(n) if joint_damping is None else np.asarray(joint_damping, dtype=float)
-    for nm, v in (("armature", arm), ("joint_damping", damp)):
-        if v.shape != (n,) or not np.all(np.isfinite(v)) or np.any(v < 0):
-            raise ValueError(f"{nm}: expected shape ({n},) of finite values >= 0, got {v!r}")
+    arm = (np.zeros(n) if armature is None
+           else finite_array("armature", armature, (n,), nonnegative=True))
+    damp = (np.zeros(n) if joint_damping is None
+            else finite_array("joint_damping", joint_damping, (n,), nonnegative=True))
     Tj = chain.joint_transforms
     Tb = chain.base_transform
     tool = chain.tool

@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from mpic._checks import finite_array
 from mpic.robot.chain import SerialChain, panda
 from mpic.sim import contact as _contact
 from mpic.sim import observer as _obs
@@ -62,18 +63,7 @@ class SimulationError(RuntimeError):
 
 
 def _vec(name, value, shape, positive=False, nonneg=False):
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected finite values, got {arr!r}")
-    if positive and np.any(arr <= 0):
-        raise ValueError(f"{name}: expected values > 0, got {arr!r}")
-    if nonneg and np.any(arr < 0):
-        raise ValueError(f"{name}: expected values >= 0, got {arr!r}")
-    arr = arr.copy()
-    arr.setflags(write=False)
-    return arr
+    return finite_array(name, value, shape, frozen=True, positive=positive, nonnegative=nonneg)
 
 
 @dataclass(frozen=True)
