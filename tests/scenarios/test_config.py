@@ -423,6 +423,24 @@ def test_the_model_defaults_are_the_librarys_and_the_config_imports_no_numba():
     assert out.stdout.strip() == "False"
 
 
+def test_the_environment_is_a_plane_with_the_one_task_frame():
+    from mpic.scenarios.registry import chalk, force_foam, force_rigid
+    from mpic.scenarios.runner import build_environment, model_plane
+
+    for cfg, k in ((force_foam(), 500.0), (force_rigid(), math.inf), (chalk(), math.inf)):
+        plane, env = cfg.environment.plane(), build_environment(cfg)
+        assert plane.normal_stiffness == k
+        assert np.array_equal(plane.R_world_obj, env.R_world_obj)  # the simulator's frame
+        assert np.array_equal(plane.point, env.plane.point)
+        m = model_plane(cfg)
+        assert (m.margin, m.band, m.normal_stiffness) == (cfg.model.margin, cfg.model.band,
+                                                          cfg.model.stiffness)
+        assert np.array_equal(m.R_world_obj, plane.R_world_obj)
+    assert np.array_equal(chalk().environment.plane().R_world_obj[:, 0], [0.0, 0.0, -1.0])
+    free = C.EnvironmentConfig(kind="none").plane()
+    assert free.normal_stiffness == 0.0
+
+
 def test_the_issues_items_on_the_paper_scenarios():
     """Each used to be accepted silently by a registered scenario's config."""
     from mpic.scenarios.registry import chalk, force_foam, force_rigid, force_sine

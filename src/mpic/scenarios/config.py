@@ -368,6 +368,13 @@ class EnvironmentConfig(_Section):
             raise ValueError(f"normal: expected a non-zero vector of finite length, got "
                              f"{self.normal!r}")
 
+    def plane(self) -> Plane:
+        """The real surface as a :class:`~mpic.interaction.plane.Plane`: through ``point`` with
+        the unit ``normal`` and its task frame; along the normal the foam's ``stiffness``, inf
+        for the rigid kinds, 0 for ``none`` (free space: the plane only names a direction)."""
+        k = {"foam": self.stiffness, "none": 0.0}.get(self.kind, math.inf)
+        return Plane(self.point, self.normal, stiffness=k)
+
 
 @dataclass(frozen=True)
 class SensorConfig(_Section):

@@ -400,12 +400,12 @@ class Injector:
     def attach(self, setup) -> None:
         """Called by the runner once the plant and the controller are built."""
         from mpic.scenarios.runner import contact_axis, surface_normal
-        from mpic.so3 import frame_from_normal
 
         cfg = setup.cfg
         self.chain = setup.chain
         n = surface_normal(cfg)
-        self._ctx = _Context(dt=float(cfg.mpc.dt), normal=n, lateral=frame_from_normal(n)[:, 0],
+        lateral = cfg.environment.plane().R_world_obj[:, 0]  # the task frame's x axis
+        self._ctx = _Context(dt=float(cfg.mpc.dt), normal=n, lateral=lateral,
                              contact_axis=contact_axis(cfg), anchor_s=self.anchor_s)
         limit = getattr(setup.mpc, "force_limit_N", None)
         self.record["force_limit_N"] = None if limit is None else float(limit)

@@ -20,7 +20,7 @@ it.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -125,8 +125,8 @@ def start_configuration(cfg: ScenarioConfig, chain: SerialChain) -> np.ndarray:
 
 
 def surface_normal(cfg: ScenarioConfig) -> np.ndarray:
-    n = np.asarray(cfg.environment.normal, dtype=float)
-    return n / np.linalg.norm(n)
+    """The environment's outward unit normal (:meth:`EnvironmentConfig.plane`)."""
+    return cfg.environment.plane().normal.copy()
 
 
 def model_surface_point(cfg: ScenarioConfig) -> np.ndarray:
@@ -140,8 +140,8 @@ def model_plane(cfg: ScenarioConfig) -> Plane:
     """The contact plane the MPC assumes: at :func:`model_surface_point`, the environment's
     normal, ``model.stiffness`` along it, the indicator's ``model.margin`` and ``model.band``."""
     mo = cfg.model
-    return Plane(model_surface_point(cfg), surface_normal(cfg), stiffness=mo.stiffness,
-                 margin=mo.margin, band=mo.band)
+    return replace(cfg.environment.plane(), point=model_surface_point(cfg),
+                   stiffness=mo.stiffness, margin=mo.margin, band=mo.band)
 
 
 def contact_axis(cfg: ScenarioConfig) -> int:
