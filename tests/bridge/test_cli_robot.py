@@ -24,3 +24,10 @@ def test_unknown_task_is_one_line(capsys):
     assert cli.main(["robot", "run", "squre", "--dry-run"]) == 2
     err = capsys.readouterr().err
     assert "unknown task 'squre'" in err and err.count("\n") == 1
+
+
+def test_a_scenario_of_another_arm_is_refused_naming_the_key(capsys):
+    assert cli.main(["robot", "run", "force-foam-ur5e", "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert "robot.model: the bridge drives a Franka FR3" in err and "'ur5e'" in err
+    assert err.count("\n") == 1

@@ -1,5 +1,10 @@
 """The paper's experiments on the simulated Panda: every acceptance bound of the scenarios issue,
-asserted on the real closed loop (the same runs `mpic reproduce` makes).
+asserted on the real closed loop (the same runs `mpic reproduce` makes); and the same tasks on
+the other in-tree arms (``force-foam-iiwa14``, ``force-foam-ur5e``, ``chalk-iiwa14``: the
+configs of ``mpic run force-foam --set robot.model=iiwa14`` etc. under their own names) against
+the robots issue's bounds. Every run is the full scenario (the foam's 2.5 s simulated are quick
+already; the chalk's 26.7 s are kept whole: the iiwa's largest errors are on the upper arc at
+11-17 s, which a shortened run would leave out).
 
 A bound this version does not meet has its ``known_cause`` in :mod:`mpic.scenarios.bounds`
 (the one copy, which report.md and metrics.json print too); its test is a strict xfail, so it
@@ -10,7 +15,7 @@ loosened.
 import numpy as np
 import pytest
 
-from mpic.scenarios.bounds import BOUNDS, PAPER_SCENARIOS, evaluate_bounds
+from mpic.scenarios.bounds import ARM_SCENARIOS, BOUNDS, PAPER_SCENARIOS, evaluate_bounds
 from mpic.scenarios.registry import SCENARIOS
 from mpic.scenarios.runner import run
 
@@ -18,14 +23,12 @@ pytestmark = pytest.mark.slow
 
 #: Timing bounds (solve_ms_*) are judged by `mpic reproduce` / `mpic bench`, not by a unit test:
 #: these shared machines make wall-clock assertions flaky.
-#: The other arms' bounds: tests/scenarios/test_arms.py (quick variants).
-CHECKED = tuple(b for b in BOUNDS if not b.metric.startswith("solve_ms")
-                and b.scenario in PAPER_SCENARIOS)
+CHECKED = tuple(b for b in BOUNDS if not b.metric.startswith("solve_ms"))
 
 
 @pytest.fixture(scope="session")
 def paper_runs():
-    return {name: run(SCENARIOS[name]())[1] for name in PAPER_SCENARIOS}
+    return {name: run(SCENARIOS[name]())[1] for name in PAPER_SCENARIOS + ARM_SCENARIOS}
 
 
 @pytest.mark.parametrize("bound", CHECKED, ids=[f"{b.scenario}: {b.text}" for b in CHECKED])

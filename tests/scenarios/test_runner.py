@@ -207,3 +207,9 @@ def test_robot_urdf_builds_the_chain_from_the_file(tmp_path):
         R.build_chain(bad)
     with pytest.raises(ValueError, match=r"robot.urdf: .*nope.urdf"):
         R.build_chain(apply_overrides(cfg, [f"robot.urdf={tmp_path / 'nope.urdf'}"]))
+
+
+def test_a_lissajous_on_an_oblique_board_is_refused_naming_the_normal():
+    _refused(apply_overrides(chalk(), ["environment.normal=[-0.9, 0.1, 0.0]"]),
+             "environment.normal: a 'lissajous' reference lays its path out in the two world "
+             "axes", "got (-0.9, 0.1, 0.0)")

@@ -22,7 +22,6 @@ from mpic.ocp.problem import Constraints, Weights
 from mpic.ocp.references import Function, PoseReference, References
 from mpic.robot.chain import SerialChain, Tool, fr3
 from mpic.robot.kinematics import forward_kinematics
-from mpic.robot.panda import Q_READY
 from mpic.solver.options import SolverOptions
 
 #: Tasks the bridge defines itself (beside the registered scenarios).
@@ -80,11 +79,12 @@ def square_path(p0, side: float = 0.05, period: float = 8.0):
 def square(chain: SerialChain | None = None, q0=None, side: float = 0.05, period: float = 8.0,
            laps: int = 1, kp=None, kd=None, dry_run: bool = False) -> Task:
     """The ``square`` task (module docstring) on ``chain`` (default: the FR3 with its flange)
-    from ``q0`` (default: Franka's ready pose), gains default ``chain.default_gains()``.
+    from ``q0`` (default: the chain's ready configuration, Franka's ready pose for the FR3),
+    gains default ``chain.default_gains()``.
     Deadlines are enforced (a late solve falls back), except for a ``dry_run`` on the
     simulator, which reports them (the simulated physics then does not depend on the load)."""
     chain = fr3(Tool.flange()) if chain is None else chain
-    q0 = chain.check_q(Q_READY if q0 is None else q0, "q0")
+    q0 = chain.check_q(chain.ready_configuration() if q0 is None else q0, "q0")
     dkp, dkd = chain.default_gains() if kp is None or kd is None else (None, None)
     kp = np.asarray(dkp if kp is None else kp, dtype=float)
     kd = np.asarray(dkd if kd is None else kd, dtype=float)
@@ -111,6 +111,11 @@ def from_scenario(name: str, overrides=(), dry_run: bool = False) -> Task:
     from mpic.sim.plant import Plant, PlantConfig
 
     cfg = _config.apply_overrides(SCENARIOS[name](), list(overrides))
+    if cfg.robot.urdf is not None or cfg.robot.model not in ("panda", "fr3"):
+        what = (f"robot.urdf = {cfg.robot.urdf!r}" if cfg.robot.urdf is not None
+                else f"robot.model = {cfg.robot.model!r}")
+        raise ValueError(f"robot.model: the bridge drives a Franka FR3 (a scenario of the "
+                         f"Panda or the FR3 runs on it with the FR3's model), got {what}")
     chain = fr3(runner.build_chain(cfg).tool)
     keys = {o.split("=", 1)[0].strip() for o in overrides}
     kp, kd = chain.default_gains()

@@ -40,7 +40,7 @@ from mpic.robot.chain import MODELS, SerialChain, Tool
 from mpic.robot.ik import IKError, inverse_kinematics
 from mpic.robot.kinematics import forward_kinematics
 from mpic.scenarios.config import ScenarioConfig, validate
-from mpic.scenarios.metrics import compute_metrics
+from mpic.scenarios.metrics import axis_of, compute_metrics
 from mpic.scenarios.report import write_outputs
 from mpic.sim.environments import FoamBlock, RigidSurface
 from mpic.sim.plant import ObserverConfig, Plant, PlantConfig
@@ -347,6 +347,11 @@ def _check_surface(cfg: ScenarioConfig, p_start: np.ndarray) -> None:
     R, half = env.R_world_obj, env.half_size
     points = [("the tool's start position", p_start - height * n)]
     ref = cfg.reference
+    if ref.kind == "lissajous" and axis_of(n) is None:
+        raise ValueError(
+            f"environment.normal: a 'lissajous' reference lays its path out in the two world "
+            f"axes other than the board's normal (build_task), so it expects a normal along a "
+            f"world axis, got {cfg.environment.normal!r}")
     if ref.kind == "lissajous":
         a = contact_axis(cfg)
         inplane = [i for i in range(3) if i != a]
