@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mpic.robot.chain import SerialChain, Tool, homogeneous, panda, rot_z, rpy_to_matrix
-from mpic.sim import LinkInertia, Plant, PlantConfig, build_mjcf, panda_inertia
+from mpic.sim import LinkInertia, Plant, PlantConfig, build_mjcf
 
 P = importlib.import_module("mpic.robot.panda")  # the parameter module, not chain.panda()
 
@@ -56,7 +56,7 @@ def _three_link():
 
 @pytest.mark.parametrize("which", ["panda", "three"])
 def test_mjcf_kinematics_equal_chain_product(which):
-    chain, inertia = (panda(), panda_inertia()) if which == "panda" else _three_link()
+    chain, inertia = (panda(), panda().inertia) if which == "panda" else _three_link()
     m, d = _model(chain, inertia)
     rng = np.random.default_rng(1)
     for _ in range(50):
@@ -97,7 +97,7 @@ def test_tool_jacobian_matches_central_differences():
 
 def test_mjcf_inertia_and_limits_match_tables():
     chain = panda()
-    m, _ = _model(chain, panda_inertia())
+    m, _ = _model(chain, panda().inertia)
     for i in range(7):
         b = m.body(f"link{i + 1}")
         assert b.mass[0] == pytest.approx(P.LINK_MASS[i], rel=1e-12)
@@ -130,4 +130,4 @@ def test_link_inertia_and_build_validation():
     with pytest.raises(ValueError, match="inertia"):
         build_mjcf(panda(), _three_link()[1])
     with pytest.raises(ValueError, match="armature"):
-        build_mjcf(panda(), panda_inertia(), armature=np.ones(3))
+        build_mjcf(panda(), panda().inertia, armature=np.ones(3))

@@ -6,7 +6,7 @@ This is the only layer that imports mujoco. Public API:
 * :class:`PlantConfig`, :class:`Plant`, :class:`Measurement`, :class:`SimulationError`
 * :class:`ObserverConfig`
 * environments :class:`FoamBlock`, :class:`RigidSurface` (``table``, ``board``, any plane)
-* :func:`build_mjcf`, :class:`LinkInertia`, :func:`panda_inertia`
+* :func:`build_mjcf`, :class:`LinkInertia`
 
 Modules: :mod:`~mpic.sim.mjcf` (model generation from a SerialChain), :mod:`~mpic.sim.environments`
 (foam block, rigid surfaces, contact parameters), :mod:`~mpic.sim.observer` (eq. (5), eqs.
@@ -18,7 +18,7 @@ tool point (pressing down on a table: F_z < 0).
 """
 
 from mpic.sim.environments import FoamBlock, RigidSurface
-from mpic.sim.mjcf import LinkInertia, build_mjcf, panda_inertia
+from mpic.sim.mjcf import LinkInertia, build_mjcf
 from mpic.sim.plant import (
     Measurement,
     ObserverConfig,
@@ -37,5 +37,4 @@ __all__ = [
     "RigidSurface",
     "SimulationError",
     "build_mjcf",
-    "panda_inertia",
 ]

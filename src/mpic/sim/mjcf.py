@@ -10,8 +10,8 @@ visual only: the only contacts are explicit pairs of the tool tip with the envir
 (:mod:`mpic.sim.environments`).
 
 Inertias come from a :class:`~mpic.robot.inertia.LinkInertia` table in the link (= joint-after-
-rotation) frames -- the robot layer's, re-exported here -- usually ``chain.inertia``; for the
-Panda these are Gaz et al. 2019 in the modified-DH frames (:func:`panda_inertia`).
+rotation) frames -- the robot layer's, re-exported here -- usually ``chain.inertia`` (for the
+Panda, Gaz et al. 2019 in the modified-DH frames: ``panda().inertia``).
 Torques are applied by one motor actuator per joint with ``ctrlrange = +-tau_max``.
 """
 
@@ -22,14 +22,8 @@ import numpy as np
 from mpic._checks import finite_array
 from mpic.robot.chain import SerialChain
 from mpic.robot.inertia import LinkInertia
-from mpic.robot.panda import LINK_COM, LINK_INERTIA, LINK_MASS
 from mpic.sim.environments import _fmt
 from mpic.so3 import matrix_to_quat as _quat
-
-
-def panda_inertia() -> LinkInertia:
-    """The Panda's link inertias (Gaz et al. 2019, :mod:`mpic.robot.panda`)."""
-    return LinkInertia(LINK_MASS, LINK_COM, LINK_INERTIA)
 
 
 def _link_geom(name: str, p_end: np.ndarray, radius: float) -> str:
