@@ -20,7 +20,7 @@ it.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +40,7 @@ from mpic.robot.chain import MODELS, SerialChain, Tool
 from mpic.robot.ik import IKError, inverse_kinematics
 from mpic.robot.kinematics import forward_kinematics
 from mpic.scenarios.config import ScenarioConfig, validate
-from mpic.scenarios.metrics import compute_metrics
+from mpic.scenarios.metrics import axis_of, compute_metrics
 from mpic.scenarios.report import write_outputs
 from mpic.sim.environments import FoamBlock, RigidSurface
 from mpic.sim.plant import ObserverConfig, Plant, PlantConfig
@@ -125,8 +125,8 @@ def start_configuration(cfg: ScenarioConfig, chain: SerialChain) -> np.ndarray:
 
 
 def surface_normal(cfg: ScenarioConfig) -> np.ndarray:
-    n = np.asarray(cfg.environment.normal, dtype=float)
-    return n / np.linalg.norm(n)
+    """The environment's outward unit normal (:meth:`EnvironmentConfig.plane`)."""
+    return cfg.environment.plane().normal.copy()
 
 
 def model_surface_point(cfg: ScenarioConfig) -> np.ndarray:
@@ -140,8 +140,8 @@ def model_plane(cfg: ScenarioConfig) -> Plane:
     """The contact plane the MPC assumes: at :func:`model_surface_point`, the environment's
     normal, ``model.stiffness`` along it, the indicator's ``model.margin`` and ``model.band``."""
     mo = cfg.model
-    return Plane(model_surface_point(cfg), surface_normal(cfg), stiffness=mo.stiffness,
-                 margin=mo.margin, band=mo.band)
+    return replace(cfg.environment.plane(), point=model_surface_point(cfg),
+                   stiffness=mo.stiffness, margin=mo.margin, band=mo.band)
 
 
 def contact_axis(cfg: ScenarioConfig) -> int:
@@ -347,6 +347,11 @@ def _check_surface(cfg: ScenarioConfig, p_start: np.ndarray) -> None:
     R, half = env.R_world_obj, env.half_size
     points = [("the tool's start position", p_start - height * n)]
     ref = cfg.reference
+    if ref.kind == "lissajous" and axis_of(n) is None:
+        raise ValueError(
+            f"environment.normal: a 'lissajous' reference lays its path out in the two world "
+            f"axes other than the board's normal (build_task), so it expects a normal along a "
+            f"world axis, got {cfg.environment.normal!r}")
     if ref.kind == "lissajous":
         a = contact_axis(cfg)
         inplane = [i for i in range(3) if i != a]
