@@ -16,12 +16,14 @@ from mpic.scenarios.runner import solver_key
 def test_one_compiled_solver_serves_every_scenario_and_the_bench():
     cfgs = {n: f() for n, f in SCENARIOS.items()}
     cfgs["bench"] = bench_config(100)
-    # one compiled solver per number of joints: the 7-joint arms share one, the UR5e has its own
-    seven, six = solvers.plan(cfgs)
-    assert seven.names == ("force-foam", "force-rigid", "force-rigid-wrong", "force-sine",
-                           "chalk", "force-foam-iiwa14", "chalk-iiwa14", "bench")
-    assert six.names == ("force-foam-ur5e",)
-    paper = {n: cfgs[n] for n in seven.names}
+    # one compiled solver per arm (its joints and base are compiled into the kinematics,
+    # mpic.robot.codegen; the tool is not): the Panda's scenarios and the bench share one
+    panda, iiwa, ur5e = solvers.plan(cfgs)
+    assert panda.names == ("force-foam", "force-rigid", "force-rigid-wrong", "force-sine",
+                           "chalk", "bench")
+    assert iiwa.names == ("force-foam-iiwa14", "chalk-iiwa14")
+    assert ur5e.names == ("force-foam-ur5e",)
+    paper = {n: cfgs[n] for n in panda.names}
     (group,) = solvers.plan(paper)
     assert group.label == "the MPC solver"
     assert solvers.plan({"force-sine": cfgs["force-sine"]})[0].label == (
