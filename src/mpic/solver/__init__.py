@@ -26,8 +26,11 @@ GRAMPC's Heun integration of the continuous adjoint ODE. The cost per gradient i
 order (Heun: two (∂f/∂x)ᵀ and two (∂f/∂u)ᵀ products per interval, one ∂l/∂x), but the fixed
 point is the exact optimum of the discretised problem (same grid, integrator, piecewise-linear
 input and trapezoidal cost), which the tests verify against a dense solve / SLSQP; GRAMPC's
-fixed point differs from it by O(Δτ²). Scaling of x, u and the cost (GRAMPC's ``ScaleProblem``)
-is not implemented: scale the problem's kernels instead.
+fixed point differs from it by O(Δτ²). Of GRAMPC's ``ScaleProblem`` only the input scaling is
+offered (``SolverOptions.input_scale``, a diagonal preconditioner of the gradient step); why the
+state, offset and cost scalings are not, see that option. benchmarks/convergence_study.py
+measures the iteration's convergence on the interaction OCP and why neither that scaling nor a
+diagonal Gauss-Newton preconditioner speeds it up there.
 """
 
 from mpic.solver.derivatives import DerivativeReport, check_derivatives

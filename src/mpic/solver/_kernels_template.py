@@ -96,6 +96,7 @@ F_GTTMP = L.F["gT_tmp"]
 F_HTTMP = L.F["hT_tmp"]
 F_UMIN = L.F["u_min"]
 F_UMAX = L.F["u_max"]
+F_USCALE = L.F["u_scale"]
 F_UNEXT = L.F["unext"]
 F_XNEXT = L.F["xnext"]
 F_LS = L.F["ls"]
@@ -137,6 +138,7 @@ IO_SHIFT = L.IO["shift_control"]
 IO_LS = L.IO["line_search_type"]
 IO_CONV = L.IO["convergence_check"]
 IO_NHA = L.IO_NH_ACTIVE
+IO_SCALED = L.IO_SCALED
 
 ST_GRAD_CONV = 1
 ST_CONS_CONV = 2
@@ -365,7 +367,23 @@ def _project(out, u, alpha, d, umin, umax):
 
 
 @nb.njit(**_HOT)
-def _alpha_fallback(d, umin, umax, opt):
+def _project_scaled(out, u, alpha, d, umin, umax, us):
+    """As :func:`_project` in the scaled inputs ũ = u / s: u <- clip(u - α s² d)."""
+    N = u.shape[0]
+    for i in range(N):
+        for j in range(NU):
+            v = u[i, j] - alpha * (us[j] * us[j] * d[i, j])
+            if v < umin[j]:
+                v = umin[j]
+            elif v > umax[j]:
+                v = umax[j]
+            out[i, j] = v
+
+
+@nb.njit(**_HOT)
+def _alpha_fallback(d, umin, umax, opt, scaled, us):
+    """GRAMPC's fallback step; with ``scaled`` in the scaled inputs (box (u_max - u_min) / s,
+    gradient s d)."""
     bounded = True
     for j in range(NU):
         if not (math.isfinite(umin[j]) and math.isfinite(umax[j])):
@@ -379,12 +397,17 @@ def _alpha_fallback(d, umin, umax, opt):
         for i in range(N):
             dm = max(dm, abs(d[i, j]))
         if dm > 0.0:
-            a = min(a, (umax[j] - umin[j]) / (100.0 * dm))
+            if scaled:
+                a = min(a, (umax[j] - umin[j]) / (100.0 * dm * us[j] * us[j]))
+            else:
+                a = min(a, (umax[j] - umin[j]) / (100.0 * dm))
     return a
 
 
 @nb.njit(**_HOT)
-def _alpha_explicit(u, u_prev, d, d_prev, umin, umax, has_prev, ls_type, opt):
+def _alpha_explicit(u, u_prev, d, d_prev, umin, umax, has_prev, ls_type, opt, scaled, us):
+    """Barzilai-Borwein step; with ``scaled`` in the scaled inputs ũ = u / s, whose gradient
+    is s d (so the pair is Δũ = Δu / s, Δd̃ = s Δd)."""
     ok = False
     a = 0.0
     if has_prev:
@@ -392,13 +415,22 @@ def _alpha_explicit(u, u_prev, d, d_prev, umin, umax, has_prev, ls_type, opt):
         dud = 0.0
         ddd = 0.0
         N = u.shape[0]
-        for i in range(N):
-            for j in range(NU):
-                du = u[i, j] - u_prev[i, j]
-                dd = d[i, j] - d_prev[i, j]
-                duu += du * du
-                dud += du * dd
-                ddd += dd * dd
+        if scaled:
+            for i in range(N):
+                for j in range(NU):
+                    du = (u[i, j] - u_prev[i, j]) / us[j]
+                    dd = (d[i, j] - d_prev[i, j]) * us[j]
+                    duu += du * du
+                    dud += du * dd
+                    ddd += dd * dd
+        else:
+            for i in range(N):
+                for j in range(NU):
+                    du = u[i, j] - u_prev[i, j]
+                    dd = d[i, j] - d_prev[i, j]
+                    duu += du * du
+                    dud += du * dd
+                    ddd += dd * dd
         if ls_type == LS_EXPLICIT2:
             num, den = dud, ddd
         else:
@@ -407,15 +439,16 @@ def _alpha_explicit(u, u_prev, d, d_prev, umin, umax, has_prev, ls_type, opt):
             ok = True
             a = num / den
     if not ok:
-        a = _alpha_fallback(d, umin, umax, opt)
+        a = _alpha_fallback(d, umin, umax, opt, scaled, us)
     return a
 
 
 @nb.njit(**_HOT)
 def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0, h,
                     g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT,
-                    mu_hT, c_hT, umin, umax, ls, ls_J, opt, nha):
-    """GRAMPC's adaptive line search: quadratic fit through three trial steps."""
+                    mu_hT, c_hT, umin, umax, ls, ls_J, opt, nha, scaled, us):
+    """GRAMPC's adaptive line search: quadratic fit through three trial steps (with ``scaled``
+    along the scaled inputs' gradient, u - α s² d)."""
     mid = ls[1]
     beta = opt[O_INT_FAC]
     ls[0] = mid * (1.0 - beta)
@@ -423,7 +456,10 @@ def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0
     wg = w_tmp.reshape((1, NW))
     wst = w_tmp.reshape((1, 1, NW))
     for k in range(3):
-        _project(u_trial, u, ls[k], d, umin, umax)
+        if scaled:
+            _project_scaled(u_trial, u, ls[k], d, umin, umax, us)
+        else:
+            _project(u_trial, u, ls[k], d, umin, umax)
         _, Ja = _forward(x_trial, u_trial, P, wg, wst, y_tmp, k_st, u_tmp, xk, t0, h,
                          g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h,
                          mu_gT, c_gT, mu_hT, c_hT, True, nha)
@@ -611,6 +647,8 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
     hT_tmp = _v1(ws, offs, F_HTTMP)
     umin = _v1(ws, offs, F_UMIN)
     umax = _v1(ws, offs, F_UMAX)
+    us = _v1(ws, offs, F_USCALE)
+    scaled = iopt[IO_SCALED] != 0
     unext = _v1(ws, offs, F_UNEXT)
     xnext = _v1(ws, offs, F_XNEXT)
     ls = _v1(ws, offs, F_LS)
@@ -649,12 +687,12 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
                       mu_hT, c_hT, nha)
             if ls_type != LS_ADAPTIVE:
                 alpha = _alpha_explicit(u, u_prev, d, d_prev, umin, umax, ist[I_HAS_PREV] != 0,
-                                        ls_type, opt)
+                                        ls_type, opt, scaled, us)
             else:
                 alpha = _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp,
                                         xk, t0, h, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g,
                                         mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, umin, umax, ls,
-                                        ls_J, opt, nha)
+                                        ls_J, opt, nha, scaled, us)
             if alpha >= opt[O_LSMAX]:
                 alpha = opt[O_LSMAX]
                 status |= ST_LS_MAX
@@ -667,7 +705,10 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
                 for j in range(NU):
                     u_prev[i, j] = u[i, j]
                     d_prev[i, j] = d[i, j]
-            _project(u, u_prev, alpha, d, umin, umax)
+            if scaled:
+                _project_scaled(u, u_prev, alpha, d, umin, umax, us)
+            else:
+                _project(u, u_prev, alpha, d, umin, umax)
             for i in range(N):
                 a = 0.0
                 b = 0.0

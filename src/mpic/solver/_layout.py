@@ -18,7 +18,7 @@ FIELDS: tuple[tuple[str, str], ...] = (
     ("mu_h", "N,nh"), ("c_h", "N,nh"), ("h_val", "N,nh"), ("h_prev", "N,nh"),
     ("mu_gT", "ngT"), ("c_gT", "ngT"), ("gT_val", "ngT"), ("gT_prev", "ngT"),
     ("mu_hT", "nhT"), ("c_hT", "nhT"), ("hT_val", "nhT"), ("hT_prev", "nhT"),
-    ("u_min", "nu"), ("u_max", "nu"), ("unext", "nu"), ("xnext", "nx"),
+    ("u_min", "nu"), ("u_max", "nu"), ("u_scale", "nu"), ("unext", "nu"), ("xnext", "nx"),
     ("ls", "3"), ("ls_J", "3"), ("out", "4"),
 )
 F = {name: i for i, (name, _) in enumerate(FIELDS)}
@@ -45,9 +45,11 @@ OPT_INTS: tuple[str, ...] = (
     "max_grad_iter", "max_mult_iter", "shift_control", "line_search_type", "convergence_check",
 )
 IO = {name: i for i, name in enumerate(OPT_INTS)}
-# After the options: the path inequalities in use (Problem.nh_active), then the array's length.
+# After the options: the path inequalities in use (Problem.nh_active), whether the inputs are
+# scaled (SolverOptions.input_scale given), then the array's length.
 IO_NH_ACTIVE = len(OPT_INTS)
-N_IOPT = len(OPT_INTS) + 1
+IO_SCALED = len(OPT_INTS) + 1
+N_IOPT = len(OPT_INTS) + 2
 
 
 def shape_of(spec: str, dims: dict[str, int]) -> tuple[int, ...]:

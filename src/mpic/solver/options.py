@@ -128,6 +128,17 @@ class SolverOptions:
         max_i ‖u_i‖ (Euclidean norms over the inputs at each grid point).
     u_min, u_max : sequence of float or None
         Input box [input units]; entries may be +-inf.
+    input_scale : sequence of float or None
+        GRAMPC's input scaling (``ScaleProblem`` with ``uScale``): the gradient iteration runs
+        in the scaled inputs ũ_j = u_j / s_j [input units / s_j], i.e. every step is
+        u <- clip(u - α s² ∘ d) and the step-size rules (Barzilai-Borwein pairs, the fallback's
+        box, the adaptive search) see ũ and its gradient s ∘ d. Length nu, finite, > 0;
+        ``None`` (default) is GRAMPC's unscaled iteration, bit for bit. A diagonal
+        preconditioner constant over the horizon: it helps where inputs of very different
+        magnitude (or effect) share one step size. GRAMPC's uOffset, state and cost scaling
+        are not offered: an offset does not change a gradient step, the states do not enter
+        the iteration in u (exact arithmetic), and a cost factor changes the Barzilai-Borwein
+        step only through its bounds, which ``line_search_min`` / ``line_search_max`` set.
     """
 
     horizon: float
@@ -158,6 +169,7 @@ class SolverOptions:
     convergence_gradient_rel_tol: float = 1e-6
     u_min: tuple[float, ...] | None = None
     u_max: tuple[float, ...] | None = None
+    input_scale: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         def bad(name: str, expected: str) -> None:
@@ -182,7 +194,7 @@ class SolverOptions:
             bad("line_search_type", "a LineSearchType member")
         floats = [f for f in self.__dataclass_fields__ if f not in (
             "n_hor", "max_grad_iter", "max_mult_iter", "shift_control", "convergence_check",
-            "integrator", "line_search_type", "u_min", "u_max")]
+            "integrator", "line_search_type", "u_min", "u_max", "input_scale")]
         for name in floats:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
@@ -218,6 +230,11 @@ class SolverOptions:
             bad("multiplier_damping_factor", "in [0, 1)")
         object.__setattr__(self, "u_min", _bounds("u_min", self.u_min))
         object.__setattr__(self, "u_max", _bounds("u_max", self.u_max))
+        scale = _bounds("input_scale", self.input_scale)
+        if scale is not None and not all(math.isfinite(v) and v > 0 for v in scale):
+            raise ValueError(f"input_scale: expected finite values > 0 (one per input), got "
+                             f"{self.input_scale!r}")
+        object.__setattr__(self, "input_scale", scale)
         if self.u_min is not None and self.u_max is not None:
             if len(self.u_min) != len(self.u_max):
                 raise ValueError(f"u_min, u_max: expected equal lengths, got {len(self.u_min)} "

@@ -122,13 +122,17 @@ class Solver:
         self._offs = offs
         self._ist = np.zeros(L.N_ISTATE, dtype=np.int64)
         self._opt = np.array([float(getattr(options, n)) for n in L.OPT_FLOATS])
+        scale = options.input_scale
+        if scale is not None and len(scale) != nu:
+            raise ValueError(f"options.input_scale: expected length nu={nu}, got {len(scale)}")
         self._iopt = np.array([int(getattr(options, n)) for n in L.OPT_INTS]
-                              + [problem.nh if problem.nh_active is None else problem.nh_active],
-                              dtype=np.int64)
+                              + [problem.nh if problem.nh_active is None else problem.nh_active,
+                                 int(scale is not None)], dtype=np.int64)
         self.workspace = Workspace(self._ws, offs, shapes)
         self._ws_out = self.workspace.out
         self.workspace.u_min[:] = umin
         self.workspace.u_max[:] = umax
+        self.workspace.u_scale[:] = 1.0 if scale is None else np.asarray(scale)
         self._zero_params = np.zeros((N, problem.np))
         self._shape_u = (N, nu)
         self._shape_p = (N, problem.np)
@@ -178,8 +182,9 @@ class Solver:
         value; terminal multipliers are not shifted); then ``max_mult_iter`` times
         { ``max_grad_iter`` times { forward pass, exact discrete adjoint, step size (explicit1
         / explicit2 Barzilai-Borwein with GRAMPC's fallback, or adaptive), projected update
-        u <- clip(u - α d) and η = max_i ‖u_i − u_prev,i‖ / max_i ‖u_i‖ (early exit if
-        ``convergence_check`` and η < ``convergence_gradient_rel_tol``) }, a final forward
+        u <- clip(u - α d) (with ``input_scale`` s: u <- clip(u - α s² d)) and
+        η = max_i ‖u_i − u_prev,i‖ / max_i ‖u_i‖ (early exit if ``convergence_check`` and
+        η < ``convergence_gradient_rel_tol``) }, a final forward
         pass, and the multiplier/penalty update of SOLVER.md (only where η <
         ``aug_lag_update_gradient_rel_tol``) }. No allocation happens inside.
         """
