@@ -1,4 +1,5 @@
-"""MuJoCo plant: Panda with PD + gravity compensation at 1 kHz, environments, momentum observer.
+"""MuJoCo plant: any serial arm (the robot layer's chain) with PD + gravity compensation at
+1 kHz, environments, momentum observer.
 
 This is the only layer that imports mujoco. Public API:
 
@@ -16,11 +17,9 @@ Sign convention: F_ext is the wrench the robot exerts on the environment, world 
 tool point (pressing down on a table: F_z < 0).
 """
 
-from mpic.sim.environments import FoamBlock, RigidSurface, frame_from_normal
+from mpic.sim.environments import FoamBlock, RigidSurface
 from mpic.sim.mjcf import LinkInertia, build_mjcf, panda_inertia
 from mpic.sim.plant import (
-    PANDA_KD,
-    PANDA_KP,
     Measurement,
     ObserverConfig,
     Plant,
@@ -29,8 +28,6 @@ from mpic.sim.plant import (
 )
 
 __all__ = [
-    "PANDA_KD",
-    "PANDA_KP",
     "FoamBlock",
     "LinkInertia",
     "Measurement",
@@ -40,6 +37,5 @@ __all__ = [
     "RigidSurface",
     "SimulationError",
     "build_mjcf",
-    "frame_from_normal",
     "panda_inertia",
 ]
