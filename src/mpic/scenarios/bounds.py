@@ -130,17 +130,23 @@ def _within(lo, hi):
 #: (scenario, bound text) -> why this version does not meet it.
 _KNOWN_CAUSES: dict[tuple[str, str], str] = {
     ("force-foam", "overshoot_pct <= 2 %"):
-        "the lumped inertial lag of the second-order robot model (26.6 ms from M(q0)) leaves "
-        "the foam's impact slightly under-predicted",
+        "with Table I's 4 gradient iterations the solve is not converged at the impact "
+        "(2.46 %; 20 iterations: 1.57 %) and no step rule or input scaling converges faster "
+        "per iteration on this OCP (reduced Hessian's condition ~6e3; measured in "
+        "benchmarks/convergence_study.md); the lumped inertial lag of the second-order robot "
+        "model also leaves the impact slightly under-predicted",
     ("force-rigid", "steady_state_error_N <= 0.02 N"):
-        "on the rigid table the tool barely penetrates, so the contact indicator (ramp centred "
-        "on the surface) rests at s ~ 0.5 and the out-of-contact z weight still pulls at half "
-        "strength",
+        "on the rigid table the tool barely penetrates, so the contact indicator rests at "
+        "s ~ 0.5 and the out-of-contact z weight pulls against the force term; 4 gradient "
+        "iterations per step do not reach that balance (0.028 N; 20 iterations: 0.012 N, "
+        "benchmarks/convergence_study.md)",
     ("chalk", "position_rms_mm <= 2 mm"):
-        "with Table I's 4 gradient iterations the solve lags the Lissajous (3.4-4.0 mm for um "
-        "changes of the start pose); 20 iterations track to 0.7-1.9 mm but then plan faster "
-        "than the robot's acceleration limits allow and lose contact (the OCP does not know "
-        "the rate limits the 1 kHz command stream enforces)",
+        "with Table I's 4 gradient iterations the solve lags the Lissajous (3.6 mm; the "
+        "reduced Hessian's condition number is 6e4-2e5 and no step rule, input scaling or "
+        "block preconditioner measured converges faster at 4, benchmarks/convergence_study.md); "
+        "more iterations track closer but then plan faster than the robot's acceleration "
+        "limits allow and lose contact (8: 6.8 mm, 1.5 s lost; 20: 2.4 mm, 1.1 s lost; the OCP "
+        "does not know the rate limits the 1 kHz command stream enforces)",
 }
 
 
