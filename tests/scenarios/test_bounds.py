@@ -26,7 +26,7 @@ def test_known_causes_name_real_bounds_and_say_why():
 def test_cause_of_each_kind_of_unmet_bound():
     assert B.cause(_result("force-foam", "overshoot_pct <= 2 %", 1.0)) == ""  # met
     known = B.cause(_result("force-foam", "overshoot_pct <= 2 %", 2.5))
-    assert known.startswith("known limitation: the lumped inertial lag")
+    assert known == "known limitation: " + B._KNOWN_CAUSES[("force-foam", "overshoot_pct <= 2 %")]
     timing = B.cause(_result("chalk", "solve_ms_p99 <= 1 ms", 4.0))
     assert "shared machine" in timing and "load average" in timing and "mpic bench" in timing
     other = B.cause(_result("chalk", "4.5 N <= force_mean_N <= 5.5 N", 6.0))
