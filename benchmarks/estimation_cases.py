@@ -5,8 +5,12 @@ Cases (every one on the simulated Panda, the MPC fed the observer's wrench):
 * ``force-rigid-wrong``: the rigid table while the model assumes 500 N/m;
 * ``force-foam`` with the true/model stiffness ratio 0.1, 0.3, 3 and 10 (50, 150, 1500,
   5000 N/m against the model's 500 N/m), 3 s;
+* ``force-foam`` nominal (500 N/m, as modelled), 3 s: what the estimate costs where the model
+  is right (the contact time, bound 0.4-0.6 s);
 * ``force-foam`` with the modelled surface 10 mm away from the real one (``model.surface_offset_m``
-  -0.01: the real surface comes 10 mm early; +0.01: 10 mm late).
+  -0.01: the real surface comes 10 mm early; +0.01: 10 mm late, 4 s), declared uncertain by
+  10 mm (``safety.surface_uncertainty_m=0.01``: the guarded approach and the search of
+  :class:`mpic.control.safety.SafetyConfig`).
 
 Per run: overshoot, settling after contact, whether the force stays within 5 % of the setpoint
 over the last second (no limit cycle), the peak pressing force against the force limit, and,
@@ -15,7 +19,9 @@ with the estimator, the time after contact from which the stiffness estimate sta
 last second within 5 %, the estimate within 20 % by 0.5 s after contact, the peak within the
 force limit.
 
-Run: ``python benchmarks/estimation_cases.py [--json FILE] [--only NAME,...]``.
+Run: ``python benchmarks/estimation_cases.py [--json FILE] [--only NAME,...]
+[--estimate on|off|both] [--set KEY=VALUE ...]`` (``--set``: an extra override for every case,
+e.g. to try a guard speed).
 """
 
 from __future__ import annotations
@@ -42,17 +48,10 @@ CASES: dict[str, tuple[str, list[str], float | None]] = {
     **{f"foam-ratio-{k / 500:g}": ("force-foam", [f"environment.stiffness={k}",
                                                   "model.stiffness=500", "duration=3"], k)
        for k in (50.0, 150.0, 1500.0, 5000.0)},
-    "foam-ratio-0.1-contact0.1N": ("force-foam", ["environment.stiffness=50",
-                                                  "model.stiffness=500", "duration=3",
-                                                  "safety.contact_force_N=0.1"], 50.0),
     "foam-surface-10mm-early": ("force-foam", ["model.surface_offset_m=-0.01", "duration=3",
                                                 "safety.surface_uncertainty_m=0.01"], 500.0),
     "foam-surface-10mm-late": ("force-foam", ["model.surface_offset_m=0.01", "duration=4",
                                                "safety.surface_uncertainty_m=0.01"], 500.0),
-    "foam-surface-10mm-late-travel15mm": ("force-foam", ["model.surface_offset_m=0.01",
-                                                         "duration=3",
-                                                         "safety.contact_travel_m=0.015"],
-                                          500.0),
 }
 
 
