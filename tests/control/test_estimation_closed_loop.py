@@ -183,3 +183,13 @@ def test_a_late_surface_without_declared_uncertainty_still_stops():
     log, m, F, _ = _force_case(["model.surface_offset_m=0.01"], 1.2)
     ev = np.asarray(log["events"])
     assert np.any(ev & int(SafetyEvent.CONTACT_LOST)) and m["contact_time_s"] is None
+
+
+@pytest.mark.xfail(strict=True, reason="known unmet: until identified the MPC plans with the "
+                   "stiffest environment, whose force the indicator ramp predicts 0.5 mm before "
+                   "the surface, so the approach creeps (touch 0.61 s, 0.1 N at 0.66 s); the "
+                   "same approach keeps force-rigid-wrong at 2 % (README: Online environment "
+                   "estimation)")
+def test_nominal_foam_with_the_estimate_touches_within_the_paper_window():
+    log, m, F, _ = _force_case([], 1.0)
+    assert m["contact_time_s"] is not None and 0.4 <= m["contact_time_s"] <= 0.6, m
