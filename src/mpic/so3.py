@@ -3,8 +3,8 @@ convention of the project.
 
 Every rotation matrix here maps the columns' frame into the parent (world) frame; quaternions
 are ``(w, x, y, z)`` (MuJoCo's order). The compiled rotation-vector kernels of the
-prediction (``so3_log``, ``so3_exp``, the orientation error) live with the other kernels in
-:mod:`mpic.robot.kinematics`.
+prediction (``so3_log``, ``so3_exp``, the orientation error, the inverse left Jacobian) are
+:mod:`mpic.robot.rotations` (numba; this module stays numba-free for the configuration).
 
 Task frame of a surface (:func:`frame_from_normal`): z is the outward unit normal, x the world
 x axis projected onto the surface plane -- or, when the normal is within about 26 degrees of
