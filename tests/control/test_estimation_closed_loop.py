@@ -162,6 +162,8 @@ def test_a_surface_10mm_from_the_model_guarded_approach(offset_m, duration):
     assert m["settling_time_after_contact_s"] <= 1.0, m
     assert np.any(ev & int(SafetyEvent.GUARDED_APPROACH))
     assert not np.any(ev & int(SafetyEvent.CONTACT_LOST))
+    # the capped commands reach the robot through the stream within its limits
+    assert m["velocity_violations"] == m["accel_violations"] == m["jerk_violations"] == 0
     if offset_m > 0:  # searched for: the tool crossed the modelled surface slowly
         n = np.array([0.0, 0.0, 1.0])
         depth = (np.asarray(cfg_point(offset_m)) - np.asarray(log["tool_pos"])) @ n
