@@ -162,6 +162,8 @@ def test_a_surface_10mm_from_the_model_guarded_approach(offset_m, duration):
     assert m["settling_time_after_contact_s"] <= 1.0, m
     assert np.any(ev & int(SafetyEvent.GUARDED_APPROACH))
     assert not np.any(ev & int(SafetyEvent.CONTACT_LOST))
+    # the capped commands reach the robot through the stream within its limits
+    assert m["velocity_violations"] == m["accel_violations"] == m["jerk_violations"] == 0
     if offset_m > 0:  # searched for: the tool crossed the modelled surface slowly
         n = np.array([0.0, 0.0, 1.0])
         depth = (np.asarray(cfg_point(offset_m)) - np.asarray(log["tool_pos"])) @ n
@@ -183,3 +185,13 @@ def test_a_late_surface_without_declared_uncertainty_still_stops():
     log, m, F, _ = _force_case(["model.surface_offset_m=0.01"], 1.2)
     ev = np.asarray(log["events"])
     assert np.any(ev & int(SafetyEvent.CONTACT_LOST)) and m["contact_time_s"] is None
+
+
+@pytest.mark.xfail(strict=True, reason="known unmet: until identified the MPC plans with the "
+                   "stiffest environment, whose force the indicator ramp predicts 0.5 mm before "
+                   "the surface, so the approach creeps (touch 0.61 s, 0.1 N at 0.66 s); the "
+                   "same approach keeps force-rigid-wrong at 2 % (README: Online environment "
+                   "estimation)")
+def test_nominal_foam_with_the_estimate_touches_within_the_paper_window():
+    log, m, F, _ = _force_case([], 1.0)
+    assert m["contact_time_s"] is not None and 0.4 <= m["contact_time_s"] <= 0.6, m
