@@ -11,4 +11,10 @@ Layers (imports point downwards only)::
                      -> sim (the only user of mujoco)   ocp -> interaction -> robot
 """
 
+from mpic import _numba_cache
+
 __version__ = "0.1.0"
+
+# before any subpackage defines a cache=True kernel: numba's disk cache keyed on every source a
+# kernel reaches, not only its own file (see mpic._numba_cache)
+_numba_cache.install()

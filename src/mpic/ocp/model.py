@@ -57,10 +57,8 @@ the q block in one sweep), which are inlined, and are compiled without numba's r
 counting (``_nrt=False``: they allocate nothing). The arithmetic is the straightforward
 formulas' in their order, so the results are bit-identical to a plain implementation: the
 closed loop is sensitive to last-bit changes (a 1-ulp sin/cos change alters the 2000-step chalk
-run's inputs by 20 %), so "faster" here never means "slightly different". Editing
-:mod:`mpic.robot.kinematics` alone does not invalidate numba's cache of this module (inlined
-code): clear the caches (``mpic.solver._build.clear_cache()`` and ``__pycache__``) after such
-an edit.
+run's inputs by 20 %), so "faster" here never means "slightly different". numba's cache of
+this module is keyed on the inlined kinematics' source too (:mod:`mpic._numba_cache`).
 """
 
 from __future__ import annotations

@@ -11,13 +11,19 @@ imported as a fresh module whose globals are the problem's dispatchers and dimen
 ``cache=True`` works as for any module: the first build compiles (reported by the benchmark),
 later processes load machine code in a fraction of a second.
 
-``<hash>`` covers the template's text, the integrator, the dimensions (except the state's, a
-run-time value of the step), numba's version and the
-byte code and constants of every problem function and of the jitted functions they call
-(found through their globals and the attributes of modules they use, recursively), and the
-numeric constants and arrays they read as globals. A change in code outside that reach (e.g. a
-non-jitted constant module global read by a kernel) is not detected: call
-:func:`clear_cache` or set ``MPIC_CACHE_DIR``.
+``<hash>`` (:func:`build_key`) covers the template's text, the integrator, the dimensions
+(except the state's, a run-time value of the step), numba's and numpy's versions and, for every
+problem function and every jitted function it reaches (through its globals, the attributes of
+modules it uses, its closure cells and its defaults, recursively): its byte code and constants,
+its decorator options, the values numba freezes into compiled code (numeric and array globals,
+closure cells, defaults and keyword defaults) and the source text of every module it reaches
+(:func:`mpic._numba_cache.reach_digest`). Two problems made by one factory with different
+closure constants therefore get different steps, and an edit of any reached module a new one.
+
+The step links the problem's functions as compiled by their own dispatchers, which may come
+from numba's per-function disk cache: that cache is keyed on the reached sources too
+(:mod:`mpic._numba_cache`; :func:`load_kernels` re-creates the cache of a function decorated
+before :mod:`mpic` was imported), so no stale inner cache is linked in.
 
 The cache directory is ``$MPIC_CACHE_DIR`` if set, else ``~/.cache/mpic/solver``.
 """
@@ -31,11 +37,12 @@ import shutil
 import sys
 import tempfile
 from pathlib import Path
-from types import ModuleType
+from types import FunctionType, ModuleType
 
 import numba as nb
 import numpy as np
 
+from mpic import _numba_cache
 from mpic.solver.options import Integrator
 from mpic.solver.problem import FUNCTION_NAMES, Problem
 
@@ -77,53 +84,99 @@ def clear_cache() -> None:
     shutil.rmtree(cache_dir(), ignore_errors=True)
 
 
-def _hash_code(h, code, seen: set) -> None:
+def _hash_code(h, code) -> None:
     h.update(code.co_code)
     h.update(repr(code.co_names).encode())
     for c in code.co_consts:
         if hasattr(c, "co_code"):
-            _hash_code(h, c, seen)
+            _hash_code(h, c)
         else:
             h.update(repr(c).encode())
 
 
-def _hash_function(h, disp, seen: set) -> None:
+def _hash_value(h, value, seen: dict) -> bool:
+    """Hash a value numba freezes into compiled code (a closure cell, a default, a global);
+    False if it is of no such kind (then it is not hashed)."""
+    if hasattr(value, "py_func"):
+        _hash_function(h, value, seen)
+    elif value is None or isinstance(value, int | float | complex | str | bool | bytes):
+        h.update(f"{type(value).__name__}:{value!r}".encode())
+    elif isinstance(value, np.ndarray):
+        h.update(f"ndarray:{value.dtype.str}:{value.shape}".encode())
+        h.update(np.ascontiguousarray(value).tobytes())
+    elif isinstance(value, np.generic):
+        h.update(f"{value.dtype.str}:{value!r}".encode())
+    elif isinstance(value, tuple | list):
+        h.update(f"{type(value).__name__}:{len(value)}".encode())
+        for v in value:
+            if not _hash_value(h, v, seen):
+                h.update(repr(v).encode())
+    elif isinstance(value, FunctionType):
+        _hash_code(h, value.__code__)  # a plain Python function (numba may inline it)
+    else:
+        return False
+    return True
+
+
+def _hash_function(h, disp, seen: dict) -> None:
+    """Hash a dispatcher and every jitted function it reaches: byte code, constants, closure
+    cells, defaults, the numeric globals it reads, and the source text of every module it
+    reaches (:func:`mpic._numba_cache.reach_digest`). ``seen`` collects the dispatchers."""
     py = getattr(disp, "py_func", None)
     if py is None or id(py) in seen:
         return
-    seen.add(id(py))
+    seen[id(py)] = disp
     h.update(f"{py.__module__}.{py.__qualname__}".encode())
     # decorator options (fastmath, inline, _nrt, ...) change the compiled code too
     h.update(repr(sorted(getattr(disp, "targetoptions", {}).items())).encode())
-    _hash_code(h, py.__code__, seen)
+    _hash_code(h, py.__code__)
+    h.update(_numba_cache.reach_digest(py).encode())
+    for i, cell in enumerate(py.__closure__ or ()):
+        h.update(f"cell{i}".encode())
+        try:
+            value = cell.cell_contents
+        except ValueError:  # an empty cell
+            continue
+        if not _hash_value(h, value, seen):
+            h.update(repr(value).encode())
+    for i, value in enumerate(py.__defaults__ or ()):
+        h.update(f"default{i}".encode())
+        if not _hash_value(h, value, seen):
+            h.update(repr(value).encode())
+    for name, value in sorted((py.__kwdefaults__ or {}).items()):
+        h.update(f"kwdefault:{name}".encode())
+        if not _hash_value(h, value, seen):
+            h.update(repr(value).encode())
     names = py.__code__.co_names
     modules = [py.__globals__[n] for n in names if isinstance(py.__globals__.get(n), ModuleType)]
     for name in names:
         obj = py.__globals__.get(name)
         if obj is None:  # maybe an attribute of an imported module (``kin.jacobian``)
             obj = next((getattr(m, name) for m in modules if hasattr(m, name)), None)
-        if hasattr(obj, "py_func"):
-            _hash_function(h, obj, seen)
-        elif isinstance(obj, int | float | str | bool):
-            h.update(f"{name}={obj!r}".encode())
-        elif isinstance(obj, np.ndarray):
-            h.update(name.encode())
-            h.update(obj.tobytes())
+        if obj is None or isinstance(obj, ModuleType):
+            continue
+        h.update(f"global:{name}".encode())
+        _hash_value(h, obj, seen)
 
 
 def build_key(problem: Problem, integrator: Integrator) -> str:
     """Hash identifying the compiled step of ``problem`` with ``integrator``."""
+    return _key_and_dispatchers(problem, integrator)[0]
+
+
+def _key_and_dispatchers(problem: Problem, integrator: Integrator) -> tuple[str, list]:
+    """:func:`build_key` and every dispatcher the problem's functions reach."""
     h = hashlib.sha256()
     h.update(_TEMPLATE.read_bytes())
     h.update(Path(__file__).with_name("_layout.py").read_bytes())
     h.update(f"numba={nb.__version__};numpy={np.__version__};{integrator.name}".encode())
     # nx is a run-time value of the compiled step (the template reads it from x_k's length)
     h.update(repr(sorted((k, v) for k, v in problem.dims.items() if k != "nx")).encode())
-    seen: set = set()
+    seen: dict = {}
     for name in FUNCTION_NAMES:
         h.update(name.encode())
         _hash_function(h, getattr(problem, name), seen)
-    return h.hexdigest()[:20]
+    return h.hexdigest()[:20], list(seen.values())
 
 
 def is_cached(key: str) -> bool:
@@ -134,10 +187,14 @@ def is_cached(key: str) -> bool:
 
 def load_kernels(problem: Problem, integrator: Integrator) -> ModuleType:
     """The kernel module (``step``, ``reset``) of ``problem``: loaded, cached or built."""
-    key = build_key(problem, integrator)
+    key, dispatchers = _key_and_dispatchers(problem, integrator)
     mod = _LOADED.get(key)
     if mod is not None:
         return mod
+    # the step links the problem's functions as compiled by their own dispatchers: make sure
+    # their disk caches are keyed on every source they reach (stale inner caches otherwise)
+    for disp in dispatchers:
+        _numba_cache.refresh(disp)
     directory = cache_dir()
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / f"kernels_{key}.py"

@@ -35,18 +35,29 @@ point), so they never corrupt any ``w_i``. Functions must not write ``w`` except
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass, field
 from typing import Any
 
 import numba as nb
 
-__all__ = ["Problem", "FUNCTION_NAMES"]
+__all__ = ["Problem", "FUNCTION_NAMES", "SIGNATURES"]
 
-FUNCTION_NAMES: tuple[str, ...] = (
-    "f", "dfdx_vec", "dfdu_vec", "l", "dldx", "dldu", "V", "dVdx",
-    "g", "dgdx_vec", "dgdu_vec", "h", "dhdx_vec", "dhdu_vec",
-    "gT", "dgTdx_vec", "hT", "dhTdx_vec",
-)
+_PATH = ("out", "t", "x", "u", "p", "w")
+_TERMINAL = ("out", "t", "x", "p", "w")
+
+#: The positional arguments the solver passes to each function (the table above), in order.
+SIGNATURES: dict[str, tuple[str, ...]] = {
+    "f": _PATH, "dfdx_vec": _PATH + ("vec",), "dfdu_vec": _PATH + ("vec",),
+    "l": _PATH[1:], "dldx": _PATH, "dldu": _PATH,
+    "V": _TERMINAL[1:], "dVdx": _TERMINAL,
+    "g": _PATH, "dgdx_vec": _PATH + ("vec",), "dgdu_vec": _PATH + ("vec",),
+    "h": _PATH, "dhdx_vec": _PATH + ("vec",), "dhdu_vec": _PATH + ("vec",),
+    "gT": _TERMINAL, "dgTdx_vec": _TERMINAL + ("vec",),
+    "hT": _TERMINAL, "dhTdx_vec": _TERMINAL + ("vec",),
+}
+
+FUNCTION_NAMES: tuple[str, ...] = tuple(SIGNATURES)
 
 
 @nb.njit(cache=True)
@@ -81,6 +92,24 @@ def zero_terminal_cost(t, x, p, w):
 
 def _is_dispatcher(obj: Any) -> bool:
     return hasattr(obj, "py_func") and hasattr(obj, "signatures")
+
+
+def _check_signature(name: str, disp: Any) -> None:
+    """ValueError unless ``disp`` can be called with the positional arguments of ``name``
+    (names are free; further arguments need defaults; no ``*args``)."""
+    py = disp.py_func
+    expected = SIGNATURES[name]
+    params = list(inspect.signature(py).parameters.values())
+    positional = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    ok = (len(positional) >= len(expected)
+          and not any(p.kind is p.VAR_POSITIONAL for p in params)
+          and all(p.default is not p.empty for p in params[len(expected):]
+                  if p.kind is not p.VAR_KEYWORD))
+    if not ok:
+        raise ValueError(
+            f"{name}: expected {name}({', '.join(expected)}) ({len(expected)} positional "
+            f"arguments, any further ones with defaults), got {py.__module__}."
+            f"{py.__qualname__}{inspect.signature(py)}")
 
 
 @dataclass(frozen=True)
@@ -161,6 +190,7 @@ class Problem:
             if not _is_dispatcher(getattr(self, fn)):
                 raise ValueError(f"{fn}: expected a numba.njit dispatcher, got "
                                  f"{type(getattr(self, fn)).__name__}")
+            _check_signature(fn, getattr(self, fn))
 
     @property
     def dims(self) -> dict[str, int]:
