@@ -8,9 +8,10 @@ import pytest
 
 from mpic.scenarios import solvers
 from mpic.scenarios.bench import bench_config
+from mpic.scenarios.config import apply_overrides
 from mpic.scenarios.progress import Reporter
 from mpic.scenarios.registry import SCENARIOS
-from mpic.scenarios.runner import solver_key
+from mpic.scenarios.runner import build_constraints, solver_key
 
 
 def test_one_compiled_solver_serves_every_scenario_and_the_bench():
@@ -35,6 +36,35 @@ def test_bounds_weights_and_the_robot_model_order_are_not_compiled_in():
     assert solver_key(lagged) == solver_key(chalk)  # nx 33 vs 26: a run-time value
     steps = dataclasses.replace(chalk, mpc=dataclasses.replace(m, n_hor=20, horizon=0.2))
     assert solver_key(steps) == solver_key(chalk)
+
+
+@pytest.mark.parametrize("override,field,index,value", [
+    ("mpc.F_max[0]=20", "F_max", 0, 20.0),
+    ("mpc.F_min[2]=-6", "F_min", 2, -6.0),
+    ("mpc.p_min[2]=0.1", "p_min", 2, 0.1),
+    ("mpc.p_max[0]=1.5", "p_max", 0, 1.5),
+])
+def test_a_bound_set_on_the_command_line_never_recompiles(override, field, index, value):
+    """`--set mpc.F_max[0]=20` and the like: the bound reaches the constraints, the compiled
+    step stays the same (every box row is compiled in, unbounded ones masked)."""
+    for name in ("force-sine", "chalk"):
+        cfg = SCENARIOS[name]()
+        changed = apply_overrides(cfg, override)
+        assert getattr(build_constraints(changed), field)[index] == value
+        assert getattr(build_constraints(changed), field) != getattr(build_constraints(cfg),
+                                                                      field)
+        assert solver_key(changed) == solver_key(cfg)
+
+
+@pytest.mark.slow
+def test_a_changed_bound_reuses_the_loaded_step():
+    from mpic.scenarios.runner import build
+
+    cfg = SCENARIOS["force-sine"]()
+    first = build(cfg).mpc.solver
+    second = build(apply_overrides(cfg, "mpc.F_max[0]=20")).mpc.solver
+    assert second._kern is first._kern  # the same compiled module: nothing was compiled
+    assert second.problem.nh == first.problem.nh
 
 
 @pytest.mark.slow
