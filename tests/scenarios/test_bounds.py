@@ -23,6 +23,17 @@ def test_known_causes_name_real_bounds_and_say_why():
         assert len(b.known_cause) > 30 and "\n" not in b.known_cause
 
 
+def test_every_known_unmet_bound_has_a_ceiling_beyond_the_bound():
+    assert set(B._CEILINGS) == set(B._KNOWN_CAUSES)
+    for b in B.BOUNDS:
+        if b.known_cause is None:
+            assert b.ceiling is None
+            continue
+        # a value at the ceiling still fails the bound: the ceiling only stops it getting worse
+        assert b.ceiling > 0 and not b.check(b.ceiling, {})
+        assert _result(b.scenario, b.text, b.ceiling).status == "not met"
+
+
 def test_cause_of_each_kind_of_unmet_bound():
     assert B.cause(_result("force-foam", "overshoot_pct <= 2 %", 1.0)) == ""  # met
     known = B.cause(_result("force-foam", "overshoot_pct <= 2 %", 2.5))

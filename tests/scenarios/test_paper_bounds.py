@@ -4,7 +4,8 @@ asserted on the real closed loop (the same runs `mpic reproduce` makes).
 A bound this version does not meet has its ``known_cause`` in :mod:`mpic.scenarios.bounds`
 (the one copy, which report.md and metrics.json print too); its test is a strict xfail, so it
 fails loudly the day the bound is met (then remove the cause) -- the bound itself is never
-loosened.
+loosened -- and it must stay within its ``ceiling`` (at most 1.25x the value measured when the
+ceiling was set), so it cannot silently get worse either.
 """
 
 import numpy as np
@@ -30,6 +31,9 @@ def paper_runs():
 def test_bound(paper_runs, bound):
     (result,) = evaluate_bounds(paper_runs, bounds=(bound,))
     if bound.known_cause is not None:
+        assert result.value is not None and result.value <= bound.ceiling, (
+            f"{bound.scenario}: {bound.text}: known unmet, and now worse than its ceiling "
+            f"{bound.ceiling:g}: measured {result.value!r}")
         assert result.status != "met", "now met: remove its known_cause in mpic.scenarios.bounds"
         pytest.xfail(f"known unmet ({bound.known_cause}); measured {result.value!r}")
     assert result.status == "met", f"{bound.scenario}: {bound.text}: measured {result.value!r}"

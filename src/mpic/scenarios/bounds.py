@@ -85,6 +85,10 @@ class Bound:
         Why this version does not meet the bound (what limits it, as measured), or None if it
         is expected to be met. The paper-bounds test keeps such a bound as a strict known
         failure, so the day it is met the cause must go; the bound itself is never loosened.
+    ceiling : float or None
+        For a bound with a ``known_cause``: the worst value tolerated meanwhile (at most 1.25x
+        the value measured when it was set), so a known-unmet bound cannot silently get worse;
+        the paper-bounds test asserts ``value <= ceiling``. None for the other bounds.
     """
 
     scenario: str
@@ -93,6 +97,7 @@ class Bound:
     check: Callable[[float, Mapping[str, Mapping]], bool]
     needs: tuple[str, ...] = ()
     known_cause: str | None = None
+    ceiling: float | None = None
 
     @property
     def timing(self) -> bool:
@@ -141,6 +146,16 @@ _KNOWN_CAUSES: dict[tuple[str, str], str] = {
         "changes of the start pose); 20 iterations track to 0.7-1.9 mm but then plan faster "
         "than the robot's acceleration limits allow and lose contact (the OCP does not know "
         "the rate limits the 1 kHz command stream enforces)",
+}
+
+
+#: (scenario, bound text) -> the ceiling of a known-unmet bound (:attr:`Bound.ceiling`): at
+#: most 1.25x the value measured when it was set (in the comment; main d86da8a, default
+#: settings). Lower it when the value improves; never raise it to get a test green.
+_CEILINGS: dict[tuple[str, str], float] = {
+    ("force-foam", "overshoot_pct <= 2 %"): 3.05,  # measured 2.460 %
+    ("force-rigid", "steady_state_error_N <= 0.02 N"): 0.0355,  # measured 0.02848 N
+    ("chalk", "position_rms_mm <= 2 mm"): 4.45,  # measured 3.580 mm
 }
 
 
@@ -198,7 +213,8 @@ _OWN_BOUNDS: dict[str, list[Bound]] = {
 
 def _with_cause(b: Bound) -> Bound:
     c = _KNOWN_CAUSES.get((b.scenario, b.text))
-    return b if c is None else Bound(b.scenario, b.metric, b.text, b.check, b.needs, c)
+    return b if c is None else Bound(b.scenario, b.metric, b.text, b.check, b.needs, c,
+                                     _CEILINGS[(b.scenario, b.text)])
 
 
 #: Every acceptance bound of the issue, one entry each, grouped by scenario (the issue's "all:
