@@ -94,11 +94,11 @@ def _hash_code(h, code) -> None:
             h.update(repr(c).encode())
 
 
-def _hash_value(h, value, seen: dict) -> bool:
+def _hash_value(h, value, seen: set, found: list | None = None) -> bool:
     """Hash a value numba freezes into compiled code (a closure cell, a default, a global);
     False if it is of no such kind (then it is not hashed)."""
     if hasattr(value, "py_func"):
-        _hash_function(h, value, seen)
+        _hash_function(h, value, seen, found)
     elif value is None or isinstance(value, int | float | complex | str | bool | bytes):
         h.update(f"{type(value).__name__}:{value!r}".encode())
     elif isinstance(value, np.ndarray):
@@ -109,7 +109,7 @@ def _hash_value(h, value, seen: dict) -> bool:
     elif isinstance(value, tuple | list):
         h.update(f"{type(value).__name__}:{len(value)}".encode())
         for v in value:
-            if not _hash_value(h, v, seen):
+            if not _hash_value(h, v, seen, found):
                 h.update(repr(v).encode())
     elif isinstance(value, FunctionType):
         _hash_code(h, value.__code__)  # a plain Python function (numba may inline it)
@@ -118,14 +118,17 @@ def _hash_value(h, value, seen: dict) -> bool:
     return True
 
 
-def _hash_function(h, disp, seen: dict) -> None:
+def _hash_function(h, disp, seen: set, found: list | None = None) -> None:
     """Hash a dispatcher and every jitted function it reaches: byte code, constants, closure
     cells, defaults, the numeric globals it reads, and the source text of every module it
-    reaches (:func:`mpic._numba_cache.reach_digest`). ``seen`` collects the dispatchers."""
+    reaches (:func:`mpic._numba_cache.reach_digest`). ``seen`` holds the ids of the functions
+    already hashed; ``found`` (if given) collects the dispatchers."""
     py = getattr(disp, "py_func", None)
     if py is None or id(py) in seen:
         return
-    seen[id(py)] = disp
+    seen.add(id(py))
+    if found is not None:
+        found.append(disp)
     h.update(f"{py.__module__}.{py.__qualname__}".encode())
     # decorator options (fastmath, inline, _nrt, ...) change the compiled code too
     h.update(repr(sorted(getattr(disp, "targetoptions", {}).items())).encode())
@@ -137,15 +140,15 @@ def _hash_function(h, disp, seen: dict) -> None:
             value = cell.cell_contents
         except ValueError:  # an empty cell
             continue
-        if not _hash_value(h, value, seen):
+        if not _hash_value(h, value, seen, found):
             h.update(repr(value).encode())
     for i, value in enumerate(py.__defaults__ or ()):
         h.update(f"default{i}".encode())
-        if not _hash_value(h, value, seen):
+        if not _hash_value(h, value, seen, found):
             h.update(repr(value).encode())
     for name, value in sorted((py.__kwdefaults__ or {}).items()):
         h.update(f"kwdefault:{name}".encode())
-        if not _hash_value(h, value, seen):
+        if not _hash_value(h, value, seen, found):
             h.update(repr(value).encode())
     names = py.__code__.co_names
     modules = [py.__globals__[n] for n in names if isinstance(py.__globals__.get(n), ModuleType)]
@@ -156,7 +159,7 @@ def _hash_function(h, disp, seen: dict) -> None:
         if obj is None or isinstance(obj, ModuleType):
             continue
         h.update(f"global:{name}".encode())
-        _hash_value(h, obj, seen)
+        _hash_value(h, obj, seen, found)
 
 
 def build_key(problem: Problem, integrator: Integrator) -> str:
@@ -172,11 +175,12 @@ def _key_and_dispatchers(problem: Problem, integrator: Integrator) -> tuple[str,
     h.update(f"numba={nb.__version__};numpy={np.__version__};{integrator.name}".encode())
     # nx is a run-time value of the compiled step (the template reads it from x_k's length)
     h.update(repr(sorted((k, v) for k, v in problem.dims.items() if k != "nx")).encode())
-    seen: dict = {}
+    seen: set = set()
+    found: list = []
     for name in FUNCTION_NAMES:
         h.update(name.encode())
-        _hash_function(h, getattr(problem, name), seen)
-    return h.hexdigest()[:20], list(seen.values())
+        _hash_function(h, getattr(problem, name), seen, found)
+    return h.hexdigest()[:20], found
 
 
 def is_cached(key: str) -> bool:
