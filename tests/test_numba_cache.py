@@ -1,5 +1,6 @@
 """numba's disk cache keyed on every source a kernel reaches (mpic._numba_cache)."""
 
+import subprocess
 import sys
 
 import numba as nb
@@ -54,8 +55,8 @@ def test_the_digest_follows_the_reached_source(tmp_path, monkeypatch):
 
 
 def test_refresh_moves_a_plain_cache_to_the_reach_locator(monkeypatch):
-    plain = [c for c in nc._CacheImpl._locator_classes if c is not nc.ReachLocator]
-    monkeypatch.setattr(nc._CacheImpl, "_locator_classes", plain)
+    plain = [c for c in nc._cache_impl()._locator_classes if c is not nc.ReachLocator]
+    monkeypatch.setattr(nc._cache_impl(), "_locator_classes", plain)
 
     @nb.njit(cache=True)
     def early(x):
@@ -76,3 +77,14 @@ def test_refresh_leaves_an_uncached_function_alone():
     nc.refresh(uncached)
     with pytest.raises(AttributeError):
         uncached._cache._impl  # noqa: B018 -- NullCache: no locator at all
+
+
+def test_importing_mpic_does_not_import_numba_but_numba_gets_the_locator():
+    code = ("import sys, mpic; print('numba' in sys.modules); import numba; "
+            "from mpic import _numba_cache as nc; "
+            "print(nc._cache_impl()._locator_classes[0] is nc.ReachLocator); "
+            "from mpic.robot import kinematics; "
+            "print(type(kinematics.fk_kernel._cache._impl.locator).__name__)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=300)
+    assert out.stdout.split() == ["False", "True", "ReachLocator"]

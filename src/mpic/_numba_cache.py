@@ -19,6 +19,9 @@ not the submodules that happen to be imported as its attributes (that set depend
 process's import order; a digest that did would thrash the cache). The reach is taken when the
 function is decorated, so a module imported *after* the definition is not part of it.
 
+Importing :mod:`mpic` does not import numba (the configuration and the CLI's errors stay
+fast): if numba is not loaded yet, :func:`install` hooks its import and puts the locator in
+place the moment ``numba.core.caching`` has run, before any function can be decorated.
 Functions decorated before :mod:`mpic` was imported keep numba's plain locator;
 :func:`refresh` re-creates their cache with this one (the solver does so for every function of
 a problem before compiling it).
@@ -28,6 +31,8 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib.abc
+import importlib.util
 import os
 import site
 import sys
@@ -35,11 +40,15 @@ import sysconfig
 from types import ModuleType
 from typing import Any
 
-from numba.core import caching
-
 __all__ = ["ReachLocator", "install", "reach_digest", "reached_modules", "refresh"]
 
-_CacheImpl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
+_CACHING = "numba.core.caching"
+
+
+def _cache_impl():
+    """numba's ``CacheImpl`` (``_CacheImpl`` in older versions), which holds the locator list."""
+    caching = sys.modules.get(_CACHING) or importlib.import_module(_CACHING)
+    return getattr(caching, "CacheImpl", None) or caching._CacheImpl
 
 
 @functools.cache
@@ -118,9 +127,10 @@ def reach_digest(py_func) -> str:
     return h.hexdigest()
 
 
-class ReachLocator(caching._CacheLocator):
+class ReachLocator:
     """numba's own locator for the function (same cache directory and file names), with the
-    source stamp extended by :func:`reach_digest`."""
+    source stamp extended by :func:`reach_digest` (numba's ``_CacheLocator`` interface, by
+    duck typing, so that defining it needs no numba import)."""
 
     def __init__(self, inner, py_func):
         self._inner = inner
@@ -140,7 +150,7 @@ class ReachLocator(caching._CacheLocator):
 
     @classmethod
     def from_function(cls, py_func, py_file):
-        for other in _CacheImpl._locator_classes:
+        for other in _cache_impl()._locator_classes:
             if other is cls:
                 continue
             inner = other.from_function(py_func, py_file)
@@ -149,11 +159,40 @@ class ReachLocator(caching._CacheLocator):
         return None
 
 
-def install() -> None:
-    """Put :class:`ReachLocator` first in numba's locator list (idempotent)."""
-    classes = _CacheImpl._locator_classes
+def _insert() -> None:
+    classes = _cache_impl()._locator_classes
     if ReachLocator not in classes:
         classes.insert(0, ReachLocator)
+
+
+class _AfterCachingImport(importlib.abc.MetaPathFinder):
+    """Finds nothing itself; when ``numba.core.caching`` is imported, wraps its loader so the
+    locator is inserted right after the module has run."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name != _CACHING:
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.loader is None:
+            return spec
+        run = spec.loader.exec_module
+
+        def exec_module(module):
+            run(module)
+            _insert()
+
+        spec.loader.exec_module = exec_module
+        return spec
+
+
+def install() -> None:
+    """Put :class:`ReachLocator` first in numba's locator list (idempotent): now if numba is
+    loaded, else as soon as it is (without importing it)."""
+    if _CACHING in sys.modules:
+        _insert()
+    elif not any(isinstance(f, _AfterCachingImport) for f in sys.meta_path):
+        sys.meta_path.insert(0, _AfterCachingImport())
 
 
 def refresh(dispatcher) -> None:
