@@ -9,6 +9,7 @@ run would leave out).
 """
 
 import pytest
+from bound_checks import assert_bound
 
 from mpic.scenarios.bounds import ARM_SCENARIOS, BOUNDS, evaluate_bounds
 from mpic.scenarios.registry import SCENARIOS
@@ -28,7 +29,4 @@ def arm_runs():
 @pytest.mark.parametrize("bound", CHECKED, ids=[f"{b.scenario}: {b.text}" for b in CHECKED])
 def test_bound(arm_runs, bound):
     (result,) = evaluate_bounds(arm_runs, bounds=(bound,))
-    if bound.known_cause is not None:
-        assert result.status != "met", "now met: remove its known_cause in mpic.scenarios.bounds"
-        pytest.xfail(f"known unmet ({bound.known_cause}); measured {result.value!r}")
-    assert result.status == "met", f"{bound.scenario}: {bound.text}: measured {result.value!r}"
+    assert_bound(result)

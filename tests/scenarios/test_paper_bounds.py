@@ -10,6 +10,7 @@ ceiling was set), so it cannot silently get worse either.
 
 import numpy as np
 import pytest
+from bound_checks import assert_bound
 
 from mpic.scenarios.bounds import BOUNDS, PAPER_SCENARIOS, evaluate_bounds
 from mpic.scenarios.registry import SCENARIOS
@@ -32,13 +33,7 @@ def paper_runs():
 @pytest.mark.parametrize("bound", CHECKED, ids=[f"{b.scenario}: {b.text}" for b in CHECKED])
 def test_bound(paper_runs, bound):
     (result,) = evaluate_bounds(paper_runs, bounds=(bound,))
-    if bound.known_cause is not None:
-        assert result.value is not None and result.value <= bound.ceiling, (
-            f"{bound.scenario}: {bound.text}: known unmet, and now worse than its ceiling "
-            f"{bound.ceiling:g}: measured {result.value!r}")
-        assert result.status != "met", "now met: remove its known_cause in mpic.scenarios.bounds"
-        pytest.xfail(f"known unmet ({bound.known_cause}); measured {result.value!r}")
-    assert result.status == "met", f"{bound.scenario}: {bound.text}: measured {result.value!r}"
+    assert_bound(result)
 
 
 def test_same_seed_same_trajectory():
