@@ -88,3 +88,37 @@ def test_importing_mpic_does_not_import_numba_but_numba_gets_the_locator():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=300)
     assert out.stdout.split() == ["False", "True", "ReachLocator"]
+
+
+_STAMPS = """
+import importlib, json, sys
+for name in sys.argv[1:]:
+    importlib.import_module(name)
+import mpic.ocp.model, mpic.robot.kinematics, mpic.control.stream, mpic.sim.observer
+from mpic import _numba_cache as nc
+out = {}
+for mname, mod in sorted(sys.modules.items()):
+    if not mname.startswith("mpic"):
+        continue
+    for key, value in sorted(vars(mod).items()):
+        loc = getattr(getattr(getattr(value, "_cache", None), "_impl", None), "locator", None)
+        if isinstance(loc, nc.ReachLocator):
+            out[f"{mname}.{key}"] = loc._digest
+print(json.dumps(out))
+"""
+
+
+def test_stamps_do_not_depend_on_the_import_order():
+    """A stamp that changed with what else a process imported would make processes overwrite
+    each other's cache (a recompile every start)."""
+    import json
+
+    def stamps(*first):
+        out = subprocess.run([sys.executable, "-c", _STAMPS, *first], capture_output=True,
+                             text=True, check=True, timeout=300)
+        return json.loads(out.stdout)
+
+    alone = stamps()
+    after_all = stamps("mpic.scenarios.runner", "mpic.cli", "mpic.interaction", "mpic.bridge")
+    assert len(alone) >= 20
+    assert {k: after_all[k] for k in alone} == alone
