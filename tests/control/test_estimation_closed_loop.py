@@ -187,11 +187,28 @@ def test_a_late_surface_without_declared_uncertainty_still_stops():
     assert np.any(ev & int(SafetyEvent.CONTACT_LOST)) and m["contact_time_s"] is None
 
 
+@pytest.fixture(scope="module")
+def nominal_with_estimate():
+    return _force_case([], 1.0)
+
+
+#: Ceiling of the known-unmet touch below: at most 1.25x today's value (0.66 s), so it cannot
+#: silently get later while it stays unmet. Lower it when the touch gets earlier.
+NOMINAL_CONTACT_TIME_CEILING_S = 0.80
+
+
+def test_nominal_foam_with_the_estimate_touches_no_later_than_its_ceiling(
+        nominal_with_estimate):
+    _, m, _, _ = nominal_with_estimate
+    assert m["contact_time_s"] is not None
+    assert m["contact_time_s"] <= NOMINAL_CONTACT_TIME_CEILING_S, m
+
+
 @pytest.mark.xfail(strict=True, reason="known unmet: until identified the MPC plans with the "
                    "stiffest environment, whose force the indicator ramp predicts 0.5 mm before "
                    "the surface, so the approach creeps (touch 0.61 s, 0.1 N at 0.66 s); the "
                    "same approach keeps force-rigid-wrong at 2 % (README: Online environment "
                    "estimation)")
-def test_nominal_foam_with_the_estimate_touches_within_the_paper_window():
-    log, m, F, _ = _force_case([], 1.0)
+def test_nominal_foam_with_the_estimate_touches_within_the_paper_window(nominal_with_estimate):
+    _, m, _, _ = nominal_with_estimate
     assert m["contact_time_s"] is not None and 0.4 <= m["contact_time_s"] <= 0.6, m
