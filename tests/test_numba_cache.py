@@ -13,7 +13,13 @@ from mpic.robot import kinematics
 
 
 def test_mpic_kernels_cache_with_the_reach_locator():
-    for disp in (model.f, kinematics.fk_kernel):
+    from mpic.ocp.chain_model import chain_model
+    from mpic.robot.chain import panda
+    from mpic.robot.codegen import chain_kernels
+
+    # the generated modules too (the chain's kinematics, its copy of the OCP model)
+    for disp in (model.f, kinematics.fk_jacobian_flat_kernel,
+                 chain_kernels(panda()).fk_jacobian, chain_model(panda()).f):
         assert isinstance(disp._cache._impl.locator, nc.ReachLocator)
 
 
@@ -84,7 +90,7 @@ def test_importing_mpic_does_not_import_numba_but_numba_gets_the_locator():
             "from mpic import _numba_cache as nc; "
             "print(nc._cache_impl()._locator_classes[0] is nc.ReachLocator); "
             "from mpic.robot import kinematics; "
-            "print(type(kinematics.fk_kernel._cache._impl.locator).__name__)")
+            "print(type(kinematics.fk_jacobian_flat_kernel._cache._impl.locator).__name__)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=300)
     assert out.stdout.split() == ["False", "True", "ReachLocator"]
