@@ -101,7 +101,7 @@ def test_box_constraints_and_labels():
     ocp = _ocp()
     labels = ocp.constraint_labels()
     assert len(labels) == ocp.n_active == ocp.problem.nh_active == 14 + 1 + 3
-    assert ocp.layout.nh == ocp.problem.nh == 2 * (7 + 6 + 6)  # every box row, masked or not
+    assert ocp.layout.nh == ocp.problem.nh == 2 * (7 + 6 + 6) + L.N_EXTRA_ROWS  # every row
     assert "F[2] >= -8" in labels and "p[0] >= 0.2" in labels
     out = np.zeros(ocp.layout.nh)
     x = np.zeros(ocp.layout.nx)

@@ -184,7 +184,7 @@ def test_bad_weight_matrices(value, match):
 
 
 def test_bad_terms_are_named():
-    with pytest.raises(ValueError, match=r"terms\[7\]: expected a mpic.ocp.terms.Term"):
+    with pytest.raises(ValueError, match=r"terms\[0\]: expected a Term \(mpic.ocp.terms\) or a "):
         _ocp(terms=[object()])
     with pytest.raises(ValueError, match="frame: expected"):
         Weights(7, frame=np.ones((3, 3)))

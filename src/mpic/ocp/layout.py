@@ -48,11 +48,15 @@ F_CONTACT = 6  # (10,) geometric flag, plane point (3), outward normal (3), marg
 F_Q_REF = 7  # (n,) [rad]
 F_P_REF = 8  # (6,) [m, rad]
 F_F_REF = 9  # (6,) [N, N*m]
-F_H_IDX = 10  # (nh,) state index of each box constraint (stored as float)
-F_H_SIGN = 11  # (nh,) +1 for an upper bound, -1 for a lower bound
-F_H_BOUND = 12  # (nh,) the bound, in the state's unit; +-inf: a masked (unbounded) row
-F_LAG = 13  # (1,) velocity lag tau_v [s] of the second-order robot model; 0: first order (7)
-N_FIELDS = 14
+F_H_ROWS = 10  # (nh, ROW_SIZE) the constraint rows (mpic.ocp.constraints): per row its first
+#               state index s, its number of coefficients m (both as float), the bound c and
+#               the coefficients a (6): h = a . x[s : s + m] - c <= 0
+F_LAG = 11  # (1,) velocity lag tau_v [s] of the second-order robot model; 0: first order (7)
+N_FIELDS = 12
+
+ROW_SIZE = 9
+#: Constraint rows beyond the box rows (half-spaces, task-frame bounds, ... of your own).
+N_EXTRA_ROWS = 8
 # After the fields: the cost terms' constant data (the weights, :mod:`mpic.ocp.terms`), at
 # offsets the generated cost functions hold as constants (OcpLayout.data_start).
 
@@ -67,9 +71,15 @@ W_J = 16  # (6, n) Jacobian (rows 3-5: the joint axes); then, from W_J + 6n: qdo
 
 def box_rows(n: int) -> int:
     """Box-constraint rows of an n-joint OCP: an upper and a lower bound on each component of
-    q (n), F_ext (6) and p (6). Every OCP has all of them (unbounded ones masked by an infinite
-    bound), so the compiled solver step is shared by every choice of bounds."""
+    q (n), F_ext (6) and p (6)."""
     return 2 * (n + 12)
+
+
+def constraint_rows(n: int) -> int:
+    """Constraint rows of an n-joint OCP (its ``nh``): the box rows and :data:`N_EXTRA_ROWS`.
+    Every OCP has all of them (the ones no constraint uses masked: after ``nh_active``, never
+    evaluated), so the compiled solver step is shared by every choice of constraints."""
+    return box_rows(n) + N_EXTRA_ROWS
 
 
 def field_sizes(n: int, nh: int) -> list[int]:
@@ -85,9 +95,7 @@ def field_sizes(n: int, nh: int) -> list[int]:
     sizes[F_Q_REF] = n
     sizes[F_P_REF] = 6
     sizes[F_F_REF] = 6
-    sizes[F_H_IDX] = nh
-    sizes[F_H_SIGN] = nh
-    sizes[F_H_BOUND] = nh
+    sizes[F_H_ROWS] = nh * ROW_SIZE
     sizes[F_LAG] = 1
     return sizes
 

@@ -1,4 +1,4 @@
-r"""The interaction OCP's compiled functions: dynamics (19) and box constraints (21)-(22); the
+r"""The interaction OCP's compiled functions: dynamics (19) and constraint rows (21)-(22); the
 cost (20) is a sum of terms (:mod:`mpic.ocp.terms`, assembled by :mod:`mpic.ocp.assemble`).
 
 All functions follow the solver's kernel signatures (output first; ``p`` the parameter row of the
@@ -44,7 +44,7 @@ Jacobian ``f`` caches in the scratch row, two of them in one sweep).
 
 The cost terms read the contact indicator ``s`` and ``ds/dp`` that ``f`` stores in the scratch
 row (``layout.OcpLayout.w_s``): the pose term's out-of-contact weight is scaled by ``1 - s``.
-Box constraints: ``h_k = sign_k (x[idx_k] - bound_k) ≤ 0``.
+Constraint rows (:mod:`mpic.ocp.constraints`): ``h_k = a_k · x[s_k : s_k + m_k] - c_k ≤ 0``.
 
 Implementation notes (speed; an MPC step calls f ~300 and dfdx_vec ~230 times): the functions
 read the parameter and scratch rows by index (numba's ``reshape`` of a slice costs a C call),
@@ -359,29 +359,35 @@ def dfdu_vec(out, t, x, u, p, w, vec):
 
 
 # ---------------------------------------------------------------------------------------------
-# box constraints (21a), (22a), (22b): h_k = sign_k (x[idx_k] - bound_k) <= 0
+# constraint rows (21a), (22a), (22b): h_k = a_k . x[s_k : s_k + m_k] - c_k <= 0
 # ---------------------------------------------------------------------------------------------
-# Only the first p[1] rows (the finite bounds) are written and read: the masked rows after them
-# (layout.box_rows) are outside Problem.nh_active, so the solver never evaluates them.
+# Only the first p[1] rows (nh_active) are written and read: the masked rows after them
+# (layout.constraint_rows) are never evaluated by the solver.
 @njit(**_NB)
 def h(out, t, x, u, p, w):
     n_active = int(p[1])
-    oi = int(p[L.N_HEADER + L.F_H_IDX])
-    osg = int(p[L.N_HEADER + L.F_H_SIGN])
-    obd = int(p[L.N_HEADER + L.F_H_BOUND])
+    o = int(p[L.N_HEADER + L.F_H_ROWS])
     for k in range(n_active):
-        out[k] = p[osg + k] * (x[int(p[oi + k])] - p[obd + k])
+        r = o + L.ROW_SIZE * k
+        s = int(p[r])
+        acc = 0.0
+        for j in range(int(p[r + 1])):
+            acc += p[r + 3 + j] * x[s + j]
+        out[k] = acc - p[r + 2]
 
 
 @njit(**_NB)
 def dhdx_vec(out, t, x, u, p, w, vec):
     n_active = int(p[1])
-    oi = int(p[L.N_HEADER + L.F_H_IDX])
-    osg = int(p[L.N_HEADER + L.F_H_SIGN])
+    o = int(p[L.N_HEADER + L.F_H_ROWS])
     for j in range(out.shape[0]):
         out[j] = 0.0
     for k in range(n_active):
-        out[int(p[oi + k])] += p[osg + k] * vec[k]
+        r = o + L.ROW_SIZE * k
+        s = int(p[r])
+        v = vec[k]
+        for j in range(int(p[r + 1])):
+            out[s + j] += p[r + 3 + j] * v
 
 
 @njit(**_NB)

@@ -17,6 +17,7 @@ from mpic._checks import finite_array
 from mpic.ocp import layout as L
 from mpic.ocp import model
 from mpic.ocp.assemble import cost_functions
+from mpic.ocp.constraints import ConstraintTerm, JointBox, PoseBox, WrenchBox, row_data
 from mpic.ocp.references import Function, References
 from mpic.ocp.terms import (
     W_MAX,
@@ -417,9 +418,11 @@ class InteractionOCP:
         Δτ <= 2 min D/K_P for the first-order model, lag_s enters for the lagged one; the
         contact spring's share, which depends on the K̄ the caller passes, is checked by
         :class:`~mpic.control.InteractionMPC`, which caps it).
-    terms : sequence of Term
+    terms : sequence of Term or ConstraintTerm
         Cost terms added to those of ``weights`` (:func:`weight_terms`), e.g. a penalty of your
-        own (:mod:`mpic.ocp.terms`); :attr:`terms` lists them all.
+        own (:mod:`mpic.ocp.terms`), and constraint terms added to the boxes of ``constraints``
+        (:mod:`mpic.ocp.constraints`: a workspace half-space, wrench bounds in a task frame);
+        :attr:`terms` and :attr:`constraint_terms` list them all.
 
     Every reference is evaluated once on the horizon grid here (shape and finite values), so
     a wrong reference fails at construction, by name (``references.F``, ...).
@@ -467,31 +470,33 @@ class InteractionOCP:
         self.tau = np.linspace(0.0, self.horizon, n_hor)
         _check_references(references, n, self.tau)
 
-        # Every box row exists (L.box_rows(n): an upper and a lower bound on each q, F and p
-        # component), so the compiled step never depends on which bounds are finite: the
-        # finite ones come first, in the order q, p, F, and are the problem's nh_active rows;
-        # each unbounded one follows, masked (its bound +-inf, never evaluated).
-        active, masked = [], []
-        for lo, hi, start in (("q_min", "q_max", 0), ("p_min", "p_max", 2 * n + 6),
-                              ("F_min", "F_max", 2 * n)):
-            for j in range(len(self.bounds[lo])):
-                for sgn, b in ((1.0, float(self.bounds[hi][j])),
-                               (-1.0, float(self.bounds[lo][j]))):
-                    if np.isfinite(b):
-                        active.append((start + j, sgn, b))
-                    else:
-                        masked.append((start + j, sgn, sgn * np.inf))
-        rows = active + masked
-        idx, sign, bound = ([r[k] for r in rows] for k in range(3))
-        #: Number of box rows with a finite bound (the first ``n_active`` of ``layout.nh``).
-        self.n_active = len(active)
-        lay = L.OcpLayout(n, L.box_rows(n), lag=lag_s > 0, n_active=len(active))
-        #: The cost terms: those of ``weights`` (:func:`weight_terms`), then ``terms``.
-        self.terms = weight_terms(weights) + list(terms)
-        for i, term in enumerate(self.terms):
-            if not isinstance(term, Term):
-                raise ValueError(f"terms[{i}]: expected a mpic.ocp.terms.Term, got "
+        # The constraint rows (mpic.ocp.constraints): the box rows of ``constraints`` with a
+        # finite bound, in the order q, p, F, then those of the constraint terms in ``terms``;
+        # they are the problem's nh_active rows of a fixed nh (layout.constraint_rows), so the
+        # compiled step never depends on which bounds are finite.
+        terms = list(terms)
+        for i, term in enumerate(terms):
+            if not isinstance(term, Term | ConstraintTerm):
+                raise ValueError(f"terms[{i}]: expected a Term (mpic.ocp.terms) or a "
+                                 f"ConstraintTerm (mpic.ocp.constraints), got "
                                  f"{type(term).__name__}")
+        b = self.bounds
+        #: The constraint terms: the boxes of ``constraints``, then those in ``terms``.
+        self.constraint_terms = [JointBox(b["q_min"], b["q_max"]),
+                                 PoseBox(b["p_min"], b["p_max"]),
+                                 WrenchBox(b["F_min"], b["F_max"])]
+        self.constraint_terms += [t for t in terms if isinstance(t, ConstraintTerm)]
+        lay = L.OcpLayout(n, L.constraint_rows(n), lag=lag_s > 0)
+        rows = [r for c in self.constraint_terms for r in c.rows(lay)]
+        #: The rows' labels, e.g. ``'q[3] <= -0.1198'`` (:meth:`constraint_labels`).
+        self._row_labels = [r.label for r in rows]
+        H = row_data(rows, lay.nh)
+        #: Number of constraint rows (the first ``n_active`` of ``layout.nh``).
+        self.n_active = len(rows)
+        lay = replace(lay, n_active=len(rows))
+        terms = [t for t in terms if not isinstance(t, ConstraintTerm)]
+        #: The cost terms: those of ``weights`` (:func:`weight_terms`), then ``terms``.
+        self.terms = weight_terms(weights) + terms
         data = [np.asarray(term.data(lay), dtype=float).reshape(-1) for term in self.terms]
         starts = lay.data_start + np.cumsum([0] + [d.size for d in data[:-1]])
         lay = replace(lay, n_data=int(sum(d.size for d in data)))
@@ -514,9 +519,7 @@ class InteractionOCP:
         for d, o in zip(data, starts, strict=True):
             P[:, o : o + d.size] = d
         P[:, lay.field(L.F_LAG)] = lag_s
-        P[:, lay.field(L.F_H_IDX)] = np.asarray(idx, dtype=float)
-        P[:, lay.field(L.F_H_SIGN)] = np.asarray(sign, dtype=float)
-        P[:, lay.field(L.F_H_BOUND)] = np.asarray(bound, dtype=float)
+        P[:, lay.field(L.F_H_ROWS)] = H
         self.params = P
         self._pref = np.empty((n_hor, 6))
         self._e3 = np.empty(3)
@@ -547,19 +550,9 @@ class InteractionOCP:
         return out
 
     def constraint_labels(self) -> list[str]:
-        """A label per box constraint row with a finite bound (the first :attr:`n_active`
-        rows), e.g. ``'q[3] <= -0.1198'``."""
-        lay = self.layout
-        names = ([f"q[{i}]" for i in range(lay.n)] + [f"q_d[{i}]" for i in range(lay.n)]
-                 + [f"F[{k}]" for k in range(6)] + [f"p[{k}]" for k in range(6)])
-        row = self.params[0]
-        out = []
-        for k in range(self.n_active):
-            i = int(row[lay.field(L.F_H_IDX)][k])
-            s = row[lay.field(L.F_H_SIGN)][k]
-            b = row[lay.field(L.F_H_BOUND)][k]
-            out.append(f"{names[i]} {'<=' if s > 0 else '>='} {b:.6g}")
-        return out
+        """A label per constraint row (the first :attr:`n_active` rows), e.g.
+        ``'q[3] <= -0.1198'``."""
+        return list(self._row_labels)
 
     def update(self, t_k: float, K_bar: np.ndarray, R_anchor: np.ndarray,
                q_now: np.ndarray, F_now: np.ndarray, p_now: np.ndarray) -> np.ndarray:

@@ -1,0 +1,179 @@
+r"""Constraint terms of the interaction OCP (21)-(22): linear inequalities on the state.
+
+Every constraint term contributes *rows* ``h_k = aₖ · x[sₖ : sₖ + mₖ] - cₖ <= 0`` (``mₖ`` <= 6
+coefficients on consecutive state entries): a joint box (21a) is one row per finite bound
+(``±q_i <= ±bound``), a workspace half-space (22a) one row on the position with the plane's
+normal as coefficients (any normal), a wrench bound in a task frame (22b) one row per finite
+bound on a task-frame component (``±R[:, j] · f <= ±bound``). The rows are data, not code: the
+compiled ``h`` and ``dhdx_vec`` (:mod:`mpic.ocp.model`) loop over the first ``nh_active`` of
+a fixed number of rows (:data:`mpic.ocp.layout.box_rows` plus :data:`mpic.ocp.layout.
+N_EXTRA_ROWS`), so changing, adding or removing a bound never recompiles the solver.
+
+Adding a constraint is one new unit (a :class:`ConstraintTerm` with :meth:`~ConstraintTerm.
+rows`) and one line where the task is set up (``InteractionOCP(..., terms=[...])``).
+
+The input box ``|u| <= u_max`` is not a row: the solver projects the input onto it
+(``SolverOptions.u_min``, ``u_max``, from :class:`~mpic.ocp.problem.Constraints`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mpic.ocp import layout as L
+
+__all__ = ["Row", "ConstraintTerm", "StateBox", "JointBox", "PoseBox", "WrenchBox",
+           "HalfSpace"]
+
+
+@dataclass(frozen=True)
+class Row:
+    """One inequality ``coeffs · x[start : start + len(coeffs)] - bound <= 0`` (1-6
+    coefficients), with a readable ``label`` (e.g. ``'q[3] <= -0.1198'``)."""
+
+    start: int
+    coeffs: tuple[float, ...]
+    bound: float
+    label: str
+
+
+class ConstraintTerm:
+    """A constraint term: :meth:`rows` lists its rows for a layout (none for an unbounded one)."""
+
+    name: str = "constraint"
+
+    def rows(self, lay: L.OcpLayout) -> list[Row]:
+        raise NotImplementedError  # pragma: no cover - interface
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.6g}"
+
+
+def _vector(name: str, value, dim: int, default: float) -> np.ndarray:
+    if value is None:
+        return np.full(dim, default)
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(dim, float(arr))
+    if arr.shape != (dim,):
+        raise ValueError(f"{name}: expected shape ({dim},), got {arr.shape}")
+    if np.any(np.isnan(arr)):
+        raise ValueError(f"{name}: expected no NaN (use +-inf for no bound), got {arr!r}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class StateBox(ConstraintTerm):
+    """``lower <= Rᵀ x[block] <= upper`` componentwise on a state block of 6 (or n) entries;
+    ``frame`` ``R_world_task`` (3, 3) for the pose or wrench blocks (its linear and angular
+    halves alike; None: world). ±inf: no bound (no row). Rows: for each component the upper
+    bound, then the lower one."""
+
+    block: str  # "q", "p" or "F"
+    lower: object = None
+    upper: object = None
+    frame: object = None
+    name: str = "box"
+
+    def rows(self, lay):
+        sl = {"q": lay.q, "p": lay.p, "F": lay.F}.get(self.block)
+        if sl is None:
+            raise ValueError(f"{self.name}.block: expected 'q', 'p' or 'F', got {self.block!r}")
+        dim = sl.stop - sl.start
+        lo = _vector(f"{self.name}.lower", self.lower, dim, -np.inf)
+        hi = _vector(f"{self.name}.upper", self.upper, dim, np.inf)
+        for which, arr, wrong in (("lower", lo, np.inf), ("upper", hi, -np.inf)):
+            bad = np.flatnonzero(arr == wrong)
+            if bad.size:
+                i = int(bad[0])
+                raise ValueError(f"{self.name}.{which}[{i}]: expected a finite bound or "
+                                 f"{-wrong} (no bound), got {wrong}")
+        bad = np.flatnonzero(lo > hi)
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(f"{self.name}: expected lower <= upper, got lower[{i}] = "
+                             f"{lo[i]:.6g} > upper[{i}] = {hi[i]:.6g}")
+        R = None
+        if self.frame is not None:
+            if self.block == "q":
+                raise ValueError(f"{self.name}.frame: expected None for the joint block, got "
+                                 f"{self.frame!r}")
+            R = np.asarray(self.frame, dtype=float)
+            if (R.shape != (3, 3) or not np.all(np.isfinite(R))
+                    or np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0):
+                raise ValueError(f"{self.name}.frame: expected a rotation matrix "
+                                 f"R_world_task (3, 3), got {self.frame!r}")
+        out = []
+        tag = f"{self.block}_task" if R is not None else self.block
+        for j in range(dim):
+            if R is None:
+                start, axis = sl.start + j, (1.0,)
+            else:  # the task-frame component j of the linear (j < 3) or angular half
+                half = 0 if j < 3 else 3
+                start, axis = sl.start + half, tuple(float(v) for v in R[:, j - half])
+            for sgn, b in ((1.0, float(hi[j])), (-1.0, float(lo[j]))):
+                if np.isfinite(b):
+                    out.append(Row(start, tuple(sgn * a for a in axis), sgn * b,
+                                   f"{tag}[{j}] {'<=' if sgn > 0 else '>='} {_fmt(b)}"))
+        return out
+
+
+def JointBox(q_min=None, q_max=None, name: str = "joint_box") -> StateBox:
+    """Joint limits (21a): ``q_min <= q <= q_max`` [rad]."""
+    return StateBox("q", q_min, q_max, None, name)
+
+
+def PoseBox(p_min=None, p_max=None, frame=None, name: str = "workspace_box") -> StateBox:
+    """Workspace box (22a) on the pose state [m, rad], in the world or a task ``frame``."""
+    return StateBox("p", p_min, p_max, frame, name)
+
+
+def WrenchBox(F_min=None, F_max=None, frame=None, name: str = "wrench_box") -> StateBox:
+    """Wrench bounds (22b) [N, N*m], in the world or a task ``frame`` (e.g. the contact's:
+    the normal force bounded, the tangential ones free)."""
+    return StateBox("F", F_min, F_max, frame, name)
+
+
+@dataclass(frozen=True, eq=False)
+class HalfSpace(ConstraintTerm):
+    """Workspace half-space: the tool position stays on the inner side of the plane through
+    ``point`` (3,) [m] with outward ``normal`` (3,): ``normal · (p - point) <= 0`` (any
+    normal; normalised here)."""
+
+    point: object
+    normal: object
+    name: str = "half_space"
+
+    def rows(self, lay):
+        c = np.asarray(self.point, dtype=float)
+        n = np.asarray(self.normal, dtype=float)
+        if c.shape != (3,) or not np.all(np.isfinite(c)):
+            raise ValueError(f"{self.name}.point: expected a finite (3,) array [m], got "
+                             f"{self.point!r}")
+        if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) < 1e-9:
+            raise ValueError(f"{self.name}.normal: expected a finite non-zero (3,) array, got "
+                             f"{self.normal!r}")
+        n = n / np.linalg.norm(n)
+        return [Row(lay.p.start, tuple(float(v) for v in n), float(n @ c),
+                    f"{self.name}: n.p <= {_fmt(float(n @ c))} (n = {np.round(n, 4).tolist()})")]
+
+
+def row_data(rows: list[Row], nh: int) -> np.ndarray:
+    """The rows as the parameter field :data:`mpic.ocp.layout.F_H_ROWS` (nh * ROW_SIZE,):
+    per row ``start, m, bound, a_0 .. a_5``; rows past ``len(rows)`` zero (masked)."""
+    if len(rows) > nh:
+        raise ValueError(f"constraints: expected at most {nh} rows (the box rows plus "
+                         f"{L.N_EXTRA_ROWS} more), got {len(rows)}")
+    out = np.zeros((nh, L.ROW_SIZE))
+    for k, r in enumerate(rows):
+        m = len(r.coeffs)
+        if not 1 <= m <= 6:
+            raise ValueError(f"{r.label}: expected 1-6 coefficients, got {m}")
+        out[k, 0] = r.start
+        out[k, 1] = m
+        out[k, 2] = r.bound
+        out[k, 3 : 3 + m] = r.coeffs
+    return out.reshape(-1)

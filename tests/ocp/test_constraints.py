@@ -1,0 +1,111 @@
+"""Constraint terms: rows of boxes, task-frame wrench bounds and half-spaces, their products
+against central differences, labels, and that changing constraints never recompiles."""
+
+import numpy as np
+import pytest
+
+from mpic.ocp import layout as L
+from mpic.ocp.constraints import HalfSpace, PoseBox, Row, StateBox, WrenchBox, row_data
+from mpic.ocp.problem import Constraints, InteractionOCP, Weights
+from mpic.ocp.references import References
+from mpic.robot.chain import panda
+from mpic.robot.panda import Q_READY
+from mpic.solver._build import build_key
+from mpic.solver.derivatives import check_derivatives
+from mpic.solver.options import Integrator
+
+KP = np.array([300.0, 300, 300, 300, 50, 50, 50])
+KD = np.array([80.0, 80, 80, 80, 10, 10, 10])
+
+
+def _tilt(deg):
+    a = np.radians(deg)
+    return np.array([[1.0, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+
+
+def _ocp(terms=(), constraints=None):
+    cons = constraints or Constraints(F_min=[-np.inf, -np.inf, -8, -np.inf, -np.inf, -np.inf])
+    return InteractionOCP(panda(), KP, KD, Weights(7, p=1.0), cons, References(), 0.3, 30,
+                          terms=terms)
+
+
+def _h(ocp, x):
+    out = np.zeros(ocp.layout.nh)
+    ocp.problem.h(out, 0.0, x, np.zeros(7), ocp.params[0], np.zeros(ocp.layout.nw))
+    return out[: ocp.n_active]
+
+
+def test_task_frame_wrench_bound_and_half_space_rows():
+    R = _tilt(15.0)
+    n = R[:, 2]
+    ocp = _ocp(terms=[WrenchBox(F_min=[-np.inf, -np.inf, -6.0, -np.inf, -np.inf, -np.inf],
+                                F_max=[1.0, np.inf, np.inf, np.inf, np.inf, np.inf], frame=R,
+                                name="normal_force"),
+                      HalfSpace([0.5, 0.0, 0.2], -n, name="depth")])
+    labels = ocp.constraint_labels()
+    assert labels[-4:-1] == ["F[2] >= -8", "F_task[0] <= 1", "F_task[2] >= -6"]
+    assert labels[-1].startswith("depth: n.p <= ")
+    lay = ocp.layout
+    x = np.zeros(lay.nx)
+    x[lay.q] = Q_READY
+    F = np.array([0.3, 0.2, -7.0])
+    x[lay.F.start : lay.F.start + 3] = F
+    x[lay.p.start : lay.p.start + 3] = [0.5, 0.01, 0.19]
+    h = _h(ocp, x)
+    Ft = R.T @ F
+    assert h[-3] == pytest.approx(Ft[0] - 1.0, abs=1e-15)
+    assert h[-2] == pytest.approx(-6.0 - Ft[2], abs=1e-15)  # -F_n <= 6 N
+    assert h[-1] == pytest.approx(-n @ (x[lay.p.start : lay.p.start + 3] - [0.5, 0.0, 0.2]),
+                                  abs=1e-15)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        x = 0.3 * rng.normal(size=lay.nx)
+        x[lay.q] = Q_READY + 0.1 * rng.normal(size=7)
+        rep = check_derivatives(ocp.problem, x, rng.normal(size=7), ocp.params[0])
+        assert rep.ok(1e-6), str(rep)
+        assert "dhdx_vec" in rep.errors
+
+
+def test_world_boxes_give_the_old_rows_exactly():
+    """A world-frame box row is sign * (x - bound), bit for bit."""
+    ocp = _ocp(constraints=Constraints(p_min=[0.2, -0.5, 0.1, -np.inf, -np.inf, -np.inf],
+                                       F_min=[-np.inf, -np.inf, -8, -np.inf, -np.inf, -np.inf]))
+    lay = ocp.layout
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=lay.nx)
+    h = _h(ocp, x)
+    for k, label in enumerate(ocp.constraint_labels()):
+        block, rest = label.split("[")
+        j = int(rest.split("]")[0])
+        idx = {"q": lay.q, "p": lay.p, "F": lay.F}[block].start + j
+        bound = float(label.split()[-1])
+        sign = 1.0 if "<=" in label else -1.0
+        if abs(bound) < 1e5:  # the labels round the bound: compare where they are exact
+            b = ocp.bounds[f"{block}_{'max' if sign > 0 else 'min'}"][j]
+            assert h[k] == sign * (x[idx] - b)
+
+
+def test_changing_constraints_never_recompiles():
+    keys = {build_key(o.problem, Integrator.HEUN) for o in (
+        _ocp(),
+        _ocp(constraints=Constraints(F_max=[np.inf, np.inf, 20.0, np.inf, np.inf, np.inf])),
+        _ocp(terms=[HalfSpace([0.5, 0, 0.2], [0, 0, -1.0]), WrenchBox(-5.0, 5.0,
+                                                                      frame=_tilt(10.0))]),
+    )}
+    assert len(keys) == 1
+
+
+def test_bad_constraints_are_named():
+    lay = L.OcpLayout(7, L.constraint_rows(7))
+    with pytest.raises(ValueError, match=r"box.lower\[2\]: expected a finite bound or -inf"):
+        StateBox("F", lower=[0, 0, np.inf, 0, 0, 0]).rows(lay)
+    with pytest.raises(ValueError, match="expected lower <= upper"):
+        PoseBox(1.0, 0.0).rows(lay)
+    with pytest.raises(ValueError, match="frame: expected a rotation"):
+        WrenchBox(-1.0, 1.0, frame=np.ones((3, 3))).rows(lay)
+    with pytest.raises(ValueError, match="normal: expected a finite non-zero"):
+        HalfSpace([0, 0, 0], [0, 0, 0]).rows(lay)
+    with pytest.raises(ValueError, match="expected at most"):
+        row_data([Row(0, (1.0,), 0.0, "r")] * (lay.nh + 1), lay.nh)
+    with pytest.raises(ValueError, match=r"expected at most 46 rows"):
+        _ocp(terms=[HalfSpace([0.5, 0, 0.2], [0, 0, -1.0])] * 32)  # 15 box rows + 32 > 46
