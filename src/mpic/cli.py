@@ -282,11 +282,11 @@ def _resolve_config(args):
 
 
 def _print_metrics(metrics: dict) -> None:
-    from mpic.scenarios.bounds import BOUNDS, cause, evaluate_bounds
+    from mpic.scenarios.bounds import BOUNDS, EXTRA_BOUNDS, cause, evaluate_bounds
     from mpic.scenarios.report import format_value
 
     name = metrics.get("scenario")
-    mine = tuple(b for b in BOUNDS if b.scenario == name)
+    mine = tuple(b for b in BOUNDS + EXTRA_BOUNDS if b.scenario == name)
     by_metric: dict[str, list] = {}
     for r in evaluate_bounds({name: metrics}, bounds=mine) if mine else []:
         by_metric.setdefault(r.bound.metric, []).append(r)

@@ -70,6 +70,9 @@ def test_round_trip_of_awkward_floats_in_every_float_field():
         if sec == "mpc":
             changes["line_search_init"] = min(changes["line_search_init"],
                                               changes["line_search_max"])
+        if sec == "model":
+            lo, hi = sorted((changes["estimate_k_min"], changes["estimate_k_max"]))
+            changes["estimate_k_min"], changes["estimate_k_max"] = lo, hi
         cfg = dataclasses.replace(cfg, **{sec: dataclasses.replace(getattr(cfg, sec),
                                                                    **changes)})
     cfg = dataclasses.replace(cfg, duration=12.345678901234567)

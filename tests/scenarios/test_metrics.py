@@ -367,3 +367,21 @@ def test_1khz_entries_must_share_one_length():
     empty = make_log(t, 2)
     assert empty["t_1k"].shape == (0,) and empty["q_d_1k"].shape == (0, 7)
     np.testing.assert_array_equal(empty["ddq_max"], panda_data.DDQ_MAX)
+
+
+def test_inplane_drift_counts_only_motion_in_the_plane_after_contact():
+    t = np.arange(0.0, 2.0, 0.01)
+    a = np.radians(15.0)
+    n = np.array([0.0, -np.sin(a), np.cos(a)])
+    inplane = np.array([1.0, 0.0, 0.0])
+    F = np.zeros((t.size, 6))
+    F[t >= 0.5, :3] = -2.0 * n
+    pos = np.zeros((t.size, 3))
+    pos[:, :] += np.outer(np.where(t < 0.5, 0.02 * (0.5 - t), 0.0), n)  # approach, then press
+    pos[t >= 0.5] -= np.outer(0.003 * (t[t >= 0.5] - 0.5), n)  # 4.5 mm into the foam
+    pos[t < 0.5] += 0.01 * inplane  # 10 mm in the plane before contact: not counted
+    pos[t >= 1.0] += 0.0007 * inplane  # 0.7 mm in the plane after contact
+    log = make_log(t, 2, F_true=F, F_ref=F, tool_pos=pos, contact_normal=n)
+    m = force_metrics(log, FOAM)
+    assert m["contact_time_s"] == pytest.approx(0.5)
+    assert m["drift_inplane_mm"] == pytest.approx(0.7, abs=1e-9)

@@ -10,7 +10,7 @@ loosened.
 import numpy as np
 import pytest
 
-from mpic.scenarios.bounds import BOUNDS, evaluate_bounds
+from mpic.scenarios.bounds import BOUNDS, PAPER_SCENARIOS, evaluate_bounds
 from mpic.scenarios.registry import SCENARIOS
 from mpic.scenarios.runner import run
 
@@ -23,7 +23,7 @@ CHECKED = tuple(b for b in BOUNDS if not b.metric.startswith("solve_ms"))
 
 @pytest.fixture(scope="session")
 def paper_runs():
-    return {name: run(factory())[1] for name, factory in SCENARIOS.items()}
+    return {name: run(SCENARIOS[name]())[1] for name in PAPER_SCENARIOS}
 
 
 @pytest.mark.parametrize("bound", CHECKED, ids=[f"{b.scenario}: {b.text}" for b in CHECKED])

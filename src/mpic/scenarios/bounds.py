@@ -19,9 +19,13 @@ __all__ = [
     "Bound",
     "BoundResult",
     "BOUNDS",
+    "EXTRA_BOUNDS",
     "PAPER",
     "PAPER_TIMING",
     "PAPER_SCENARIOS",
+    "EXTRA_SCENARIOS",
+    "TILT_DEGREES",
+    "tilted_cause",
     "evaluate_bounds",
     "cause",
     "bound_records",
@@ -29,6 +33,10 @@ __all__ = [
 
 #: The paper's five scenarios, in the order of Section IV.
 PAPER_SCENARIOS = ("force-foam", "force-rigid", "force-rigid-wrong", "force-sine", "chalk")
+#: Scenarios beyond the paper with acceptance bounds of their own (:data:`EXTRA_BOUNDS`).
+EXTRA_SCENARIOS = ("force-tilted",)
+#: The tilts force-tilted is checked at (``environment.tilt_deg``) [deg].
+TILT_DEGREES = (5.0, 10.0, 15.0)
 
 #: The paper's stated results: scenario -> metric -> statement ("*" = the scenario as a whole).
 PAPER: dict[str, dict[str, str]] = {
@@ -141,7 +149,27 @@ _KNOWN_CAUSES: dict[tuple[str, str], str] = {
         "changes of the start pose); 20 iterations track to 0.7-1.9 mm but then plan faster "
         "than the robot's acceleration limits allow and lose contact (the OCP does not know "
         "the rate limits the 1 kHz command stream enforces)",
+    ("force-tilted", "overshoot_pct <= 2 %"):
+        "as force-foam's: the lumped inertial lag of the second-order robot model leaves the "
+        "foam's impact slightly under-predicted (2.5-3.0 % at 5-15 deg)",
 }
+
+
+#: force-tilted: (environment.tilt_deg, bound text) -> why this version does not meet it there
+#: (the bounds are checked at each of :data:`TILT_DEGREES`; see :func:`tilted_cause`).
+_TILTED_CAUSES: dict[tuple[float, str], str] = {
+    (15.0, "drift_inplane_mm <= 1 mm"):
+        "at 15 deg the tool meets the surface while still ~1 mm behind the pose reference in "
+        "the plane (world x: the joint motion of the tilted approach couples into it) and "
+        "converges after contact: 1.14 mm from the contact position (0.29 mm at 5 deg, "
+        "0.75 mm at 10 deg)",
+}
+
+
+def tilted_cause(deg: float, bound: Bound) -> str | None:
+    """Why force-tilted at ``deg`` [deg] does not meet ``bound`` (None: expected met): the
+    bound's ``known_cause`` (at every tilt) or one of that tilt."""
+    return _TILTED_CAUSES.get((float(deg), bound.text)) or bound.known_cause
 
 
 def _force_step_bounds(name: str, overshoot_max: float) -> list[Bound]:
@@ -187,6 +215,9 @@ _OWN_BOUNDS: dict[str, list[Bound]] = {
               _le(0.1)),
         Bound("force-sine", "rms_force_error_N", "rms_force_error_N <= 0.3 N", _le(0.3)),
     ],
+    # as force-foam, on the tilted foam, plus the tool held in the plane after contact
+    "force-tilted": _force_step_bounds("force-tilted", 2.0) + [
+        Bound("force-tilted", "drift_inplane_mm", "drift_inplane_mm <= 1 mm", _le(1.0))],
     "chalk": [
         Bound("chalk", "position_rms_mm", "position_rms_mm <= 2 mm", _le(2.0)),
         Bound("chalk", "force_mean_N", "4.5 N <= force_mean_N <= 5.5 N", _within(4.5, 5.5)),
@@ -206,6 +237,10 @@ def _with_cause(b: Bound) -> Bound:
 #: acceleration and jerk violations" are one entry per scenario).
 BOUNDS: tuple[Bound, ...] = tuple(
     _with_cause(b) for name in PAPER_SCENARIOS for b in _OWN_BOUNDS[name] + _common_bounds(name)
+)
+#: The bounds of the scenarios beyond the paper (:data:`EXTRA_SCENARIOS`), alike.
+EXTRA_BOUNDS: tuple[Bound, ...] = tuple(
+    _with_cause(b) for name in EXTRA_SCENARIOS for b in _OWN_BOUNDS[name] + _common_bounds(name)
 )
 
 

@@ -299,6 +299,10 @@ class EnvironmentConfig(_Section):
         stays closed at a 1 ms step).
     size : (2,) tuple
         Half extents of the surface along the task-frame x and y axes [m], in (0, 10].
+    tilt_deg : float
+        Tilt of the surface about the world x axis [deg], in [-60, 60]: the outward normal is
+        ``normal`` rotated by it (right-handed; 0: ``normal`` as given). The simulator builds
+        the tilted surface and the MPC's contact model, references and task frame use it.
     """
 
     kind: str = _fld("foam", "str", doc="environment type",
@@ -314,6 +318,8 @@ class EnvironmentConfig(_Section):
                                  "constant and damping ratio", length=2, lo=0.0, lo_open=True)
     size: tuple = _fld((0.1, 0.1), "vec", "m", "surface half extents", length=2, lo=0.0,
                        lo_open=True, hi=10.0)
+    tilt_deg: float = _fld(0.0, "float", "deg", "surface tilt about world x", lo=-60.0,
+                           hi=60.0)
 
     def _check(self):
         norm = _vec_norm(self.normal)
@@ -468,6 +474,10 @@ class MPCConfig(_Section):
 
         Every weight is in [0, 1e6] (:data:`mpic.ocp.problem.W_MAX`): only their ratios
         matter, larger ones outrun the solver's step-size bounds.
+    weight_frame : {"world", "task"}
+        The frame of the pose and wrench weights (w_p, w_F, w_p_free, w_p_T, w_F_T): the world
+        axes, or the contact's task frame (z along the surface's outward normal, x and y in
+        its plane), e.g. "free along the normal, stiff in the plane" on a tilted surface.
     F_min, F_max : (6,) tuples
         Wrench box (22b) [N, N*m]; -inf / inf = no bound; F_min <= 0 <= F_max (the run
         starts without contact).
@@ -513,6 +523,8 @@ class MPCConfig(_Section):
                         allow_inf=True)
     p_max: tuple = _fld(_POS_INF6, "vec", "m", "workspace upper bound", length=6,
                         allow_inf=True)
+    weight_frame: str = _fld("world", "str", doc="frame of the pose and wrench weights",
+                             choices=("world", "task"))
     joint_limits: bool = _fld(True, "bool", doc="enforce joint limits (21a)")
     u_scale: float = _fld(0.5, "float", "", "input box fraction of velocity limits", lo=0.0,
                           hi=1.0, lo_open=True)

@@ -28,6 +28,10 @@ GLOSSARY: dict[str, tuple[str, tuple[str, ...]]] = {
     "steady_state_error_N": (
         "mean |force - setpoint| over the last steady_window_s of the run [N]",
         ("metrics.steady_window_s",)),
+    "drift_inplane_mm": (
+        "largest distance the tool moves in the surface plane (normal to the contact normal) "
+        "from its position at contact to the end of the run [mm]",
+        ("metrics.contact_threshold_N",)),
     "force_min_N": ("smallest force along the contact axis over the whole run [N]", ()),
     "force_max_N": ("largest force along the contact axis over the whole run [N]", ()),
     "constraint_violation_N": (

@@ -88,6 +88,7 @@ FORCE_KEYS = (
     "constraint_violation_N",
     "rms_force_error_N",
     "rms_force_error_all_N",
+    "drift_inplane_mm",
 )
 CHALK_KEYS = (
     "contact_time_s",
@@ -228,6 +229,21 @@ def _contact_index(F_axis: np.ndarray, threshold: float) -> int | None:
     return int(idx[0]) if idx.size else None
 
 
+def inplane_drift_mm(log, c: int) -> float | None:
+    """The largest distance [mm] the tool moves in the surface plane (normal to
+    ``contact_normal``) from its position at row ``c`` (the contact) to the end of the run;
+    None without a normal."""
+    n = np.asarray(log["contact_normal"], dtype=float)
+    norm = np.linalg.norm(n)
+    if norm == 0:
+        return None
+    n = n / norm
+    d = np.asarray(log["tool_pos"], dtype=float)[c:] - np.asarray(log["tool_pos"],
+                                                                   dtype=float)[c]
+    d -= np.outer(d @ n, n)
+    return _num(1e3 * np.max(np.linalg.norm(d, axis=1)))
+
+
 def force_metrics(log, cfg: ScenarioConfig) -> dict:
     """Metrics of a force scenario (constant or sine force reference).
 
@@ -266,7 +282,8 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
     dict
         The keys :data:`FORCE_KEYS` (float or None) and ``notes`` (list of str).
     """
-    K = check_log(log, ("t", "F_true", "F_ref", "F_min", "F_max", "contact_axis"))
+    K = check_log(log, ("t", "F_true", "F_ref", "F_min", "F_max", "contact_axis", "tool_pos",
+                        "contact_normal"))
     mc = cfg.metrics
     a = int(log["contact_axis"])
     t = np.asarray(log["t"], dtype=float)
@@ -307,6 +324,7 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
         out["notes"] = notes
         return out
     out["contact_time_s"] = float(t[c])
+    out["drift_inplane_mm"] = inplane_drift_mm(log, c)
 
     # settling: first row from which |F - r| stays within the band to the end
     band = mc.settle_band_pct / 100.0 * np.abs(r)

@@ -200,12 +200,27 @@ def chalk() -> ScenarioConfig:
     )
 
 
+def force_tilted() -> ScenarioConfig:
+    """-2 N along the normal on foam (500 N/m) tilted by ``environment.tilt_deg`` (10 deg here;
+    5 and 15 via ``--set environment.tilt_deg=...``) about the world x axis, from 2 cm above its
+    centre: the force-foam task with its weights in the contact's task frame (free along the
+    normal, the tool position held in the plane), the tool pointing down as in force-foam."""
+    base = force_foam()
+    return replace(
+        base, name="force-tilted",
+        description="-2 N along the normal on foam (500 N/m) tilted by environment.tilt_deg",
+        environment=replace(base.environment, tilt_deg=10.0),
+        mpc=replace(base.mpc, weight_frame="task"),
+    )
+
+
 SCENARIOS: dict[str, Callable[[], ScenarioConfig]] = {
     "force-foam": force_foam,
     "force-rigid": force_rigid,
     "force-rigid-wrong": force_rigid_wrong,
     "force-sine": force_sine,
     "chalk": chalk,
+    "force-tilted": force_tilted,
 }
 
 

@@ -24,6 +24,7 @@ from mpic import __version__
 from mpic.scenarios import config as _config
 from mpic.scenarios.bounds import (
     BOUNDS,
+    EXTRA_BOUNDS,
     PAPER,
     PAPER_SCENARIOS,
     PAPER_TIMING,
@@ -86,7 +87,7 @@ def metrics_record(metrics: Mapping, bound_results=None) -> dict:
     this run alone (a bound relative to another scenario's run is then "not run")."""
     name = metrics.get("scenario")
     if bound_results is None:
-        mine = tuple(b for b in BOUNDS if b.scenario == name)
+        mine = tuple(b for b in BOUNDS + EXTRA_BOUNDS if b.scenario == name)
         bound_results = evaluate_bounds({name: metrics}, bounds=mine) if mine else []
     mine = [r for r in bound_results if r.bound.scenario == name]
     return dict(metrics, bounds=bound_records(mine, {name: metrics.get("notes", ())}))

@@ -41,7 +41,7 @@ from mpic.robot.panda import Q_READY
 from mpic.scenarios.config import ScenarioConfig, validate
 from mpic.scenarios.metrics import compute_metrics
 from mpic.scenarios.report import write_outputs
-from mpic.sim.environments import FoamBlock, RigidSurface
+from mpic.sim.environments import FoamBlock, RigidSurface, frame_from_normal
 from mpic.sim.plant import ObserverConfig, Plant, PlantConfig
 from mpic.solver._build import build_key
 from mpic.solver.options import Integrator, LineSearchType, SolverOptions
@@ -80,8 +80,21 @@ CHALK_SEED = np.array([0.866, -0.646, -0.539, -1.779, -1.076, 2.685, -0.098])
 
 
 def surface_normal(cfg: ScenarioConfig) -> np.ndarray:
+    """The surface's outward unit normal (3,): ``environment.normal`` rotated about the world x
+    axis by ``environment.tilt_deg``."""
     n = np.asarray(cfg.environment.normal, dtype=float)
-    return n / np.linalg.norm(n)
+    n = n / np.linalg.norm(n)
+    if cfg.environment.tilt_deg == 0.0:
+        return n
+    a = np.radians(cfg.environment.tilt_deg)
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]) @ n
+
+
+def task_frame(cfg: ScenarioConfig) -> np.ndarray:
+    """``R_world_task`` (3, 3) of the contact: z along :func:`surface_normal`, x and y in the
+    surface plane (the simulator's convention, :func:`mpic.sim.environments.frame_from_normal`)."""
+    return frame_from_normal(surface_normal(cfg))
 
 
 def model_surface_point(cfg: ScenarioConfig) -> np.ndarray:
@@ -102,10 +115,11 @@ def build_environment(cfg: ScenarioConfig):
     if e.kind == "none":
         return None
     if e.kind == "foam":
-        return FoamBlock(surface_point=e.point, normal=e.normal, half_size=e.size,
+        return FoamBlock(surface_point=e.point, normal=surface_normal(cfg), half_size=e.size,
                          stiffness=e.stiffness, damping=e.damping, friction=e.friction,
                          solreffriction=tuple(e.solreffriction))
-    return RigidSurface(point=e.point, normal=e.normal, friction=e.friction, half_size=e.size,
+    return RigidSurface(point=e.point, normal=surface_normal(cfg), friction=e.friction,
+                        half_size=e.size,
                         solref=tuple(e.solref), solreffriction=tuple(e.solreffriction),
                         name=e.kind)
 
@@ -400,7 +414,8 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
     clock)."""
     m, mo = cfg.mpc, cfg.model
     weights = Weights(chain.n, q=m.w_q, p=m.w_p, F=m.w_F, u=m.w_u, q_T=m.w_q_T, p_T=m.w_p_T,
-                      F_T=m.w_F_T, p_free=m.w_p_free)
+                      F_T=m.w_F_T, p_free=m.w_p_free,
+                      frame=task_frame(cfg) if m.weight_frame == "task" else None)
     cons = build_constraints(cfg)
     options = build_solver_options(cfg, chain, cons)
     n = surface_normal(cfg)
