@@ -151,7 +151,7 @@ _KNOWN_CAUSES: dict[tuple[str, str], str] = {
         "the rate limits the 1 kHz command stream enforces)",
     ("force-tilted", "overshoot_pct <= 2 %"):
         "as force-foam's: the lumped inertial lag of the second-order robot model leaves the "
-        "foam's impact slightly under-predicted (2.5-3.0 % at 5-15 deg)",
+        "foam's impact slightly under-predicted (2.47-2.52 % along the normal at 5-15 deg)",
 }
 
 
