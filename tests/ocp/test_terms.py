@@ -89,9 +89,10 @@ class JointVelocityPenalty(Term):
         return (lay.v.start, lay.n, offset)
 
 
+@pytest.mark.parametrize("frame", [None, False], ids=["task-frame", "world-diagonal"])
 @pytest.mark.parametrize("force_rate", ["desired", "actual"])
-def test_every_term_passes_the_derivative_checker_by_itself(force_rate):
-    ocp = _ocp(force_rate=force_rate)
+def test_every_term_passes_the_derivative_checker_by_itself(force_rate, frame):
+    ocp = _ocp(force_rate=force_rate, frame=frame)
     problems = ocp.term_problems()
     assert list(problems) == [t.name for t in ocp.terms]
     assert len(problems) == 7

@@ -8,18 +8,22 @@ import pytest
 
 from mpic.scenarios import solvers
 from mpic.scenarios.bench import bench_config
+from mpic.scenarios.bounds import PAPER_SCENARIOS
 from mpic.scenarios.progress import Reporter
 from mpic.scenarios.registry import SCENARIOS
 from mpic.scenarios.runner import solver_key
 
 
-def test_one_compiled_solver_serves_every_scenario_and_the_bench():
-    cfgs = {n: f() for n, f in SCENARIOS.items()}
+def test_one_compiled_solver_serves_every_paper_scenario_and_the_bench():
+    cfgs = {n: f() for n, f in SCENARIOS.items() if n in PAPER_SCENARIOS}
     cfgs["bench"] = bench_config(100)
     (group,) = solvers.plan(cfgs)
     assert group.names == ("force-foam", "force-rigid", "force-rigid-wrong", "force-sine",
                            "chalk", "bench")
     assert group.label == "the MPC solver"
+    # task-frame weights: the full 6x6 weight kernels, a solver of their own
+    paper, tilted = solvers.plan({**cfgs, "force-tilted": SCENARIOS["force-tilted"]()})
+    assert paper.names == group.names and tilted.names == ("force-tilted",)
     assert solvers.plan({"force-sine": cfgs["force-sine"]})[0].label == (
         "the force-sine problem's solver")
 
@@ -42,7 +46,7 @@ def test_solver_key_is_the_key_of_the_solver_the_run_builds():
     from mpic.scenarios.runner import build
     from mpic.solver._build import build_key
 
-    for name in ("force-sine", "chalk"):
+    for name in ("force-sine", "chalk", "force-tilted"):
         cfg = SCENARIOS[name]()
         mpc = build(cfg).mpc
         assert solver_key(cfg) == build_key(mpc.solver.problem, mpc.options.integrator)

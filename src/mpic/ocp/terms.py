@@ -283,6 +283,29 @@ def _pose_grad_x(out, t, x, u, p, w, b, oref, ow, owf, ws):
 
 
 @njit(**_INLINE)
+def _diag_free_cost(t, x, u, p, w, b, oref, ow, owf, ws):
+    """½ Σ_k (W_k + (1 - s) W_free,k) e_k², the diagonal case of :func:`_pose_cost`."""
+    free = 1.0 - w[ws]
+    acc = 0.0
+    for k in range(6):
+        e = x[b + k] - p[oref + k]
+        acc += (p[ow + k] + free * p[owf + k]) * e * e
+    return 0.5 * acc
+
+
+@njit(**_INLINE)
+def _diag_free_grad_x(out, t, x, u, p, w, b, oref, ow, owf, ws):
+    free = 1.0 - w[ws]
+    half = 0.0
+    for k in range(6):
+        e = x[b + k] - p[oref + k]
+        out[b + k] += (p[ow + k] + free * p[owf + k]) * e
+        half += 0.5 * p[owf + k] * e * e
+    for k in range(3):
+        out[b + k] -= w[ws + 1 + k] * half
+
+
+@njit(**_INLINE)
 def _input_cost(t, x, u, p, w, m, ow):
     """½ Σ_i W_i u_i²."""
     acc = 0.0
@@ -331,25 +354,40 @@ class JointTracking(Term):
         return (lay.q.start, lay.n, lay.field(L.F_Q_REF).start, offset)
 
 
+def _is_diagonal(*W: np.ndarray) -> bool:
+    return all(not np.any(np.diag(np.diag(M)) != M) for M in W)
+
+
 @dataclass(frozen=True, repr=False, eq=False)
 class WrenchTracking(Term):
     """½ eᵀ W e, e = F_ext - F_ref (6,) [N, N*m]; W 6×6 [1/N², 1/(N*m)²] (scalar, diagonal or
-    full) in the frame ``frame`` (``R_world_task`` (3, 3); None: world)."""
+    full) in the frame ``frame`` (``R_world_task`` (3, 3); None: world). A diagonal world
+    weight gets the diagonal kernel (6 products), any other the full one (36)."""
 
     weight: object
     frame: object = None
     stage: Stage = Stage.RUNNING
     name: str = "wrench"
 
-    cost = _full6_cost
-    grad_x = _full6_grad_x
+    def __post_init__(self):
+        W = frame_weight(weight_matrix(f"{self.name}.weight", self.weight, 6), self.frame)
+        object.__setattr__(self, "_W", W)
+        object.__setattr__(self, "_diag", self.frame is None and _is_diagonal(W))
+
+    @property
+    def cost(self):
+        return _diag_cost if self._diag else _full6_cost
+
+    @property
+    def grad_x(self):
+        return _diag_grad_x if self._diag else _full6_grad_x
 
     def data(self, lay):
-        W = frame_weight(weight_matrix(f"{self.name}.weight", self.weight, 6), self.frame)
-        return W.reshape(-1)
+        return np.diag(self._W).copy() if self._diag else self._W.reshape(-1)
 
     def args(self, lay, offset):
-        return (lay.F.start, lay.field(L.F_F_REF).start, offset)
+        ref = lay.field(L.F_F_REF).start
+        return (lay.F.start, 6, ref, offset) if self._diag else (lay.F.start, ref, offset)
 
 
 @dataclass(frozen=True, repr=False, eq=False)
@@ -357,7 +395,8 @@ class PoseTracking(Term):
     """½ eᵀ (W + (1 - s) W_free) e, e = pose - pose_ref (6,) [m, rad] (position; orientation as
     the rotation vector relative to the step's anchor); W, W_free 6×6 [1/m², 1/rad²] in the
     frame ``frame`` (``R_world_task``; None: world). ``free`` (W_free) applies only out of
-    contact, scaled by 1 - s (running terms only)."""
+    contact, scaled by 1 - s (running terms only). Diagonal world weights get the diagonal
+    kernels, any other the full ones."""
 
     weight: object
     free: object = 0.0
@@ -365,21 +404,43 @@ class PoseTracking(Term):
     stage: Stage = Stage.RUNNING
     name: str = "pose"
 
-    cost = _pose_cost
-    grad_x = _pose_grad_x
-
     def __post_init__(self):
         if self.stage is Stage.TERMINAL and np.any(np.asarray(self.free, dtype=float) != 0):
             raise ValueError(f"{self.name}.free: expected 0 for a terminal pose term (the "
                              f"contact-switched weight is a running weight), got {self.free!r}")
-
-    def data(self, lay):
         W = frame_weight(weight_matrix(f"{self.name}.weight", self.weight, 6), self.frame)
         Wf = frame_weight(weight_matrix(f"{self.name}.free", self.free, 6), self.frame)
-        return np.concatenate([W.reshape(-1), Wf.reshape(-1)])
+        object.__setattr__(self, "_W", W)
+        object.__setattr__(self, "_Wf", Wf)
+        object.__setattr__(self, "_diag", self.frame is None and _is_diagonal(W, Wf))
+        # a terminal term has no contact-switched weight: the plain quadratic
+        object.__setattr__(self, "_plain", self.stage is Stage.TERMINAL)
+
+    @property
+    def cost(self):
+        if self._plain:
+            return _diag_cost if self._diag else _full6_cost
+        return _diag_free_cost if self._diag else _pose_cost
+
+    @property
+    def grad_x(self):
+        if self._plain:
+            return _diag_grad_x if self._diag else _full6_grad_x
+        return _diag_free_grad_x if self._diag else _pose_grad_x
+
+    def data(self, lay):
+        if self._diag:
+            parts = [np.diag(self._W)] if self._plain else [np.diag(self._W), np.diag(self._Wf)]
+        else:
+            parts = [self._W.reshape(-1)] if self._plain else [self._W.reshape(-1),
+                                                               self._Wf.reshape(-1)]
+        return np.concatenate(parts)
 
     def args(self, lay, offset):
-        return (lay.p.start, lay.field(L.F_P_REF).start, offset, offset + 36, lay.w_s)
+        b, ref = lay.p.start, lay.field(L.F_P_REF).start
+        if self._plain:
+            return (b, 6, ref, offset) if self._diag else (b, ref, offset)
+        return (b, ref, offset, offset + (6 if self._diag else 36), lay.w_s)
 
 
 @dataclass(frozen=True, repr=False, eq=False)

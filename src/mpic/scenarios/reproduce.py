@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mpic.scenarios import solvers
-from mpic.scenarios.bounds import BoundResult
+from mpic.scenarios.bounds import EXTRA_SCENARIOS, BoundResult
 from mpic.scenarios.paths import output_dir
 from mpic.scenarios.progress import Reporter, format_seconds
 
@@ -91,7 +91,9 @@ def reproduce(out, steps: int = 2000, reporter: Reporter | None = None,
     runner = _module("mpic.scenarios.runner")
     bench_mod = _module("mpic.scenarios.bench")
     rep = Reproduction()
-    cfgs = {name: factory() for name, factory in registry.SCENARIOS.items()}
+    # the paper's experiments (the registry's scenarios beyond them are run by name)
+    cfgs = {name: factory() for name, factory in registry.SCENARIOS.items()
+            if name not in EXTRA_SCENARIOS}
     reporter.note(f"reproducing {len(cfgs)} scenarios ({', '.join(cfgs)}) and the benchmark "
                   f"({steps} steps) into {base}")
     try:

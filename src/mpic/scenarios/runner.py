@@ -272,16 +272,19 @@ def solver_key(cfg: ScenarioConfig) -> str:
     """The key of the compiled MPC step that ``cfg``'s controller runs
     (:func:`mpic.solver._build.build_key`): runs with equal keys share one compiled solver.
     Cheap -- nothing is compiled or simulated. The key depends on the OCP's code, the
-    integrator and the dimensions other than the state's (a run-time value of the step), not on
-    weights, bounds, the horizon grid or the robot model's order: every registered scenario
-    and the benchmark share one compiled solver."""
+    integrator, the dimensions other than the state's (a run-time value of the step) and the
+    cost terms' kernels -- the diagonal ones of world-frame weights or the full ones of
+    task-frame weights (``mpc.weight_frame``) --, not on the weights' values, bounds, the
+    horizon grid or the robot model's order: every paper scenario and the benchmark share one
+    compiled solver, force-tilted has its own."""
     validate(cfg)
     chain = build_chain(cfg)
     cons = build_constraints(cfg)
     options = build_solver_options(cfg, chain, cons)
     lagged = cfg.model.lag_s is None or cfg.model.lag_s > 0  # None: from M(q0), always > 0
     kp, kd = joint_gains(cfg, chain)
-    ocp = InteractionOCP(chain, kp, kd, Weights(chain.n), cons, References(),
+    frame = task_frame(cfg) if cfg.mpc.weight_frame == "task" else None
+    ocp = InteractionOCP(chain, kp, kd, Weights(chain.n, frame=frame), cons, References(),
                          horizon=options.horizon, n_hor=options.n_hor,
                          lag_s=options.horizon if lagged else 0.0)
     return build_key(ocp.problem, options.integrator)
