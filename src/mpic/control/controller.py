@@ -19,7 +19,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -288,6 +288,9 @@ class InteractionMPC:
         (:mod:`mpic.estimation.environment`; needs the geometric contact model): every accepted
         measurement updates it, and the contact model takes its stiffness (K_e along the
         task-frame normal) and plane point before the solve (:meth:`_use_estimate`).
+    terms : sequence of Term or ConstraintTerm, optional
+        Cost and constraint terms added to those of ``weights`` and ``constraints``
+        (:class:`~mpic.ocp.InteractionOCP`, :mod:`mpic.ocp.terms`, :mod:`mpic.ocp.constraints`).
     """
 
     def __init__(self, chain: SerialChain, kp, kd, weights: Weights, constraints: Constraints,
@@ -295,7 +298,7 @@ class InteractionMPC:
                  options: SolverOptions | None = None, deadline_s: float | None = None,
                  lag_s: float = 0.0, safety: SafetyConfig | None = None,
                  clock: Callable[[], float] = time.perf_counter,
-                 estimator: EnvironmentEstimator | None = None):
+                 estimator: EnvironmentEstimator | None = None, terms: Sequence = ()):
         if not isinstance(chain, SerialChain):
             raise ValueError(f"chain: expected a SerialChain, got {type(chain).__name__}")
         contact = ContactModel(kind="none") if contact is None else contact
@@ -333,7 +336,7 @@ class InteractionMPC:
         self.ocp = InteractionOCP(chain, kp, kd, weights, constraints, references,
                                   horizon=options.horizon, n_hor=options.n_hor,
                                   contact=contact.geometric(), force_rate=contact.force_rate,
-                                  lag_s=lag_s, integrator=options.integrator)
+                                  lag_s=lag_s, integrator=options.integrator, terms=terms)
         self.chain, self.contact, self.options = chain, contact, options
         self.dt = float(options.dt)
         if not self.dt > 0:
