@@ -32,6 +32,8 @@ from mpic.control.safety import DeadlinePolicy, SafetyConfig, default_force_limi
 from mpic.control.stream import CommandStream
 from mpic.estimation.environment import EnvironmentEstimator, EstimatorConfig
 from mpic.estimation.plausibility import PlausibilityLimits
+from mpic.interaction.modes import ContactKind, ForceRate
+from mpic.interaction.plane import Plane
 from mpic.ocp.problem import Constraints, InteractionOCP, Weights, check_grid_step
 from mpic.ocp.references import Function, PoseReference, References
 from mpic.robot.chain import MODELS, SerialChain, Tool
@@ -145,6 +147,14 @@ def model_surface_point(cfg: ScenarioConfig) -> np.ndarray:
     ``model.surface_offset_m`` along the outward normal [m]."""
     return (np.asarray(cfg.environment.point, dtype=float)
             + cfg.model.surface_offset_m * surface_normal(cfg))
+
+
+def model_plane(cfg: ScenarioConfig) -> Plane:
+    """The contact plane the MPC assumes: at :func:`model_surface_point`, the environment's
+    normal, ``model.stiffness`` along it, the indicator's ``model.margin`` and ``model.band``."""
+    mo = cfg.model
+    return Plane(model_surface_point(cfg), surface_normal(cfg), stiffness=mo.stiffness,
+                 margin=mo.margin, band=mo.band)
 
 
 def contact_axis(cfg: ScenarioConfig) -> int:
@@ -293,8 +303,8 @@ def solver_key(cfg: ScenarioConfig) -> str:
 def _contact_spring(cfg: ScenarioConfig) -> bool:
     """The prediction has a contact spring driven by the predicted motion (grid-step limit)."""
     mo = cfg.model
-    return (mo.contact != "none" and cfg.environment.kind != "none"
-            and mo.force_rate == "actual" and mo.stiffness > 0)
+    return (mo.contact != ContactKind.NONE and cfg.environment.kind != "none"
+            and mo.force_rate == ForceRate.ACTUAL and mo.stiffness > 0)
 
 
 def _start_names(cfg: ScenarioConfig) -> str:
@@ -468,17 +478,12 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
                       **per_joint)
     cons = build_constraints(cfg)
     options = build_solver_options(cfg, chain, cons)
-    n = surface_normal(cfg)
-    if mo.contact == "none" or cfg.environment.kind == "none":
-        contact = ContactModel(kind="none")
+    if mo.contact == ContactKind.NONE or cfg.environment.kind == "none":
+        contact = ContactModel(kind=ContactKind.NONE)
     else:
-        k = np.zeros(6)
-        k[2] = mo.stiffness  # task frame: z along the outward normal
         eps = np.full(6, mo.epsilon)
         eps[3:] = max(mo.epsilon / 10.0, 1e-6)
-        contact = ContactModel(kind=mo.contact, stiffness=k,
-                               point=model_surface_point(cfg), normal=n,
-                               margin=mo.margin, band=mo.band, epsilon=eps,
+        contact = ContactModel(kind=mo.contact, plane=model_plane(cfg), epsilon=eps,
                                hysteresis=0.4 * eps, force_rate=mo.force_rate)
     kp, kd = joint_gains(cfg, chain)
     return InteractionMPC(chain, kp, kd, weights, cons, task.references, contact, options,
@@ -491,7 +496,7 @@ def build_estimator(cfg: ScenarioConfig, contact: ContactModel) -> EnvironmentEs
     stiffness and plane as the prior, the force sensing's lag (the momentum observer's 1/K_O;
     none for the F/T sensor), contact data from ``model.estimate_contact_N``."""
     mo = cfg.model
-    if not mo.estimate or contact.kind != "geometric":
+    if not mo.estimate or contact.kind is not ContactKind.GEOMETRIC:
         return None
     lag = 0.0 if cfg.sensor.use_ft_sensor else 1.0 / cfg.sensor.observer_gain
     est_cfg = EstimatorConfig(k_min=mo.estimate_k_min, k_max=mo.estimate_k_max,
