@@ -42,7 +42,7 @@ from mpic.robot.kinematics import forward_kinematics
 from mpic.scenarios.config import ScenarioConfig, validate
 from mpic.scenarios.metrics import compute_metrics
 from mpic.scenarios.report import write_outputs
-from mpic.sim.environments import FoamBlock, RigidSurface, frame_from_normal
+from mpic.sim.environments import FoamBlock, RigidSurface
 from mpic.sim.plant import ObserverConfig, Plant, PlantConfig
 from mpic.solver._build import build_key
 from mpic.solver.options import Integrator, LineSearchType, SolverOptions
@@ -137,9 +137,9 @@ def surface_normal(cfg: ScenarioConfig) -> np.ndarray:
 
 
 def task_frame(cfg: ScenarioConfig) -> np.ndarray:
-    """``R_world_task`` (3, 3) of the contact: z along :func:`surface_normal`, x and y in the
-    surface plane (the simulator's convention, :func:`mpic.sim.environments.frame_from_normal`)."""
-    return frame_from_normal(surface_normal(cfg))
+    """``R_world_task`` (3, 3) of the contact: the task frame of :func:`model_plane` (z along
+    :func:`surface_normal`, x and y in the plane; :func:`mpic.robot.so3.frame_from_normal`)."""
+    return model_plane(cfg).R_world_obj
 
 
 def model_surface_point(cfg: ScenarioConfig) -> np.ndarray:
