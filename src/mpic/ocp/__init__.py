@@ -1,5 +1,14 @@
-"""The interaction OCP: prediction model (19), cost (20), constraints (21)-(22), references."""
+"""The interaction OCP: prediction model (19), cost terms (20), constraint terms (21)-(22),
+references."""
 
+from mpic.ocp.constraints import (
+    ConstraintTerm,
+    HalfSpace,
+    JointBox,
+    PoseBox,
+    StateBox,
+    WrenchBox,
+)
 from mpic.ocp.problem import Constraints, InteractionOCP, Weights
 from mpic.ocp.references import (
     Constant,
@@ -9,15 +18,35 @@ from mpic.ocp.references import (
     References,
     Sampled,
 )
+from mpic.ocp.terms import (
+    InputPenalty,
+    JointTracking,
+    PoseTracking,
+    Stage,
+    Term,
+    WrenchTracking,
+)
 
 __all__ = [
     "Constant",
+    "ConstraintTerm",
     "Constraints",
     "Function",
+    "HalfSpace",
+    "InputPenalty",
     "InteractionOCP",
+    "JointBox",
+    "JointTracking",
+    "PoseBox",
     "PoseReference",
+    "PoseTracking",
     "Reference",
     "References",
     "Sampled",
+    "Stage",
+    "StateBox",
+    "Term",
     "Weights",
+    "WrenchBox",
+    "WrenchTracking",
 ]

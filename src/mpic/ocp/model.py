@@ -351,8 +351,12 @@ def h(out, t, x, u, p, w):
     for k in range(n_active):
         r = o + L.ROW_SIZE * k
         s = int(p[r])
+        m = int(p[r + 1])
+        if m == 1:  # a box row: one coefficient (the fast path)
+            out[k] = p[r + 3] * x[s] - p[r + 2]
+            continue
         acc = 0.0
-        for j in range(int(p[r + 1])):
+        for j in range(m):
             acc += p[r + 3 + j] * x[s + j]
         out[k] = acc - p[r + 2]
 
@@ -367,7 +371,11 @@ def dhdx_vec(out, t, x, u, p, w, vec):
         r = o + L.ROW_SIZE * k
         s = int(p[r])
         v = vec[k]
-        for j in range(int(p[r + 1])):
+        m = int(p[r + 1])
+        if m == 1:
+            out[s] += p[r + 3] * v
+            continue
+        for j in range(m):
             out[s + j] += p[r + 3 + j] * v
 
 
