@@ -32,6 +32,9 @@ from typing import Any
 import numpy as np
 import tomli_w
 
+from mpic.interaction.modes import DEFAULT_CONTACT_KIND, DEFAULT_FORCE_RATE, ContactKind, ForceRate
+from mpic.interaction.plane import Plane
+
 __all__ = [
     "RobotConfig",
     "EnvironmentConfig",
@@ -71,6 +74,14 @@ _N_HOR_MIN = 3
 #: SolverOptions' penalty_max and line_search_min (the runner keeps the solver's defaults).
 _PENALTY_MAX = 1e6
 _LINE_SEARCH_MIN = 1e-10
+
+
+def _default(cls, name: str):
+    """The default of the dataclass ``cls``'s field ``name``: a configuration default that is a
+    library default is read from its one source (numba-free modules only)."""
+    return cls.__dataclass_fields__[name].default
+
+
 #: mpic.sim.environments.FoamBlock.travel: the foam's largest compression [m].
 _FOAM_TRAVEL = 0.05
 
@@ -394,6 +405,13 @@ class SensorConfig(_Section):
 class ModelConfig(_Section):
     """What the MPC's prediction assumes about the contact (eqs. (12), (16), (17)).
 
+    The defaults of ``contact``, ``stiffness``, ``margin``, ``band`` and ``force_rate`` are the
+    library's (:class:`mpic.interaction.plane.Plane`, :mod:`mpic.interaction.modes`), read
+    from there: the tuned values of the paper's force scenarios. ``lag_s`` defaults to None
+    (computed from the robot's inertia at the start, which needs the plant);
+    :class:`mpic.control.InteractionMPC`'s ``lag_s`` defaults to 0, the paper's model (7),
+    since the controller has no inertia model.
+
     Parameters
     ----------
     contact : {"geometric", "threshold", "none"}
@@ -434,16 +452,19 @@ class ModelConfig(_Section):
         > 0 (above the force noise; independent of ``safety.contact_force_N``).
     """
 
-    contact: str = _fld("geometric", "str", doc="MPC contact model",
-                        choices=("geometric", "threshold", "none"))
-    stiffness: float = _fld(500.0, "float", "N/m", "assumed environment stiffness", lo=0.0,
-                            allow_inf=True)
-    margin: float = _fld(1e-3, "float", "m", "geometric contact margin (>= -band)")
-    band: float = _fld(0.02, "float", "m", "geometric contact band", lo=0.0, lo_open=True)
+    contact: str = _fld(DEFAULT_CONTACT_KIND.value, "str", doc="MPC contact model",
+                        choices=tuple(k.value for k in ContactKind))
+    stiffness: float = _fld(_default(Plane, "stiffness"), "float", "N/m",
+                            "assumed environment stiffness", lo=0.0, allow_inf=True)
+    margin: float = _fld(_default(Plane, "margin"), "float", "m",
+                         "geometric contact margin (>= -band)")
+    band: float = _fld(_default(Plane, "band"), "float", "m", "geometric contact band", lo=0.0,
+                       lo_open=True)
     epsilon: float = _fld(0.5, "float", "N", "threshold model switch force", lo=0.0,
                           lo_open=True)
-    force_rate: str = _fld("actual", "str", doc="force model driven by q_d or by q",
-                           choices=("desired", "actual"))
+    force_rate: str = _fld(DEFAULT_FORCE_RATE.value, "str",
+                           doc="force model driven by q_d or by q",
+                           choices=tuple(r.value for r in ForceRate))
     lag_s: float | None = _fld(None, "float", "s", "second-order lag of the robot model "
                                "(none: from the robot's inertia at the start)", lo=0.0,
                                optional=True)
@@ -730,6 +751,13 @@ class SafetySection(_Section):
     contact_travel_m : float
         How far beyond the last contact pose (or the modelled surface) the tool may go without
         contact force before it is stopped [m], > 0.
+    surface_uncertainty_m : float
+        How far from the modelled surface the real one may be, either side [m], >= 0: the
+        approach within it is guarded, and a surface deeper than modelled is searched for
+        (:class:`mpic.control.safety.SafetyConfig`); 0: it is where it is modelled.
+    guard_speed_m_s, search_speed_m_s : float
+        The guarded approach's speed within the uncertainty, and the search's beyond the
+        modelled surface [m/s], > 0.
     deadline : {"report", "enforce"}
         A solve slower than the MPC period: reported only (simulated physics independent of the
         machine's load), or a fallback as on a real robot.
@@ -746,6 +774,12 @@ class SafetySection(_Section):
                                   lo=0.0, lo_open=True)
     contact_travel_m: float = _fld(0.002, "float", "m", "travel without contact force before "
                                    "a stop", lo=0.0, lo_open=True)
+    surface_uncertainty_m: float = _fld(0.0, "float", "m", "real surface within this of the "
+                                        "modelled one (0: where modelled)", lo=0.0)
+    guard_speed_m_s: float = _fld(0.02, "float", "m/s", "guarded approach speed near an "
+                                  "uncertain surface", lo=0.0, lo_open=True)
+    search_speed_m_s: float = _fld(0.01, "float", "m/s", "search speed beyond the modelled "
+                                   "surface", lo=0.0, lo_open=True)
     deadline: str = _fld("report", "str", doc="solve slower than the period: report or "
                          "fall back", choices=("report", "enforce"))
     wrench_range_N: float = _fld(100.0, "float", "N", "force sensor range", lo=0.0,
