@@ -8,22 +8,26 @@ import pytest
 
 from mpic.scenarios import solvers
 from mpic.scenarios.bench import bench_config
-from mpic.scenarios.bounds import PAPER_SCENARIOS
+from mpic.scenarios.bounds import EXTRA_SCENARIOS
 from mpic.scenarios.progress import Reporter
 from mpic.scenarios.registry import SCENARIOS
 from mpic.scenarios.runner import solver_key
 
 
 def test_one_compiled_solver_serves_every_paper_scenario_and_the_bench():
-    cfgs = {n: f() for n, f in SCENARIOS.items() if n in PAPER_SCENARIOS}
+    cfgs = {n: f() for n, f in SCENARIOS.items() if n not in EXTRA_SCENARIOS}
     cfgs["bench"] = bench_config(100)
-    (group,) = solvers.plan(cfgs)
-    assert group.names == ("force-foam", "force-rigid", "force-rigid-wrong", "force-sine",
-                           "chalk", "bench")
+    # one compiled solver per number of joints: the 7-joint arms share one, the UR5e has its own
+    seven, six = solvers.plan(cfgs)
+    assert seven.names == ("force-foam", "force-rigid", "force-rigid-wrong", "force-sine",
+                           "chalk", "force-foam-iiwa14", "chalk-iiwa14", "bench")
+    assert six.names == ("force-foam-ur5e",)
+    paper = {n: cfgs[n] for n in seven.names}
+    (group,) = solvers.plan(paper)
     assert group.label == "the MPC solver"
     # task-frame weights: the full 6x6 weight kernels, a solver of their own
-    paper, tilted = solvers.plan({**cfgs, "force-tilted": SCENARIOS["force-tilted"]()})
-    assert paper.names == group.names and tilted.names == ("force-tilted",)
+    with_tilted = solvers.plan({**cfgs, "force-tilted": SCENARIOS["force-tilted"]()})
+    assert [g.names for g in with_tilted] == [seven.names, six.names, ("force-tilted",)]
     assert solvers.plan({"force-sine": cfgs["force-sine"]})[0].label == (
         "the force-sine problem's solver")
 

@@ -374,6 +374,18 @@ class EnvironmentConfig(_Section):
             raise ValueError(f"normal: expected a non-zero vector of finite length, got "
                              f"{self.normal!r}")
 
+    def plane(self) -> Plane:
+        """The real surface as a :class:`~mpic.interaction.plane.Plane`: through ``point`` with
+        the unit ``normal`` (rotated by ``tilt_deg`` about the world x axis) and its task
+        frame; along the normal the foam's ``stiffness``, inf for the rigid kinds, 0 for
+        ``none`` (free space: the plane only names a direction)."""
+        k = {"foam": self.stiffness, "none": 0.0}.get(self.kind, math.inf)
+        n = np.asarray(self.normal, dtype=float)
+        if self.tilt_deg != 0.0:  # rotated about the world x axis
+            c, s = math.cos(math.radians(self.tilt_deg)), math.sin(math.radians(self.tilt_deg))
+            n = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]) @ (n / np.linalg.norm(n))
+        return Plane(self.point, n, stiffness=k)
+
 
 @dataclass(frozen=True)
 class SensorConfig(_Section):

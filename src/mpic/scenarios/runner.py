@@ -20,7 +20,7 @@ it.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +40,7 @@ from mpic.robot.chain import MODELS, SerialChain, Tool
 from mpic.robot.ik import IKError, inverse_kinematics
 from mpic.robot.kinematics import forward_kinematics
 from mpic.scenarios.config import ScenarioConfig, validate
-from mpic.scenarios.metrics import compute_metrics
+from mpic.scenarios.metrics import axis_of, compute_metrics
 from mpic.scenarios.report import write_outputs
 from mpic.sim.environments import FoamBlock, RigidSurface
 from mpic.sim.plant import ObserverConfig, Plant, PlantConfig
@@ -125,20 +125,13 @@ def start_configuration(cfg: ScenarioConfig, chain: SerialChain) -> np.ndarray:
 
 
 def surface_normal(cfg: ScenarioConfig) -> np.ndarray:
-    """The surface's outward unit normal (3,): ``environment.normal`` rotated about the world x
-    axis by ``environment.tilt_deg``."""
-    n = np.asarray(cfg.environment.normal, dtype=float)
-    n = n / np.linalg.norm(n)
-    if cfg.environment.tilt_deg == 0.0:
-        return n
-    a = np.radians(cfg.environment.tilt_deg)
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]) @ n
+    """The environment's outward unit normal (:meth:`EnvironmentConfig.plane`)."""
+    return cfg.environment.plane().normal.copy()
 
 
 def task_frame(cfg: ScenarioConfig) -> np.ndarray:
     """``R_world_task`` (3, 3) of the contact: the task frame of :func:`model_plane` (z along
-    :func:`surface_normal`, x and y in the plane; :func:`mpic.robot.so3.frame_from_normal`)."""
+    :func:`surface_normal`, x and y in the plane; :func:`mpic.so3.frame_from_normal`)."""
     return model_plane(cfg).R_world_obj
 
 
@@ -153,8 +146,8 @@ def model_plane(cfg: ScenarioConfig) -> Plane:
     """The contact plane the MPC assumes: at :func:`model_surface_point`, the environment's
     normal, ``model.stiffness`` along it, the indicator's ``model.margin`` and ``model.band``."""
     mo = cfg.model
-    return Plane(model_surface_point(cfg), surface_normal(cfg), stiffness=mo.stiffness,
-                 margin=mo.margin, band=mo.band)
+    return replace(cfg.environment.plane(), point=model_surface_point(cfg),
+                   stiffness=mo.stiffness, margin=mo.margin, band=mo.band)
 
 
 def contact_axis(cfg: ScenarioConfig) -> int:
@@ -364,6 +357,11 @@ def _check_surface(cfg: ScenarioConfig, p_start: np.ndarray) -> None:
     R, half = env.R_world_obj, env.half_size
     points = [("the tool's start position", p_start - height * n)]
     ref = cfg.reference
+    if ref.kind == "lissajous" and axis_of(n) is None:
+        raise ValueError(
+            f"environment.normal: a 'lissajous' reference lays its path out in the two world "
+            f"axes other than the board's normal (build_task), so it expects a normal along a "
+            f"world axis, got {cfg.environment.normal!r}")
     if ref.kind == "lissajous":
         a = contact_axis(cfg)
         inplane = [i for i in range(3) if i != a]
