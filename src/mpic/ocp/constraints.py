@@ -52,7 +52,9 @@ def _fmt(v: float) -> str:
     return f"{v:.6g}"
 
 
-def _vector(name: str, value, dim: int, default: float) -> np.ndarray:
+def bound_vector(name: str, value, dim: int, default: float) -> np.ndarray:
+    """Bounds (dim,) from None (``default`` everywhere), a scalar (broadcast) or a (dim,)
+    array; ±inf = no bound, NaN rejected naming ``name``."""
     if value is None:
         return np.full(dim, default)
     arr = np.asarray(value, dtype=float)
@@ -83,8 +85,8 @@ class StateBox(ConstraintTerm):
         if sl is None:
             raise ValueError(f"{self.name}.block: expected 'q', 'p' or 'F', got {self.block!r}")
         dim = sl.stop - sl.start
-        lo = _vector(f"{self.name}.lower", self.lower, dim, -np.inf)
-        hi = _vector(f"{self.name}.upper", self.upper, dim, np.inf)
+        lo = bound_vector(f"{self.name}.lower", self.lower, dim, -np.inf)
+        hi = bound_vector(f"{self.name}.upper", self.upper, dim, np.inf)
         for which, arr, wrong in (("lower", lo, np.inf), ("upper", hi, -np.inf)):
             bad = np.flatnonzero(arr == wrong)
             if bad.size:

@@ -20,7 +20,14 @@ from mpic.interaction.plane import Plane
 from mpic.ocp import layout as L
 from mpic.ocp import model
 from mpic.ocp.assemble import cost_functions
-from mpic.ocp.constraints import ConstraintTerm, JointBox, PoseBox, WrenchBox, row_data
+from mpic.ocp.constraints import (
+    ConstraintTerm,
+    JointBox,
+    PoseBox,
+    WrenchBox,
+    bound_vector,
+    row_data,
+)
 from mpic.ocp.references import Function, References
 from mpic.ocp.terms import (
     W_MAX,
@@ -265,19 +272,6 @@ def weight_terms(weights: Weights) -> list[Term]:
     ]
 
 
-def _bound(name: str, value, dim: int, default: float) -> np.ndarray:
-    if value is None:
-        return np.full(dim, default)
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(dim, float(arr))
-    if arr.shape != (dim,):
-        raise ValueError(f"{name}: expected shape ({dim},), got {arr.shape}")
-    if np.any(np.isnan(arr)):
-        raise ValueError(f"{name}: expected no NaN (use +-inf for no bound), got {arr!r}")
-    return arr
-
-
 @dataclass(frozen=True)
 class Constraints:
     """Box constraints: joint limits (21a), workspace (22a), wrench (22b), input box.
@@ -317,21 +311,21 @@ class Constraints:
         if not (0 <= self.q_margin < 0.5 * np.min(chain.q_max - chain.q_min)):
             raise ValueError(f"q_margin: expected a value in [0, half the joint range) rad, "
                              f"got {self.q_margin!r}")
-        q_min = _bound("q_min", self.q_min, n, 0.0) if self.q_min is not None else (
+        q_min = bound_vector("q_min", self.q_min, n, 0.0) if self.q_min is not None else (
             chain.q_min + self.q_margin)
-        q_max = _bound("q_max", self.q_max, n, 0.0) if self.q_max is not None else (
+        q_max = bound_vector("q_max", self.q_max, n, 0.0) if self.q_max is not None else (
             chain.q_max - self.q_margin)
         if not self.joint_limits:
             q_min, q_max = np.full(n, -np.inf), np.full(n, np.inf)
         out = {
             "q_min": q_min, "q_max": q_max,
-            "p_min": _bound("p_min", self.p_min, 6, -np.inf),
-            "p_max": _bound("p_max", self.p_max, 6, np.inf),
-            "F_min": _bound("F_min", self.F_min, 6, -np.inf),
-            "F_max": _bound("F_max", self.F_max, 6, np.inf),
+            "p_min": bound_vector("p_min", self.p_min, 6, -np.inf),
+            "p_max": bound_vector("p_max", self.p_max, 6, np.inf),
+            "F_min": bound_vector("F_min", self.F_min, 6, -np.inf),
+            "F_max": bound_vector("F_max", self.F_max, 6, np.inf),
         }
         u_max = (chain.dq_max * self.u_scale if self.u_max is None
-                 else _bound("u_max", self.u_max, n, 0.0))
+                 else bound_vector("u_max", self.u_max, n, 0.0))
         if not np.all(np.isfinite(u_max)) or np.any(u_max <= 0):
             raise ValueError(f"u_max: expected finite values > 0 rad/s, got {u_max!r}")
         out["u_max"] = u_max
