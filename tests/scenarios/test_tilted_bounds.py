@@ -7,7 +7,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mpic.scenarios.bounds import EXTRA_BOUNDS, TILT_DEGREES, evaluate_bounds, tilted_cause
+from mpic.scenarios.bounds import (
+    EXTRA_BOUNDS,
+    TILT_DEGREES,
+    evaluate_bounds,
+    tilted_cause,
+    tilted_ceiling,
+)
 from mpic.scenarios.registry import SCENARIOS
 from mpic.scenarios.runner import run, surface_normal, task_frame
 
@@ -45,5 +51,9 @@ def test_bound(tilted_runs, deg, bound):
     known = tilted_cause(deg, bound)
     if known is not None:
         assert result.status != "met", "now met: remove its cause in mpic.scenarios.bounds"
+        ceiling = tilted_ceiling(deg, bound)
+        assert result.value is not None and result.value <= ceiling, (
+            f"{deg} deg: {bound.text}: known unmet, and now worse than its ceiling {ceiling:g}: "
+            f"measured {result.value!r}")
         pytest.xfail(f"known unmet ({known}); measured {result.value!r}")
     assert result.status == "met", f"{deg} deg: {bound.text}: measured {result.value!r}"

@@ -26,6 +26,7 @@ __all__ = [
     "EXTRA_SCENARIOS",
     "TILT_DEGREES",
     "tilted_cause",
+    "tilted_ceiling",
     "ARM_SCENARIOS",
     "evaluate_bounds",
     "cause",
@@ -96,6 +97,10 @@ class Bound:
         Why this version does not meet the bound (what limits it, as measured), or None if it
         is expected to be met. The paper-bounds test keeps such a bound as a strict known
         failure, so the day it is met the cause must go; the bound itself is never loosened.
+    ceiling : float or None
+        For a bound with a ``known_cause``: the worst value tolerated meanwhile (at most 1.25x
+        the value measured when it was set), so a known-unmet bound cannot silently get worse;
+        the paper-bounds test asserts ``value <= ceiling``. None for the other bounds.
     """
 
     scenario: str
@@ -104,6 +109,7 @@ class Bound:
     check: Callable[[float, Mapping[str, Mapping]], bool]
     needs: tuple[str, ...] = ()
     known_cause: str | None = None
+    ceiling: float | None = None
 
     @property
     def timing(self) -> bool:
@@ -175,10 +181,34 @@ _TILTED_CAUSES: dict[tuple[float, str], str] = {
 }
 
 
+#: force-tilted: (environment.tilt_deg, bound text) -> the ceiling of a bound known unmet at
+#: that tilt only (1.25x the value measured when it was set).
+_TILTED_CEILINGS: dict[tuple[float, str], float] = {
+    (15.0, "drift_inplane_mm <= 1 mm"): 1.42,  # measured 1.139 mm
+}
+
+
+def tilted_ceiling(deg: float, bound: Bound) -> float | None:
+    """The ceiling of ``bound`` for force-tilted at ``deg`` [deg] when it is known unmet there
+    (:func:`tilted_cause`): that tilt's, or the bound's own."""
+    return _TILTED_CEILINGS.get((float(deg), bound.text)) or bound.ceiling
+
+
 def tilted_cause(deg: float, bound: Bound) -> str | None:
     """Why force-tilted at ``deg`` [deg] does not meet ``bound`` (None: expected met): the
     bound's ``known_cause`` (at every tilt) or one of that tilt."""
     return _TILTED_CAUSES.get((float(deg), bound.text)) or bound.known_cause
+
+
+#: (scenario, bound text) -> the ceiling of a known-unmet bound (:attr:`Bound.ceiling`): at
+#: most 1.25x the value measured when it was set (in the comment; main d86da8a, default
+#: settings). Lower it when the value improves; never raise it to get a test green.
+_CEILINGS: dict[tuple[str, str], float] = {
+    ("force-foam", "overshoot_pct <= 2 %"): 3.05,  # measured 2.460 %
+    ("force-rigid", "steady_state_error_N <= 0.02 N"): 0.0355,  # measured 0.02848 N
+    ("chalk", "position_rms_mm <= 2 mm"): 4.45,  # measured 3.580 mm
+    ("force-tilted", "overshoot_pct <= 2 %"): 3.15,  # measured 2.519 % (15 deg; 5-15 deg)
+}
 
 
 def _force_step_bounds(name: str, overshoot_max: float, sse_max: float = 0.02) -> list[Bound]:
@@ -251,7 +281,8 @@ _OWN_BOUNDS: dict[str, list[Bound]] = {
 
 def _with_cause(b: Bound) -> Bound:
     c = _KNOWN_CAUSES.get((b.scenario, b.text))
-    return b if c is None else Bound(b.scenario, b.metric, b.text, b.check, b.needs, c)
+    return b if c is None else Bound(b.scenario, b.metric, b.text, b.check, b.needs, c,
+                                     _CEILINGS[(b.scenario, b.text)])
 
 
 #: Every acceptance bound of the issue, one entry each, grouped by scenario (the issue's "all:
