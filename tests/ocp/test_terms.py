@@ -90,9 +90,10 @@ class JointVelocityPenalty(Term):
         return (lay.v.start, lay.n, offset)
 
 
+@pytest.mark.parametrize("frame", [None, False], ids=["task-frame", "world-diagonal"])
 @pytest.mark.parametrize("force_rate", ["desired", "actual"])
-def test_every_term_passes_the_derivative_checker_by_itself(force_rate):
-    ocp = _ocp(force_rate=force_rate)
+def test_every_term_passes_the_derivative_checker_by_itself(force_rate, frame):
+    ocp = _ocp(force_rate=force_rate, frame=frame)
     problems = ocp.term_problems()
     assert list(problems) == [t.name for t in ocp.terms]
     assert len(problems) == 7
@@ -185,7 +186,7 @@ def test_bad_weight_matrices(value, match):
 
 
 def test_bad_terms_are_named():
-    with pytest.raises(ValueError, match=r"terms\[7\]: expected a mpic.ocp.terms.Term"):
+    with pytest.raises(ValueError, match=r"terms\[0\]: expected a Term \(mpic.ocp.terms\) or a "):
         _ocp(terms=[object()])
     with pytest.raises(ValueError, match="frame: expected"):
         Weights(7, frame=np.ones((3, 3)))

@@ -8,14 +8,15 @@ import pytest
 
 from mpic.scenarios import solvers
 from mpic.scenarios.bench import bench_config
+from mpic.scenarios.bounds import EXTRA_SCENARIOS
 from mpic.scenarios.config import apply_overrides
 from mpic.scenarios.progress import Reporter
 from mpic.scenarios.registry import SCENARIOS
 from mpic.scenarios.runner import build_constraints, solver_key
 
 
-def test_one_compiled_solver_serves_every_scenario_and_the_bench():
-    cfgs = {n: f() for n, f in SCENARIOS.items()}
+def test_one_compiled_solver_serves_every_paper_scenario_and_the_bench():
+    cfgs = {n: f() for n, f in SCENARIOS.items() if n not in EXTRA_SCENARIOS}
     cfgs["bench"] = bench_config(100)
     # one compiled solver per arm (its joints and base are compiled into the kinematics,
     # mpic.robot.codegen; the tool is not): the Panda's scenarios and the bench share one
@@ -27,6 +28,10 @@ def test_one_compiled_solver_serves_every_scenario_and_the_bench():
     paper = {n: cfgs[n] for n in panda.names}
     (group,) = solvers.plan(paper)
     assert group.label == "the MPC solver"
+    # task-frame weights: the full 6x6 weight kernels, a solver of their own
+    with_tilted = solvers.plan({**cfgs, "force-tilted": SCENARIOS["force-tilted"]()})
+    assert [g.names for g in with_tilted] == [panda.names, iiwa.names, ur5e.names,
+                                              ("force-tilted",)]
     assert solvers.plan({"force-sine": cfgs["force-sine"]})[0].label == (
         "the force-sine problem's solver")
 
@@ -78,7 +83,7 @@ def test_solver_key_is_the_key_of_the_solver_the_run_builds():
     from mpic.scenarios.runner import build
     from mpic.solver._build import build_key
 
-    for name in ("force-sine", "chalk"):
+    for name in ("force-sine", "chalk", "force-tilted"):
         cfg = SCENARIOS[name]()
         mpc = build(cfg).mpc
         assert solver_key(cfg) == build_key(mpc.solver.problem, mpc.options.integrator)

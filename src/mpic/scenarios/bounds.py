@@ -19,9 +19,14 @@ __all__ = [
     "Bound",
     "BoundResult",
     "BOUNDS",
+    "EXTRA_BOUNDS",
     "PAPER",
     "PAPER_TIMING",
     "PAPER_SCENARIOS",
+    "EXTRA_SCENARIOS",
+    "TILT_DEGREES",
+    "tilted_cause",
+    "tilted_ceiling",
     "ARM_SCENARIOS",
     "evaluate_bounds",
     "cause",
@@ -30,6 +35,10 @@ __all__ = [
 
 #: The paper's five scenarios, in the order of Section IV.
 PAPER_SCENARIOS = ("force-foam", "force-rigid", "force-rigid-wrong", "force-sine", "chalk")
+#: Scenarios beyond the paper with acceptance bounds of their own (:data:`EXTRA_BOUNDS`).
+EXTRA_SCENARIOS = ("force-tilted",)
+#: The tilts force-tilted is checked at (``environment.tilt_deg``) [deg].
+TILT_DEGREES = (5.0, 10.0, 15.0)
 #: The paper's tasks on the other in-tree arms (the robots issue's bounds).
 ARM_SCENARIOS = ("force-foam-iiwa14", "force-foam-ur5e", "chalk-iiwa14")
 
@@ -155,7 +164,40 @@ _KNOWN_CAUSES: dict[tuple[str, str], str] = {
         "more iterations track closer but then plan faster than the robot's acceleration "
         "limits allow and lose contact (8: 6.8 mm, 1.5 s lost; 20: 2.4 mm, 1.1 s lost; the OCP "
         "does not know the rate limits the 1 kHz command stream enforces)",
+    ("force-tilted", "overshoot_pct <= 2 %"):
+        "as force-foam's (2.46 %): the 4-iteration solve is not converged at the impact and "
+        "the lumped inertial lag under-predicts it (2.47-2.52 % along the normal at 5-15 deg)",
 }
+
+
+#: force-tilted: (environment.tilt_deg, bound text) -> why this version does not meet it there
+#: (the bounds are checked at each of :data:`TILT_DEGREES`; see :func:`tilted_cause`).
+_TILTED_CAUSES: dict[tuple[float, str], str] = {
+    (15.0, "drift_inplane_mm <= 1 mm"):
+        "at 15 deg the tool meets the surface while still ~1 mm behind the pose reference in "
+        "the plane (world x: the joint motion of the tilted approach couples into it) and "
+        "converges after contact: 1.14 mm from the contact position (0.29 mm at 5 deg, "
+        "0.75 mm at 10 deg)",
+}
+
+
+#: force-tilted: (environment.tilt_deg, bound text) -> the ceiling of a bound known unmet at
+#: that tilt only (1.25x the value measured when it was set).
+_TILTED_CEILINGS: dict[tuple[float, str], float] = {
+    (15.0, "drift_inplane_mm <= 1 mm"): 1.42,  # measured 1.139 mm
+}
+
+
+def tilted_ceiling(deg: float, bound: Bound) -> float | None:
+    """The ceiling of ``bound`` for force-tilted at ``deg`` [deg] when it is known unmet there
+    (:func:`tilted_cause`): that tilt's, or the bound's own."""
+    return _TILTED_CEILINGS.get((float(deg), bound.text)) or bound.ceiling
+
+
+def tilted_cause(deg: float, bound: Bound) -> str | None:
+    """Why force-tilted at ``deg`` [deg] does not meet ``bound`` (None: expected met): the
+    bound's ``known_cause`` (at every tilt) or one of that tilt."""
+    return _TILTED_CAUSES.get((float(deg), bound.text)) or bound.known_cause
 
 
 #: (scenario, bound text) -> the ceiling of a known-unmet bound (:attr:`Bound.ceiling`): at
@@ -165,6 +207,7 @@ _CEILINGS: dict[tuple[str, str], float] = {
     ("force-foam", "overshoot_pct <= 2 %"): 3.05,  # measured 2.460 %
     ("force-rigid", "steady_state_error_N <= 0.02 N"): 0.0355,  # measured 0.02848 N
     ("chalk", "position_rms_mm <= 2 mm"): 4.45,  # measured 3.580 mm
+    ("force-tilted", "overshoot_pct <= 2 %"): 3.15,  # measured 2.519 % (15 deg; 5-15 deg)
 }
 
 
@@ -212,6 +255,9 @@ _OWN_BOUNDS: dict[str, list[Bound]] = {
               _le(0.1)),
         Bound("force-sine", "rms_force_error_N", "rms_force_error_N <= 0.3 N", _le(0.3)),
     ],
+    # as force-foam, on the tilted foam, plus the tool held in the plane after contact
+    "force-tilted": _force_step_bounds("force-tilted", 2.0) + [
+        Bound("force-tilted", "drift_inplane_mm", "drift_inplane_mm <= 1 mm", _le(1.0))],
     "chalk": [
         Bound("chalk", "position_rms_mm", "position_rms_mm <= 2 mm", _le(2.0)),
         Bound("chalk", "force_mean_N", "4.5 N <= force_mean_N <= 5.5 N", _within(4.5, 5.5)),
@@ -245,6 +291,10 @@ def _with_cause(b: Bound) -> Bound:
 BOUNDS: tuple[Bound, ...] = tuple(
     _with_cause(b) for name in PAPER_SCENARIOS + ARM_SCENARIOS
     for b in _OWN_BOUNDS[name] + _common_bounds(name)
+)
+#: The bounds of the scenarios beyond the paper (:data:`EXTRA_SCENARIOS`), alike.
+EXTRA_BOUNDS: tuple[Bound, ...] = tuple(
+    _with_cause(b) for name in EXTRA_SCENARIOS for b in _OWN_BOUNDS[name] + _common_bounds(name)
 )
 
 

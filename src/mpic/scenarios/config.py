@@ -346,6 +346,10 @@ class EnvironmentConfig(_Section):
         stays closed at a 1 ms step).
     size : (2,) tuple
         Half extents of the surface along the task-frame x and y axes [m], in (0, 10].
+    tilt_deg : float
+        Tilt of the surface about the world x axis [deg], in [-60, 60]: the outward normal is
+        ``normal`` rotated by it (right-handed; 0: ``normal`` as given). The simulator builds
+        the tilted surface and the MPC's contact model, references and task frame use it.
     """
 
     kind: str = _fld("foam", "str", doc="environment type",
@@ -361,6 +365,8 @@ class EnvironmentConfig(_Section):
                                  "constant and damping ratio", length=2, lo=0.0, lo_open=True)
     size: tuple = _fld((0.1, 0.1), "vec", "m", "surface half extents", length=2, lo=0.0,
                        lo_open=True, hi=10.0)
+    tilt_deg: float = _fld(0.0, "float", "deg", "surface tilt about world x", lo=-60.0,
+                           hi=60.0)
 
     def _check(self):
         norm = _vec_norm(self.normal)
@@ -370,10 +376,15 @@ class EnvironmentConfig(_Section):
 
     def plane(self) -> Plane:
         """The real surface as a :class:`~mpic.interaction.plane.Plane`: through ``point`` with
-        the unit ``normal`` and its task frame; along the normal the foam's ``stiffness``, inf
-        for the rigid kinds, 0 for ``none`` (free space: the plane only names a direction)."""
+        the unit ``normal`` (rotated by ``tilt_deg`` about the world x axis) and its task
+        frame; along the normal the foam's ``stiffness``, inf for the rigid kinds, 0 for
+        ``none`` (free space: the plane only names a direction)."""
         k = {"foam": self.stiffness, "none": 0.0}.get(self.kind, math.inf)
-        return Plane(self.point, self.normal, stiffness=k)
+        n = np.asarray(self.normal, dtype=float)
+        if self.tilt_deg != 0.0:  # rotated about the world x axis
+            c, s = math.cos(math.radians(self.tilt_deg)), math.sin(math.radians(self.tilt_deg))
+            n = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]) @ (n / np.linalg.norm(n))
+        return Plane(self.point, n, stiffness=k)
 
 
 @dataclass(frozen=True)
@@ -533,6 +544,10 @@ class MPCConfig(_Section):
 
         Every weight is in [0, 1e6] (:data:`mpic.ocp.problem.W_MAX`): only their ratios
         matter, larger ones outrun the solver's step-size bounds.
+    weight_frame : {"world", "task"}
+        The frame of the pose and wrench weights (w_p, w_F, w_p_free, w_p_T, w_F_T): the world
+        axes, or the contact's task frame (z along the surface's outward normal, x and y in
+        its plane), e.g. "free along the normal, stiff in the plane" on a tilted surface.
     F_min, F_max : (6,) tuples
         Wrench box (22b) [N, N*m]; -inf / inf = no bound; F_min <= 0 <= F_max (the run
         starts without contact).
@@ -578,6 +593,8 @@ class MPCConfig(_Section):
                         allow_inf=True)
     p_max: tuple = _fld(_POS_INF6, "vec", "m", "workspace upper bound", length=6,
                         allow_inf=True)
+    weight_frame: str = _fld("world", "str", doc="frame of the pose and wrench weights",
+                             choices=("world", "task"))
     joint_limits: bool = _fld(True, "bool", doc="enforce joint limits (21a)")
     u_scale: float = _fld(0.5, "float", "", "input box fraction of velocity limits", lo=0.0,
                           hi=1.0, lo_open=True)

@@ -97,6 +97,7 @@ FORCE_KEYS = (
     "constraint_violation_N",
     "rms_force_error_N",
     "rms_force_error_all_N",
+    "drift_inplane_mm",
 )
 CHALK_KEYS = (
     "contact_time_s",
@@ -311,6 +312,15 @@ def _contact_index(F_axis: np.ndarray, threshold: float) -> int | None:
     return int(idx[0]) if idx.size else None
 
 
+def inplane_drift_mm(log, c: int) -> float | None:
+    """The largest distance [mm] the tool moves in the surface plane (normal to
+    ``contact_normal``, :func:`plane_basis`) from its position at row ``c`` (the contact) to
+    the end of the run."""
+    pos = np.asarray(log["tool_pos"], dtype=float)
+    d = (pos[c:] - pos[c]) @ plane_basis(log["contact_normal"]).T
+    return _num(1e3 * np.max(np.linalg.norm(d, axis=1)))
+
+
 def force_metrics(log, cfg: ScenarioConfig) -> dict:
     """Metrics of a force scenario (constant or sine force reference).
 
@@ -350,7 +360,7 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
     dict
         The keys :data:`FORCE_KEYS` (float or None) and ``notes`` (list of str).
     """
-    K = check_log(log, ("t", "F_true", "F_ref", "F_min", "F_max", "contact_normal"))
+    K = check_log(log, ("t", "F_true", "F_ref", "F_min", "F_max", "contact_normal", "tool_pos"))
     mc = cfg.metrics
     n = _unit_normal(log)
     t = np.asarray(log["t"], dtype=float)
@@ -393,6 +403,7 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
         out["notes"] = notes
         return out
     out["contact_time_s"] = float(t[c])
+    out["drift_inplane_mm"] = inplane_drift_mm(log, c)
 
     # settling: first row from which |F - r| stays within the band to the end
     band = mc.settle_band_pct / 100.0 * np.abs(r)

@@ -129,6 +129,12 @@ def surface_normal(cfg: ScenarioConfig) -> np.ndarray:
     return cfg.environment.plane().normal.copy()
 
 
+def task_frame(cfg: ScenarioConfig) -> np.ndarray:
+    """``R_world_task`` (3, 3) of the contact: the task frame of :func:`model_plane` (z along
+    :func:`surface_normal`, x and y in the plane; :func:`mpic.so3.frame_from_normal`)."""
+    return model_plane(cfg).R_world_obj
+
+
 def model_surface_point(cfg: ScenarioConfig) -> np.ndarray:
     """Where the controller believes the surface is: ``environment.point`` moved by
     ``model.surface_offset_m`` along the outward normal [m]."""
@@ -155,10 +161,11 @@ def build_environment(cfg: ScenarioConfig):
     if e.kind == "none":
         return None
     if e.kind == "foam":
-        return FoamBlock(surface_point=e.point, normal=e.normal, half_size=e.size,
+        return FoamBlock(surface_point=e.point, normal=surface_normal(cfg), half_size=e.size,
                          stiffness=e.stiffness, damping=e.damping, friction=e.friction,
                          solreffriction=tuple(e.solreffriction))
-    return RigidSurface(point=e.point, normal=e.normal, friction=e.friction, half_size=e.size,
+    return RigidSurface(point=e.point, normal=surface_normal(cfg), friction=e.friction,
+                        half_size=e.size,
                         solref=tuple(e.solref), solreffriction=tuple(e.solreffriction),
                         name=e.kind)
 
@@ -268,16 +275,19 @@ def solver_key(cfg: ScenarioConfig) -> str:
     """The key of the compiled MPC step that ``cfg``'s controller runs
     (:func:`mpic.solver._build.build_key`): runs with equal keys share one compiled solver.
     Cheap -- nothing is compiled or simulated. The key depends on the OCP's code, the
-    integrator and the dimensions other than the state's (a run-time value of the step), not on
-    weights, bounds, the horizon grid or the robot model's order: every registered scenario
-    and the benchmark share one compiled solver."""
+    integrator, the dimensions other than the state's (a run-time value of the step) and the
+    cost terms' kernels -- the diagonal ones of world-frame weights or the full ones of
+    task-frame weights (``mpc.weight_frame``) --, not on the weights' values, bounds, the
+    horizon grid or the robot model's order: every paper scenario and the benchmark share one
+    compiled solver, force-tilted has its own."""
     validate(cfg)
     chain = build_chain(cfg)
     cons = build_constraints(cfg)
     options = build_solver_options(cfg, chain, cons)
     lagged = cfg.model.lag_s is None or cfg.model.lag_s > 0  # None: from M(q0), always > 0
     kp, kd = joint_gains(cfg, chain)
-    ocp = InteractionOCP(chain, kp, kd, Weights(chain.n), cons, References(),
+    frame = task_frame(cfg) if cfg.mpc.weight_frame == "task" else None
+    ocp = InteractionOCP(chain, kp, kd, Weights(chain.n, frame=frame), cons, References(),
                          horizon=options.horizon, n_hor=options.n_hor,
                          lag_s=options.horizon if lagged else 0.0)
     return build_key(ocp.problem, options.integrator)
@@ -462,6 +472,7 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
     per_joint = {k: v for k, v in (("q", m.w_q), ("u", m.w_u), ("q_T", m.w_q_T))
                  if v is not None}  # none: Weights' defaults
     weights = Weights(chain.n, p=m.w_p, F=m.w_F, p_T=m.w_p_T, F_T=m.w_F_T, p_free=m.w_p_free,
+                      frame=task_frame(cfg) if m.weight_frame == "task" else None,
                       **per_joint)
     cons = build_constraints(cfg)
     options = build_solver_options(cfg, chain, cons)
