@@ -11,7 +11,7 @@ from mpic import cli
 from mpic.control.events import SafetyEvent
 from mpic.scenarios import runner
 from mpic.scenarios.config import apply_overrides
-from mpic.scenarios.registry import chalk, force_foam
+from mpic.scenarios.registry import chalk, force_foam, force_tilted
 from mpic.scenarios.video import VideoError, VideoRecorder, default_view
 from mpic.sim import Plant, PlantConfig
 
@@ -81,6 +81,19 @@ def test_views_look_at_the_contact():
     np.testing.assert_allclose(board["lookat"], chalk().environment.point)
     assert -90 < board["azimuth"] < 0  # in front of the board (normal -x), from the side
     assert foam["lookat"][2] > force_foam().environment.point[2]
+
+
+def test_tilted_surface_uses_the_tilted_normal(tmp_path):
+    """The camera and the contact-force direction follow ``environment.tilt_deg``, not the
+    untilted ``environment.normal``."""
+    cfg = force_tilted()
+    n = cfg.environment.plane().normal
+    assert np.linalg.norm(n - np.asarray(cfg.environment.normal)) > 0.1  # really tilted
+    view = default_view(cfg)
+    np.testing.assert_allclose(view["lookat"], np.asarray(cfg.environment.point) + 0.08 * n,
+                               atol=1e-12)
+    video = VideoRecorder(tmp_path / "x.mp4", cfg)
+    np.testing.assert_allclose(video._n, n, atol=1e-12)
 
 
 def test_bad_settings_are_errors(tmp_path):

@@ -32,6 +32,7 @@ import numpy as np
 
 from mpic._extras import require
 from mpic.scenarios.config import ScenarioConfig
+from mpic.scenarios.runner import surface_normal
 
 __all__ = ["VideoError", "VideoRecorder", "default_view", "check_available", "prepare_gl",
            "VIDEO_NAME"]
@@ -59,11 +60,6 @@ def prepare_gl() -> None:
         os.environ["MUJOCO_GL"] = "egl"
 
 
-def _normal(cfg: ScenarioConfig) -> np.ndarray:
-    n = np.asarray(cfg.environment.normal, dtype=float)
-    return n / np.linalg.norm(n)
-
-
 def default_view(cfg: ScenarioConfig) -> dict:
     """A free camera on the scenario's contact: for a horizontal surface (foam, table) from the
     robot's right, slightly above; for a wall (the board) from in front of it and to the side,
@@ -72,7 +68,7 @@ def default_view(cfg: ScenarioConfig) -> dict:
     if cfg.environment.kind == "none":
         point = np.asarray(cfg.robot.start_position, dtype=float)
         return {"lookat": point, "distance": 1.4, "azimuth": 120.0, "elevation": -20.0}
-    n = _normal(cfg)
+    n = surface_normal(cfg)
     if abs(n[2]) > 0.7:  # floor-like: a side view of the tool on the surface
         return {"lookat": point + 0.08 * n, "distance": 0.9, "azimuth": 125.0,
                 "elevation": -18.0}
@@ -123,7 +119,7 @@ class VideoRecorder:
         self.frames = 0
         self.render_s = 0.0  # rendering (MuJoCo + trace) [s]
         self.write_s = 0.0  # overlay and encoding [s]
-        self._n = _normal(cfg) if cfg.environment.kind != "none" else np.array([0.0, 0, 1])
+        self._n = surface_normal(cfg) if cfg.environment.kind != "none" else np.array([0.0, 0, 1])
         self._threshold = cfg.metrics.contact_threshold_N
         self._lines: list[list[np.ndarray]] = []
         self._in_contact = False
