@@ -7,11 +7,12 @@ import numpy as np
 
 def finite_array(name: str, value, shape: tuple[int, ...] | None = None, *,
                  frozen: bool = False, positive: bool = False,
-                 nonnegative: bool = False) -> np.ndarray:
+                 nonnegative: bool = False, unit: str = "") -> np.ndarray:
     """``value`` as a C-contiguous float64 array of ``shape`` (any if None) with finite values
     (and all > 0 with ``positive``, all >= 0 with ``nonnegative``).
 
-    Raises ``ValueError`` naming ``name``, the expected shape and what was given. With
+    Raises ``ValueError`` naming ``name``, the expected shape or range (with ``unit``) and
+    what was given. With
     ``frozen`` the result is a read-only copy (for immutable parameter objects).
     """
     try:
@@ -22,10 +23,11 @@ def finite_array(name: str, value, shape: tuple[int, ...] | None = None, *,
         raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: expected finite values, got {arr!r}")
+    unit = f" {unit}" if unit else ""
     if positive and not np.all(arr > 0):
-        raise ValueError(f"{name}: expected values > 0, got {arr!r}")
+        raise ValueError(f"{name}: expected values > 0{unit}, got {arr!r}")
     if nonnegative and not np.all(arr >= 0):
-        raise ValueError(f"{name}: expected values >= 0, got {arr!r}")
+        raise ValueError(f"{name}: expected values >= 0{unit}, got {arr!r}")
     if frozen:
         arr = np.array(arr, dtype=np.float64, order="C", copy=True)
         arr.setflags(write=False)

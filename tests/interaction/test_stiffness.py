@@ -131,8 +131,12 @@ def test_bad_input(K_cart, J):
         st.cartesian_stiffness(np.full((6, 7), np.nan), np.ones(7))
     with pytest.raises(ValueError, match=r"kp: expected shape \(7,\) or \(7, 7\)"):
         st.cartesian_stiffness(J, np.ones(6))
-    with pytest.raises(ValueError, match="kp: expected finite values >= 0"):
+    with pytest.raises(ValueError, match=r"kp: expected values >= 0 N\*m/rad"):
         st.cartesian_stiffness(J, -np.ones(7))
+    with pytest.raises(ValueError, match="kp: expected finite values"):
+        st.cartesian_stiffness(J, np.full(7, np.nan))
+    with pytest.raises(ValueError, match="kp: expected finite values"):
+        st.cartesian_stiffness(J, np.full((7, 7), np.inf))
     with pytest.raises(ValueError, match="kp: expected a symmetric"):
         st.cartesian_stiffness(J, np.triu(np.ones((7, 7))))
     with pytest.raises(ValueError, match=r"K_e: expected shape \(6,\) \(diagonal\) or \(6, 6\)"):

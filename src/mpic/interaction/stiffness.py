@@ -85,14 +85,11 @@ _rotation = rotation_matrix
 def _joint_stiffness(kp, n: int) -> np.ndarray:
     arr = np.asarray(kp, dtype=np.float64)
     if arr.shape == (n,):
-        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-            raise ValueError(f"kp: expected finite values >= 0 N*m/rad, got {arr!r}")
-        return np.diag(arr)
+        return np.diag(_finite("kp", arr, nonnegative=True, unit="N*m/rad"))
     if arr.shape == (n, n):
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"kp: expected finite values, got {arr!r}")
+        arr = _finite("kp", arr)
         _check_sym_psd("kp", arr, "N*m/rad")
-        return np.ascontiguousarray(arr)
+        return arr
     raise ValueError(f"kp: expected shape ({n},) or ({n}, {n}), got {arr.shape}")
 
 

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mpic._checks import finite_array
+
 
 def inertia_tensor(i6) -> np.ndarray:
     """(Ixx, Iyy, Izz, Ixy, Ixz, Iyz) [kg*m^2] -> the symmetric (3, 3) tensor."""
@@ -45,16 +47,12 @@ class LinkInertia:
     inertia: np.ndarray
 
     def __post_init__(self):
-        m = np.asarray(self.mass, dtype=float)
-        if m.ndim != 1 or m.size < 1 or not np.all(np.isfinite(m)) or np.any(m <= 0):
-            raise ValueError(f"mass: expected shape (n,) of finite values > 0 kg, got {m!r}")
+        if np.ndim(self.mass) != 1 or np.size(self.mass) < 1:
+            raise ValueError(f"mass: expected shape (n,) with n >= 1, got {np.shape(self.mass)}")
+        m = finite_array("mass", self.mass, positive=True, unit="kg")
         n = m.size
-        c = np.asarray(self.com, dtype=float)
-        if c.shape != (n, 3) or not np.all(np.isfinite(c)):
-            raise ValueError(f"com: expected finite shape {(n, 3)}, got {c.shape}")
-        inertia = np.asarray(self.inertia, dtype=float)
-        if inertia.shape != (n, 6) or not np.all(np.isfinite(inertia)):
-            raise ValueError(f"inertia: expected finite shape {(n, 6)}, got {inertia.shape}")
+        c = finite_array("com", self.com, (n, 3))
+        inertia = finite_array("inertia", self.inertia, (n, 6))
         for i in range(n):
             I = inertia_tensor(inertia[i])
             if np.min(np.linalg.eigvalsh(I)) <= 0:
