@@ -28,8 +28,13 @@ def test_project_onto_box_and_tilted_plane():
 
 
 def test_bad_half_spaces():
-    with pytest.raises(ValueError, match="A, b"):
+    with pytest.raises(ValueError, match="A: expected non-zero face normals"):
         HalfSpaces(np.zeros((1, 3)), [0.0])
+    with pytest.raises(ValueError, match="A: expected finite values"):
+        HalfSpaces([[0.0, np.nan, 1.0]], [0.0])
+    with pytest.raises(ValueError, match=r"b: expected offsets \[m\] without NaN"):
+        HalfSpaces([[0.0, 0.0, 1.0]], [np.nan])
+    assert len(HalfSpaces([[0.0, 0.0, 1.0]], [np.inf])) == 1  # an inf offset never binds
     with pytest.raises(ValueError, match="rows"):
         HalfSpaces(np.eye(3), [0.0, 1.0])
 

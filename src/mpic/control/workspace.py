@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mpic._checks import finite_array
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import KinematicsData
 
@@ -30,14 +31,15 @@ class HalfSpaces:
     """
 
     def __init__(self, A, b):
-        A = np.asarray(A, dtype=float).reshape(-1, 3)
+        A = finite_array("A", A).reshape(-1, 3)
         b = np.asarray(b, dtype=float).reshape(-1)
         if A.shape[0] != b.shape[0]:
             raise ValueError(f"A, b: expected as many rows, got {A.shape[0]} and {b.shape[0]}")
         norms = np.linalg.norm(A, axis=1)
-        if np.any(norms < 1e-12) or not np.all(np.isfinite(A)) or np.any(np.isnan(b)):
-            raise ValueError(f"A, b: expected non-zero finite normals and no NaN, got {A!r}, "
-                             f"{b!r}")
+        if np.any(norms < 1e-12):
+            raise ValueError(f"A: expected non-zero face normals, got {A!r}")
+        if np.any(np.isnan(b)):
+            raise ValueError(f"b: expected offsets [m] without NaN (inf allowed), got {b!r}")
         self.A = A / norms[:, None]
         self.b = b / norms
 
