@@ -13,7 +13,7 @@ from mpic.scenarios import solvers
 from mpic.scenarios.config import EnvironmentConfig, ReferenceConfig, ScenarioConfig
 from mpic.scenarios.metrics import compute_metrics, make_log
 from mpic.scenarios.progress import Reporter, RunProgress
-from mpic.scenarios.registry import load_config
+from mpic.scenarios.registry import SCENARIOS, load_config
 from mpic.scenarios.report import write_outputs
 
 
@@ -438,3 +438,16 @@ def test_sweep_without_distributed_names_the_extra(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import fails
     assert cli.main(["sweep", "force-foam", "--grid", "duration=1"]) == 1
     _one_line_error(capsys.readouterr().err, "mpic[sweep]")
+
+
+@pytest.mark.parametrize("tilt, known", [(15.0, True), (10.0, False)])
+def test_run_names_the_known_gap_of_the_tilt_it_ran(capsys, tilt, known):
+    # force-tilted's in-plane drift is a known gap at 15 deg only: `mpic run force-tilted --set
+    # environment.tilt_deg=15` must say so, not call it an unknown regression
+    cfg = C.apply_overrides(SCENARIOS["force-tilted"](), [f"environment.tilt_deg={tilt}"])
+    cli._print_metrics({"scenario": "force-tilted", "drift_inplane_mm": 1.14}, cfg)
+    line = next(x for x in capsys.readouterr().out.splitlines()
+                if x.startswith("drift_inplane_mm"))
+    assert "not met" in line
+    assert ("known limitation: at 15 deg" in line) is known
+    assert ("not a known limitation" in line) is (not known)

@@ -284,12 +284,17 @@ def _resolve_config(args):
     return cfg
 
 
-def _print_metrics(metrics: dict) -> None:
-    from mpic.scenarios.bounds import BOUNDS, EXTRA_BOUNDS, cause, evaluate_bounds
+def _print_metrics(metrics: dict, cfg=None) -> None:
+    from dataclasses import replace
+
+    from mpic.scenarios.bounds import BOUNDS, EXTRA_BOUNDS, cause, evaluate_bounds, tilted_cause
     from mpic.scenarios.report import format_value
 
     name = metrics.get("scenario")
     mine = tuple(b for b in BOUNDS + EXTRA_BOUNDS if b.scenario == name)
+    if name == "force-tilted" and cfg is not None:  # its known gaps depend on the tilt
+        mine = tuple(replace(b, known_cause=tilted_cause(cfg.environment.tilt_deg, b))
+                     for b in mine)
     by_metric: dict[str, list] = {}
     for r in evaluate_bounds({name: metrics}, bounds=mine) if mine else []:
         by_metric.setdefault(r.bound.metric, []).append(r)
@@ -339,7 +344,7 @@ def _cmd_run(args) -> int:
     finally:
         if recorder is not None:
             recorder.close()
-    _print_metrics(metrics)
+    _print_metrics(metrics, cfg)
     if recorder is not None:
         print(recorder.summary())
     print(f"outputs in {out_dir}")
