@@ -17,7 +17,6 @@ a clamp is reported in :attr:`Command.clamped`, never silent.
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -49,6 +48,7 @@ from mpic.ocp.problem import (
     InteractionOCP,
     Weights,
     check_grid_step,
+    lag_time,
 )
 from mpic.ocp.references import References
 from mpic.robot.chain import SerialChain
@@ -309,10 +309,7 @@ class InteractionMPC:
         if options.n_hor < N_HOR_MIN:
             raise ValueError(f"options.n_hor: expected an int >= {N_HOR_MIN} (at least two "
                              f"grid intervals), got {options.n_hor!r}")
-        lag_s = float(lag_s)
-        if not (math.isfinite(lag_s) and lag_s >= 0):
-            raise ValueError(f"lag_s: expected 0 (first-order model) or a finite value > 0 s, "
-                             f"got {lag_s!r}")
+        lag_s = lag_time(lag_s)
         stiff = contact.kind is not ContactKind.NONE and bool(np.any(contact.stiffness > 0))
         if isinstance(weights, Weights) and not stiff and (np.any(weights.F > 0)
                                                            or np.any(weights.F_T > 0)):

@@ -51,6 +51,15 @@ from mpic.solver.stability import max_stable_step
 N_HOR_MIN = 3
 
 
+def lag_time(lag_s) -> float:
+    """``lag_s`` [s] checked: 0 (the paper's first-order model (7)) or a finite value > 0."""
+    lag_s = float(lag_s)
+    if not (np.isfinite(lag_s) and lag_s >= 0.0):
+        raise ValueError(f"lag_s: expected 0 (first-order model) or a finite value > 0 s, "
+                         f"got {lag_s!r}")
+    return lag_s
+
+
 def grid_step_limit(kp, kd, lag_s: float = 0.0, integrator: Integrator = Integrator.HEUN,
                     contact_spring: bool = False) -> float:
     r"""The largest grid step Δτ [s] for which ``integrator`` keeps the prediction stable.
@@ -420,10 +429,7 @@ class InteractionOCP:
         if isinstance(n_hor, bool) or not isinstance(n_hor, int) or n_hor < N_HOR_MIN:
             raise ValueError(f"n_hor: expected an int >= {N_HOR_MIN} (at least two grid "
                              f"intervals), got {n_hor!r}")
-        lag_s = float(lag_s)
-        if not (np.isfinite(lag_s) and lag_s >= 0.0):
-            raise ValueError(f"lag_s: expected 0 (first-order model) or a finite value > 0 s, "
-                             f"got {lag_s!r}")
+        lag_s = lag_time(lag_s)
         if not isinstance(integrator, Integrator):
             raise ValueError(f"integrator: expected an Integrator member, got {integrator!r}")
         check_grid_step(kp, kd, lag_s, integrator, False, float(horizon), n_hor,

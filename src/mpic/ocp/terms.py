@@ -174,45 +174,57 @@ def _diag_grad_x(out, t, x, u, p, w, b, m, oref, ow):
 
 
 @njit(**_INLINE)
+def _err6(x, p, b, oref):
+    """The residual ``x[b:b+6] - ref`` (reference at ``p[oref]``) as six scalars."""
+    return (x[b] - p[oref], x[b + 1] - p[oref + 1], x[b + 2] - p[oref + 2],
+            x[b + 3] - p[oref + 3], x[b + 4] - p[oref + 4], x[b + 5] - p[oref + 5])
+
+
+@njit(**_INLINE)
+def _row6(p, o, e0, e1, e2, e3, e4, e5):
+    """Row ``k`` of ``W e`` for a row-major 6x6 ``W`` whose row starts at ``p[o]``, summed in
+    column order (the order the cost's bit-identity rests on)."""
+    r = 0.0
+    r += p[o] * e0
+    r += p[o + 1] * e1
+    r += p[o + 2] * e2
+    r += p[o + 3] * e3
+    r += p[o + 4] * e4
+    r += p[o + 5] * e5
+    return r
+
+
+@njit(**_INLINE)
+def _row6_free(p, o, of, free, e0, e1, e2, e3, e4, e5):
+    """Row of ``(W + free W_free) e``, rows at ``p[o]`` and ``p[of]`` (see :func:`_row6`)."""
+    r = 0.0
+    r += (p[o] + free * p[of]) * e0
+    r += (p[o + 1] + free * p[of + 1]) * e1
+    r += (p[o + 2] + free * p[of + 2]) * e2
+    r += (p[o + 3] + free * p[of + 3]) * e3
+    r += (p[o + 4] + free * p[of + 4]) * e4
+    r += (p[o + 5] + free * p[of + 5]) * e5
+    return r
+
+
+@njit(**_INLINE)
 def _full6_cost(t, x, u, p, w, b, oref, ow):
     """½ eᵀ W e with e = x[b:b+6] - ref and a full 6x6 W (row-major at ow)."""
-    e0 = x[b] - p[oref]
-    e1 = x[b + 1] - p[oref + 1]
-    e2 = x[b + 2] - p[oref + 2]
-    e3 = x[b + 3] - p[oref + 3]
-    e4 = x[b + 4] - p[oref + 4]
-    e5 = x[b + 5] - p[oref + 5]
+    e0, e1, e2, e3, e4, e5 = _err6(x, p, b, oref)
     acc = 0.0
     for k in range(6):
         o = ow + 6 * k
-        r = 0.0
-        r += p[o] * e0
-        r += p[o + 1] * e1
-        r += p[o + 2] * e2
-        r += p[o + 3] * e3
-        r += p[o + 4] * e4
-        r += p[o + 5] * e5
+        r = _row6(p, o, e0, e1, e2, e3, e4, e5)
         acc += r * (x[b + k] - p[oref + k])
     return 0.5 * acc
 
 
 @njit(**_INLINE)
 def _full6_grad_x(out, t, x, u, p, w, b, oref, ow):
-    e0 = x[b] - p[oref]
-    e1 = x[b + 1] - p[oref + 1]
-    e2 = x[b + 2] - p[oref + 2]
-    e3 = x[b + 3] - p[oref + 3]
-    e4 = x[b + 4] - p[oref + 4]
-    e5 = x[b + 5] - p[oref + 5]
+    e0, e1, e2, e3, e4, e5 = _err6(x, p, b, oref)
     for k in range(6):
         o = ow + 6 * k
-        r = 0.0
-        r += p[o] * e0
-        r += p[o + 1] * e1
-        r += p[o + 2] * e2
-        r += p[o + 3] * e3
-        r += p[o + 4] * e4
-        r += p[o + 5] * e5
+        r = _row6(p, o, e0, e1, e2, e3, e4, e5)
         out[b + k] += r
 
 
@@ -220,23 +232,12 @@ def _full6_grad_x(out, t, x, u, p, w, b, oref, ow):
 def _pose_cost(t, x, u, p, w, b, oref, ow, owf, ws):
     """½ eᵀ (W + (1 - s) W_free) e, s = w[ws] the contact indicator stored by f."""
     free = 1.0 - w[ws]
-    e0 = x[b] - p[oref]
-    e1 = x[b + 1] - p[oref + 1]
-    e2 = x[b + 2] - p[oref + 2]
-    e3 = x[b + 3] - p[oref + 3]
-    e4 = x[b + 4] - p[oref + 4]
-    e5 = x[b + 5] - p[oref + 5]
+    e0, e1, e2, e3, e4, e5 = _err6(x, p, b, oref)
     acc = 0.0
     for k in range(6):
         o = ow + 6 * k
         of = owf + 6 * k
-        r = 0.0
-        r += (p[o] + free * p[of]) * e0
-        r += (p[o + 1] + free * p[of + 1]) * e1
-        r += (p[o + 2] + free * p[of + 2]) * e2
-        r += (p[o + 3] + free * p[of + 3]) * e3
-        r += (p[o + 4] + free * p[of + 4]) * e4
-        r += (p[o + 5] + free * p[of + 5]) * e5
+        r = _row6_free(p, o, of, free, e0, e1, e2, e3, e4, e5)
         acc += r * (x[b + k] - p[oref + k])
     return 0.5 * acc
 
@@ -246,31 +247,14 @@ def _pose_grad_x(out, t, x, u, p, w, b, oref, ow, owf, ws):
     """∂/∂x of :func:`_pose_cost`: (W + (1 - s) W_free) e, and -ds/dp ½ eᵀ W_free e on the
     position (ds/dp stored by f after s)."""
     free = 1.0 - w[ws]
-    e0 = x[b] - p[oref]
-    e1 = x[b + 1] - p[oref + 1]
-    e2 = x[b + 2] - p[oref + 2]
-    e3 = x[b + 3] - p[oref + 3]
-    e4 = x[b + 4] - p[oref + 4]
-    e5 = x[b + 5] - p[oref + 5]
+    e0, e1, e2, e3, e4, e5 = _err6(x, p, b, oref)
     half = 0.0
     for k in range(6):
         o = ow + 6 * k
         of = owf + 6 * k
-        r = 0.0
-        r += (p[o] + free * p[of]) * e0
-        r += (p[o + 1] + free * p[of + 1]) * e1
-        r += (p[o + 2] + free * p[of + 2]) * e2
-        r += (p[o + 3] + free * p[of + 3]) * e3
-        r += (p[o + 4] + free * p[of + 4]) * e4
-        r += (p[o + 5] + free * p[of + 5]) * e5
+        r = _row6_free(p, o, of, free, e0, e1, e2, e3, e4, e5)
         out[b + k] += r
-        rf = 0.0
-        rf += p[of] * e0
-        rf += p[of + 1] * e1
-        rf += p[of + 2] * e2
-        rf += p[of + 3] * e3
-        rf += p[of + 4] * e4
-        rf += p[of + 5] * e5
+        rf = _row6(p, of, e0, e1, e2, e3, e4, e5)
         half += 0.5 * rf * (x[b + k] - p[oref + k])
     # d(1 - s)/dp_t = -ds/dp_t
     for k in range(3):
