@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from mpic._checks import number
 
@@ -104,8 +105,112 @@ class Verdict:
 _OK = Verdict(True, None, None)
 
 
+# The compiled check's answer codes (0: accepted); the index names the joint where one does.
+_OK_CODE, _NONFINITE, _STALE, _Q_RANGE, _DQ_FAST, _Q_JUMP, _F_RANGE, _DROPOUT, _F_JUMP = range(9)
+_FAULT_OF = {_NONFINITE: MeasurementFault.NONFINITE, _STALE: MeasurementFault.STALE,
+             _Q_RANGE: MeasurementFault.JOINTS, _DQ_FAST: MeasurementFault.JOINTS,
+             _Q_JUMP: MeasurementFault.JOINTS, _F_RANGE: MeasurementFault.WRENCH,
+             _DROPOUT: MeasurementFault.WRENCH, _F_JUMP: MeasurementFault.WRENCH}
+
+# The guard's memory (one float64 array; NaN = none yet): the scalars, then the last accepted q
+# (n), the last accepted wrench (6), the last finite raw wrench (6) and 3 of scratch.
+_M_T, _M_T_ACC, _M_T_PREV_ACC, _M_STEADY, _M_HAS_RAW, _M_SCALARS = range(6)
+# The limits (one float64 array): the scalars, then q_lo (n), q_hi (n), dq_max (n).
+(_L_STEP_TOL, _L_F_RANGE, _L_M_RANGE, _L_F_RATE, _L_REACQUIRE, _L_CONTACT,
+ _L_SCALARS) = range(7)
+
+
+@njit(cache=True)
+def _norm3(v, a, b, c) -> float:
+    """``np.linalg.norm([a, b, c])`` bit for bit (its ``sqrt(x.dot(x))``, BLAS dot included);
+    ``v`` (3,) is scratch."""
+    v[0], v[1], v[2] = a, b, c
+    return math.sqrt(np.dot(v, v))
+
+
+@njit(cache=True)
+def check_kernel(mem, lim, t, q, F, dq, has_dq):
+    """The guard's per-sample check, compiled: ``(code, i)`` with ``code`` 0 (accepted; ``mem``
+    then holds the sample) or the fault's code and ``i`` the joint it names (-1 for none).
+
+    ``mem`` and ``lim`` are :class:`MeasurementGuard`'s memory and limits (their layouts
+    ``_M_*``, ``_L_*``); ``q`` (n,) [rad], ``F`` (6,) [N, N*m], ``dq`` (n,) [rad/s] (read only
+    with ``has_dq``). The same tests in the same order as the documented rules; the sentence
+    naming the bad value is built in Python, only for a rejected sample."""
+    n = q.shape[0]
+    S = _M_SCALARS
+    q_acc = mem[S:S + n]
+    F_acc = mem[S + n:S + n + 6]
+    F_raw = mem[S + n + 6:S + n + 12]
+    v = mem[S + n + 12:S + n + 15]
+    L = _L_SCALARS
+    q_lo, q_hi, dq_max = lim[L:L + n], lim[L + n:L + 2 * n], lim[L + 2 * n:L + 3 * n]
+    finite = math.isfinite(t)
+    for i in range(n):
+        finite = finite and math.isfinite(q[i]) and (not has_dq or math.isfinite(dq[i]))
+    for i in range(6):
+        finite = finite and math.isfinite(F[i])
+    if not finite:
+        return _NONFINITE, -1
+    t_prev = mem[_M_T]
+    mem[_M_T] = t
+    if not math.isnan(t_prev) and t <= t_prev:
+        return _STALE, -1
+    for i in range(n):
+        if q[i] < q_lo[i] or q[i] > q_hi[i]:
+            return _Q_RANGE, i
+    if has_dq:
+        for i in range(n):
+            if abs(dq[i]) > dq_max[i]:
+                return _DQ_FAST, i
+    t_acc = mem[_M_T_ACC]
+    accepted_before = not math.isnan(t_acc)
+    if accepted_before:
+        elapsed = t - t_acc
+        for i in range(n):
+            if abs(q[i] - q_acc[i]) > dq_max[i] * elapsed + lim[_L_STEP_TOL]:
+                return _Q_JUMP, i
+    # since when the raw wrench has changed by no more than the rate limit per sample
+    if mem[_M_HAS_RAW] == 0.0 or math.isnan(t_prev):
+        mem[_M_STEADY] = t
+    else:
+        rate = _norm3(v, F[0] - F_raw[0], F[1] - F_raw[1], F[2] - F_raw[2]) / (t - t_prev)
+        if rate > lim[_L_F_RATE]:
+            mem[_M_STEADY] = t
+    F_raw[:] = F
+    mem[_M_HAS_RAW] = 1.0
+    if (_norm3(v, F[0], F[1], F[2]) > lim[_L_F_RANGE]
+            or _norm3(v, F[3], F[4], F[5]) > lim[_L_M_RANGE]):
+        return _F_RANGE, -1
+    if accepted_before:
+        if _norm3(v, F_acc[0], F_acc[1], F_acc[2]) > lim[_L_CONTACT]:
+            zero = True
+            for i in range(6):
+                zero = zero and F[i] == 0.0
+            if zero:
+                return _DROPOUT, -1
+        elapsed = t - t_acc
+        step = _norm3(v, F[0] - F_acc[0], F[1] - F_acc[1], F[2] - F_acc[2])
+        steady = (not math.isnan(mem[_M_STEADY])
+                  and t - mem[_M_STEADY] >= lim[_L_REACQUIRE] - 1e-9)
+        if step > lim[_L_F_RATE] * elapsed and not steady:
+            return _F_JUMP, -1
+    mem[_M_T_PREV_ACC] = t_acc
+    q_acc[:] = q
+    F_acc[:] = F
+    mem[_M_T_ACC] = t
+    return _OK_CODE, -1
+
+
+def _none_if_nan(v: float) -> float | None:
+    return None if math.isnan(v) else float(v)
+
+
 class MeasurementGuard:
     """Checks each measurement against the physics and the last accepted one.
+
+    The checks run compiled (:func:`check_kernel`, no allocation); a rejected sample's
+    :class:`Verdict` names the bad value as before.
 
     Parameters
     ----------
@@ -119,89 +224,98 @@ class MeasurementGuard:
         if not isinstance(self.limits, PlausibilityLimits):
             raise ValueError(f"limits: expected PlausibilityLimits, got "
                              f"{type(self.limits).__name__}")
-        tol = self.limits.q_tolerance_rad
+        lim = self.limits
+        tol = lim.q_tolerance_rad
         self._q_lo = np.asarray(q_min, dtype=float) - tol
         self._q_hi = np.asarray(q_max, dtype=float) + tol
-        self._dq_max = np.asarray(dq_max, dtype=float) * self.limits.joint_speed_factor
+        self._dq_max = np.asarray(dq_max, dtype=float) * lim.joint_speed_factor
+        n = self.n = self._q_lo.shape[0]
+        self._lim = np.concatenate([[lim.q_step_tolerance_rad, lim.wrench_range_N,
+                                     lim.moment_range_Nm, lim.wrench_rate_N_per_s,
+                                     lim.reacquire_s, lim.contact_force_N],
+                                    self._q_lo, self._q_hi, self._dq_max])
+        self._mem = np.empty(_M_SCALARS + n + 15)
+        S = _M_SCALARS
+        self._q_acc = self._mem[S:S + n]
+        self._F_acc = self._mem[S + n:S + n + 6]
+        self._no_dq = np.zeros(n)
         self.reset()
 
     def reset(self) -> None:
         """Forget the history: the next finite sample inside the limits is accepted."""
-        self.t: float | None = None  # last sample's time (accepted or not)
-        self.t_accepted: float | None = None
-        self.t_prev_accepted: float | None = None  # the one before (for rates)
-        self.q: np.ndarray | None = None  # last accepted
-        self.F: np.ndarray | None = None
-        self._F_raw: np.ndarray | None = None  # last finite wrench sample, accepted or not
-        self._steady_since: float | None = None  # the raw wrench has held steady since then
+        self._mem[:] = np.nan
+        self._mem[_M_HAS_RAW] = 0.0
+
+    @property
+    def t(self) -> float | None:
+        """The last sample's time [s] (accepted or not; None before any finite one)."""
+        return _none_if_nan(self._mem[_M_T])
+
+    @property
+    def t_accepted(self) -> float | None:
+        """The last accepted sample's time [s] (None before any)."""
+        return _none_if_nan(self._mem[_M_T_ACC])
+
+    @property
+    def t_prev_accepted(self) -> float | None:
+        """The time of the accepted sample before the last one [s] (for rates; None before)."""
+        return _none_if_nan(self._mem[_M_T_PREV_ACC])
+
+    @property
+    def q(self) -> np.ndarray | None:
+        """The last accepted joint positions (n,) [rad] (a copy; None before any)."""
+        return None if math.isnan(self._mem[_M_T_ACC]) else self._q_acc.copy()
+
+    @property
+    def F(self) -> np.ndarray | None:
+        """The last accepted wrench (6,) [N, N*m] (a copy; None before any)."""
+        return None if math.isnan(self._mem[_M_T_ACC]) else self._F_acc.copy()
 
     def check(self, t: float, q: np.ndarray, F: np.ndarray, dq: np.ndarray | None) -> Verdict:
         """Judge one sample: time [s], q (n,) [rad], F_ext (6,) [N, N*m], dq (n,) [rad/s] or
         None (shapes already checked by the caller)."""
-        lim = self.limits
         t = float(t)
-        if not (math.isfinite(t) and np.isfinite(q).all() and np.isfinite(F).all()
-                and (dq is None or np.isfinite(dq).all())):
-            return Verdict(False, MeasurementFault.NONFINITE,
-                           "non-finite measurement (NaN or inf in t, q, dq or F_ext)")
-        t_prev, self.t = self.t, t
-        if t_prev is not None and t <= t_prev:
-            return Verdict(False, MeasurementFault.STALE,
-                           f"stale measurement: t = {t:.6f} s does not advance past "
-                           f"{t_prev:.6f} s")
-        out = np.flatnonzero((q < self._q_lo) | (q > self._q_hi))
-        if out.size:
-            i = int(out[0])
-            return Verdict(False, MeasurementFault.JOINTS,
-                           f"q[{i}] = {q[i]:.4f} rad outside the joint range "
-                           f"[{self._q_lo[i]:.4f}, {self._q_hi[i]:.4f}] rad")
-        if dq is not None:
-            fast = np.flatnonzero(np.abs(dq) > self._dq_max)
-            if fast.size:
-                i = int(fast[0])
-                return Verdict(False, MeasurementFault.JOINTS,
-                               f"dq[{i}] = {dq[i]:.3f} rad/s beyond what the joint can do "
-                               f"(+-{self._dq_max[i]:.3f} rad/s)")
-        if self.q is not None:
-            elapsed = t - self.t_accepted
-            allowed = self._dq_max * elapsed + lim.q_step_tolerance_rad
-            jump = np.flatnonzero(np.abs(q - self.q) > allowed)
-            if jump.size:
-                i = int(jump[0])
-                return Verdict(False, MeasurementFault.JOINTS,
-                               f"q[{i}] moved {q[i] - self.q[i]:+.4f} rad in {elapsed * 1e3:.1f} "
-                               f"ms, more than the joint can ({allowed[i]:.4f} rad)")
-        self._track_steadiness(t, t_prev, F)
-        f_norm = float(np.linalg.norm(F[:3]))
-        m_norm = float(np.linalg.norm(F[3:]))
-        if f_norm > lim.wrench_range_N or m_norm > lim.moment_range_Nm:
-            return Verdict(False, MeasurementFault.WRENCH,
-                           f"|F_ext| = {f_norm:.1f} N, {m_norm:.1f} N*m beyond the sensor range "
-                           f"({lim.wrench_range_N:g} N, {lim.moment_range_Nm:g} N*m)")
-        if self.F is not None:
-            in_contact = float(np.linalg.norm(self.F[:3])) > lim.contact_force_N
-            if in_contact and not F.any():
-                return Verdict(False, MeasurementFault.WRENCH,
-                               "F_ext reads exactly 0 on all axes while in contact (dropout)")
-            elapsed = t - self.t_accepted
-            step = float(np.linalg.norm(F[:3] - self.F[:3]))
-            steady = self._steady_since is not None and t - self._steady_since >= (
-                lim.reacquire_s - 1e-9)
-            if step > lim.wrench_rate_N_per_s * elapsed and not steady:
-                return Verdict(False, MeasurementFault.WRENCH,
-                               f"F_ext jumped by {step:.2f} N in {elapsed * 1e3:.1f} ms "
-                               f"(> {lim.wrench_rate_N_per_s:g} N/s): held back until it "
-                               f"holds for {lim.reacquire_s * 1e3:.0f} ms")
-        self.t_prev_accepted = self.t_accepted
-        self.q, self.F, self.t_accepted = q.copy(), F.copy(), t
-        return _OK
+        q, F = np.asarray(q, dtype=float), np.asarray(F, dtype=float)
+        dq = None if dq is None else np.asarray(dq, dtype=float)
+        # the memory before the check, for the sentence of a rejected sample
+        t_prev, t_acc = self._mem[_M_T], self._mem[_M_T_ACC]
+        has_dq = dq is not None
+        code, i = check_kernel(self._mem, self._lim, t, q, F, dq if has_dq else self._no_dq,
+                               has_dq)
+        if code == _OK_CODE:
+            return _OK
+        return Verdict(False, _FAULT_OF[code], self._reason(code, i, t, t_prev, t_acc, q, F,
+                                                            dq))
 
-    def _track_steadiness(self, t: float, t_prev: float | None, F: np.ndarray) -> None:
-        """Since when the raw wrench has changed by no more than the rate limit per sample."""
-        prev, self._F_raw = self._F_raw, F.copy()
-        if prev is None or t_prev is None:
-            self._steady_since = t
-            return
-        rate = float(np.linalg.norm(F[:3] - prev[:3])) / (t - t_prev)
-        if rate > self.limits.wrench_rate_N_per_s:
-            self._steady_since = t
+    def _reason(self, code: int, i: int, t: float, t_prev: float, t_acc: float,
+                q: np.ndarray, F: np.ndarray, dq: np.ndarray | None) -> str:
+        """The sentence naming the bad value of a sample the compiled check rejected with
+        ``code`` (joint ``i``); ``t_prev``, ``t_acc``: the memory's times before the check
+        (the accepted q and F are unchanged by a rejection)."""
+        lim = self.limits
+        if code == _NONFINITE:
+            return "non-finite measurement (NaN or inf in t, q, dq or F_ext)"
+        if code == _STALE:
+            return f"stale measurement: t = {t:.6f} s does not advance past {t_prev:.6f} s"
+        if code == _Q_RANGE:
+            return (f"q[{i}] = {q[i]:.4f} rad outside the joint range "
+                    f"[{self._q_lo[i]:.4f}, {self._q_hi[i]:.4f}] rad")
+        if code == _DQ_FAST:
+            return (f"dq[{i}] = {dq[i]:.3f} rad/s beyond what the joint can do "
+                    f"(+-{self._dq_max[i]:.3f} rad/s)")
+        elapsed = t - t_acc
+        if code == _Q_JUMP:
+            allowed = self._dq_max[i] * elapsed + lim.q_step_tolerance_rad
+            return (f"q[{i}] moved {q[i] - self._q_acc[i]:+.4f} rad in {elapsed * 1e3:.1f} "
+                    f"ms, more than the joint can ({allowed:.4f} rad)")
+        if code == _F_RANGE:
+            f_norm = float(np.linalg.norm(F[:3]))
+            m_norm = float(np.linalg.norm(F[3:]))
+            return (f"|F_ext| = {f_norm:.1f} N, {m_norm:.1f} N*m beyond the sensor range "
+                    f"({lim.wrench_range_N:g} N, {lim.moment_range_Nm:g} N*m)")
+        if code == _DROPOUT:
+            return "F_ext reads exactly 0 on all axes while in contact (dropout)"
+        step = float(np.linalg.norm(F[:3] - self._F_acc[:3]))
+        return (f"F_ext jumped by {step:.2f} N in {elapsed * 1e3:.1f} ms "
+                f"(> {lim.wrench_rate_N_per_s:g} N/s): held back until it "
+                f"holds for {lim.reacquire_s * 1e3:.0f} ms")
