@@ -190,3 +190,19 @@ def test_approaching_zone_covers_the_uncertainty_before_a_touch():
     s.observe(at(0.0), 1.0)
     s.observe(at(-0.008), 0.0)
     assert not s.approaching(0.005)  # found: the last contact pose is what counts
+
+
+def test_depth_limit_half_space_is_the_constructors_bit_for_bit():
+    """no_deeper_than builds its half-space without re-checking the normal every step: the
+    same rows and offsets as HalfSpaces(-n, [depth - n.c]) would have."""
+    from mpic.control.workspace import HalfSpaces
+
+    n = np.array([0.3, -0.2, 0.9])
+    n = n / np.linalg.norm(n)
+    s = ContactSupervisor(n, C, 0.3, 0.002, 0.005)
+    for depth in (-0.01, 0.0, 0.00123, 0.05):
+        got = s.no_deeper_than(depth)
+        want = HalfSpaces(-n, [depth - n @ C])
+        assert np.array_equal(got.A, want.A) and np.array_equal(got.b, want.b)
+    with pytest.raises(ValueError, match="NaN"):
+        s.no_deeper_than(np.nan)

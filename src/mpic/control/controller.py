@@ -25,9 +25,10 @@ import numpy as np
 
 from mpic._checks import finite_array
 from mpic.control.events import SafetyEvent
+from mpic.control.limits import joint_limit_kernel, joints_of, rate_limit_kernel
 from mpic.control.safety import DeadlinePolicy, SafetyConfig, default_force_limit
 from mpic.control.supervisor import ContactSupervisor
-from mpic.control.workspace import HalfSpaces, project_command
+from mpic.control.workspace import TOL_M, HalfSpaces, project_command
 from mpic.estimation.environment import EnvironmentEstimate, EnvironmentEstimator
 from mpic.estimation.plausibility import MeasurementFault, MeasurementGuard
 from mpic.interaction.contact import ThresholdContact
@@ -806,18 +807,19 @@ class InteractionMPC:
         """Rate limit, the workspace box on the command's tool point, joint limits."""
         reasons = []
         events = SafetyEvent(0)
-        step = q_d_next - self.q_d
-        over = np.abs(step) > self._rate
-        if over.any():
-            step = np.clip(step, -self._rate, self._rate)
-            reasons.append(f"rate limit on joints {np.flatnonzero(over).tolist()}")
+        n = self.chain.n
+        out = np.empty(n)
+        over = rate_limit_kernel(out, self.q_d, q_d_next, self._rate)
+        if over:
+            reasons.append(f"rate limit on joints {joints_of(over, n)}")
             events |= SafetyEvent.RATE_LIMIT
-        out = self.q_d + step
         guard = None
         if self.supervisor.uncertainty_m > 0:  # the guarded approach's cap on the command
             # the PD loop's time constant along the normal: compliance / mobility [s]
             guard = self.supervisor.guard(self._along_normal(self.ocp.kp)
                                           / self._along_normal(self.ocp.kd))
+        kin = self._kin_cmd
+        at_out = False  # kin holds the tool point of ``out``
         for sets, event, what in (
                 (guard, SafetyEvent.GUARDED_APPROACH,
                  "guarded approach: the command's advance along the normal capped"),
@@ -826,13 +828,19 @@ class InteractionMPC:
                  "command depth capped at the force limit's equilibrium")):
             if sets is None or len(sets) == 0:
                 continue
-            out, changed = project_command(self._kin_cmd, self.chain, self.q_d, out, sets)
+            if not at_out:  # out is finite and of shape (n,): no re-validation
+                kin.q[:] = out
+                kin.recompute()
+                at_out = True
+            if sets.violation(kin.tool_pos) <= TOL_M:  # inside: project_command's first test
+                continue
+            out, changed = project_command(kin, self.chain, self.q_d, out, sets)
+            at_out = False
             if changed:
                 reasons.append(what)
                 events |= event
-        bad = (out < self._q_lo) | (out > self._q_hi)
-        if bad.any():
-            out = np.clip(out, self._q_lo, self._q_hi)
-            reasons.append(f"joint limit on joints {np.flatnonzero(bad).tolist()}")
+        bad = joint_limit_kernel(out, self._q_lo, self._q_hi)
+        if bad:
+            reasons.append(f"joint limit on joints {joints_of(bad, n)}")
             events |= SafetyEvent.JOINT_LIMIT
         return out, ("; ".join(reasons) or None), events

@@ -65,6 +65,12 @@ class ContactSupervisor:
         self.uncertainty_m = float(uncertainty_m) if self.point is not None else 0.0
         self.guard_speed_m_s = float(guard_speed_m_s)
         self.search_speed_m_s = float(search_speed_m_s)
+        if self.normal is not None:  # the depth limit's row, normalised once as HalfSpaces does
+            A = -self.normal.reshape(-1, 3)
+            self._depth_norms = np.linalg.norm(A, axis=1)
+            self._depth_row = A / self._depth_norms[:, None]
+            c = self.point if self.point is not None else np.zeros(3)
+            self._n_c = self.normal @ c
         self.reset()
 
     def reset(self) -> None:
@@ -181,8 +187,9 @@ class ContactSupervisor:
         """The half-space of tool points at most ``depth_m`` [m] deep (None without a normal)."""
         if self.normal is None:
             return None
-        c = self.point if self.point is not None else np.zeros(3)
-        return HalfSpaces(-self.normal, [depth_m - self.normal @ c])
+        # HalfSpaces(-n, [depth_m - n.c]) without re-checking the normal every step
+        return HalfSpaces.of_unit_rows(self._depth_row,
+                                       np.array([depth_m - self._n_c]) / self._depth_norms)
 
     def where(self) -> str:
         """'the last contact pose' or 'the modelled surface' (for messages)."""

@@ -16,7 +16,10 @@ from mpic._checks import finite_array
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import KinematicsData
 
-__all__ = ["HalfSpaces", "project_command"]
+__all__ = ["HalfSpaces", "project_command", "TOL_M"]
+
+#: How far outside the set the command's tool point may be before it is moved [m].
+TOL_M = 1e-5
 
 
 class HalfSpaces:
@@ -42,6 +45,17 @@ class HalfSpaces:
             raise ValueError(f"b: expected offsets [m] without NaN (inf allowed), got {b!r}")
         self.A = A / norms[:, None]
         self.b = b / norms
+
+    @classmethod
+    def of_unit_rows(cls, A_unit: np.ndarray, b_unit: np.ndarray) -> HalfSpaces:
+        """The set of rows already normalised as the constructor normalises them (``A_unit``
+        (m, 3) unit rows, ``b_unit`` (m,) offsets [m] divided by the rows' norms, no NaN): no
+        copy, no re-check beyond NaN (for a limit that changes every step)."""
+        if np.isnan(b_unit).any():
+            raise ValueError(f"b: expected offsets [m] without NaN (inf allowed), got {b_unit!r}")
+        out = cls.__new__(cls)
+        out.A, out.b = A_unit, b_unit
+        return out
 
     @classmethod
     def box(cls, p_min, p_max) -> HalfSpaces:
@@ -84,7 +98,7 @@ class HalfSpaces:
 
 
 def project_command(kin: KinematicsData, chain: SerialChain, q_d_prev: np.ndarray,
-                    q_d_next: np.ndarray, sets: HalfSpaces, tol_m: float = 1e-5,
+                    q_d_next: np.ndarray, sets: HalfSpaces, tol_m: float = TOL_M,
                     iters: int = 4) -> tuple[np.ndarray, bool]:
     """``q_d_next`` moved so that its tool point lies in ``sets``; ``(q, changed)``.
 
