@@ -27,6 +27,14 @@ from mpic._checks import finite_array
 from mpic.control.events import SafetyEvent
 from mpic.control.limits import joint_limit_kernel, joints_of, rate_limit_kernel
 from mpic.control.safety import DeadlinePolicy, SafetyConfig, default_force_limit
+from mpic.control.step_kernels import (
+    REF_F,
+    REF_OK,
+    REF_POSE,
+    REF_Q,
+    capped_stiffness_kernel,
+    reference_check_kernel,
+)
 from mpic.control.supervisor import ContactSupervisor
 from mpic.control.workspace import TOL_M, HalfSpaces, project_command
 from mpic.estimation.environment import EnvironmentEstimate, EnvironmentEstimator
@@ -345,6 +353,15 @@ class InteractionMPC:
         # constants of the per-step path
         self._R6 = np.zeros((6, 6))
         self._R6[:3, :3] = self._R6[3:, 3:] = self.contact.R_world_obj
+        self._R6T = np.ascontiguousarray(self._R6.T)
+        self._k = np.empty(6)  # scratch of _stiffness
+        self._K_bar = np.empty((6, 6))
+        self._K_scaled = np.empty((6, 6))
+        self._Jt = np.empty((6, n))
+        N = self.ocp.n_hor  # scratch of _check_references
+        self._ref_cols = tuple((sl.start, sl.stop) for sl in (
+            self.ocp._s_qref, self.ocp._s_pref, self.ocp._s_fref))
+        self._ref_F3, self._ref_pressing = np.empty((N, 3)), np.empty(N)
         self._inv_kd = 1.0 / self.ocp.kd
         self._dtau = self.ocp.horizon / (self.ocp.n_hor - 1)
         self._bad_bits = int(Status.NONFINITE | Status.INFEASIBLE)
@@ -400,6 +417,8 @@ class InteractionMPC:
         c, ocp = self.contact, self.ocp
         normal = None if c.kind is ContactKind.NONE else c.normal
         self._normal = normal
+        self._normal_or_none = np.empty(0) if normal is None else np.ascontiguousarray(
+            normal, dtype=np.float64)  # for the compiled checks: empty = no normal
         # the largest pressing force the force reference asks for over the first horizon
         pressing = 0.0
         if ocp.references.F is not None:
@@ -486,20 +505,19 @@ class InteractionMPC:
         c = self.contact
         if c.kind is ContactKind.NONE:
             return np.zeros((6, 6))
-        k = c.stiffness.copy()
+        k = self._k
+        k[:] = c.stiffness
         if c.kind is ContactKind.THRESHOLD:
             R = c.R_world_obj
             F_task = np.concatenate([R.T @ F[:3], R.T @ F[3:]])
-            k = np.where(self._threshold.update(F_task), k, 0.0)
+            k[~self._threshold.update(F_task)] = 0.0
         if c.force_rate is ForceRate.DESIRED:
             K_cart = cartesian_stiffness(self._kin.J, self.ocp.kp)
             return equivalent_stiffness(np.diag(k), K_cart, c.R_world_obj)
-        R6 = self._R6
-        Jt = R6.T @ self._kin.J  # task-frame Jacobian
-        mobility = np.einsum("ij,j,ij->i", Jt, self._inv_kd, Jt)
-        cap = 1.0 / (self._dtau * np.maximum(mobility, 1e-12))
-        k = np.minimum(k, cap)
-        return (R6 * k) @ R6.T  # R6 diag(k) R6^T
+        # R6 diag(min(k, cap)) R6^T, the cap from the task-frame Jacobian R6^T J (compiled)
+        capped_stiffness_kernel(self._K_bar, self._kin.J, self._R6, self._R6T, self._inv_kd,
+                                self._dtau, k, self._Jt, self._K_scaled)
+        return self._K_bar
 
     def step(self, t: float, q, F_ext, dq=None, q_d=None) -> Command:
         """One MPC step.
@@ -763,11 +781,11 @@ class InteractionMPC:
 
     def _check_references(self, P: np.ndarray) -> str | None:
         """Why the references just written into ``P`` are unusable (None if they are fine)."""
-        ocp = self.ocp
-        for name, sl in (("q", ocp._s_qref), ("pose", ocp._s_pref), ("F", ocp._s_fref)):
-            if not np.isfinite(P[:, sl]).all():
-                return f"reference {name} is not finite on the horizon"
-        pressing = float(np.max(self._pressing_of(P[:, ocp._s_fref])))
+        code, pressing = reference_check_kernel(
+            P, *self._ref_cols, self._normal_or_none, self._ref_F3, self._ref_pressing)
+        if code != REF_OK:
+            name = {REF_Q: "q", REF_POSE: "pose", REF_F: "F"}[code]
+            return f"reference {name} is not finite on the horizon"
         if self._limit_from_reference:  # the default limit follows the reference's largest ask
             self.force_limit_N = max(self.force_limit_N, default_force_limit(max(pressing, 0)))
         elif pressing > self.force_limit_N:

@@ -1,0 +1,90 @@
+"""The controller's per-step arithmetic around the solve, compiled (scratch passed in, no
+allocation): K̄'s grid cap and the checks of the references written into the parameters.
+
+Each kernel gives the same bits as the NumPy expressions it replaces (the same BLAS calls for
+the products: ``np.dot`` on contiguous operands, as NumPy's ``@`` makes them), which
+``tests/control/test_step_kernels.py`` checks against those expressions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["capped_stiffness_kernel", "reference_check_kernel", "REF_OK", "REF_Q", "REF_POSE",
+           "REF_F"]
+
+#: :func:`reference_check_kernel`'s codes: fine, or which reference is not finite.
+REF_OK, REF_Q, REF_POSE, REF_F = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def capped_stiffness_kernel(out, J, R6, R6T, inv_kd, dtau, k, Jt, scaled):
+    """The force model's stiffness for ``ForceRate.ACTUAL`` (world frame (6, 6) into ``out``):
+    ``R6 diag(min(k, cap)) R6^T`` with ``cap_i = 1 / (dtau max(c_i, 1e-12))`` and ``c_i`` the
+    task-frame Cartesian mobility ``e_i^T Jt D^-1 Jt^T e_i``, ``Jt = R6^T J`` [m/(N*s)].
+
+    ``J`` (6, n) the tool Jacobian (world frame), ``R6`` (6, 6) ``blockdiag(R, R)`` of the task
+    frame and ``R6T`` its transpose (contiguous), ``inv_kd`` (n,) ``1 / D`` [1/(N*m*s/rad)],
+    ``dtau`` the grid step [s], ``k`` (6,) K_e's task-frame diagonal [N/m, N*m/rad] (inf =
+    rigid), written in place with the capped values; ``Jt`` (6, n) and ``scaled`` (6, 6)
+    scratch."""
+    np.dot(R6T, J, Jt)
+    n = J.shape[1]
+    for i in range(6):
+        c = 0.0
+        for j in range(n):
+            c += Jt[i, j] * inv_kd[j] * Jt[i, j]
+        if not c > 1e-12 and not math.isnan(c):  # np.maximum(c, 1e-12)
+            c = 1e-12
+        cap = 1.0 / (dtau * c)
+        if cap < k[i] or math.isnan(cap):  # np.minimum(k, cap)
+            k[i] = cap
+    for r in range(6):
+        for c in range(6):
+            scaled[r, c] = R6[r, c] * k[c]
+    np.dot(scaled, R6T, out)
+
+
+@njit(cache=True)
+def _finite(P, a, b) -> bool:
+    for i in range(P.shape[0]):
+        for j in range(a, b):
+            if not math.isfinite(P[i, j]):
+                return False
+    return True
+
+
+@njit(cache=True)
+def reference_check_kernel(P, q_ref, pose_ref, F_ref, normal, F3, pressing):
+    """Whether the references written into ``P`` (m, np) are finite, and the largest pressing
+    force the wrench reference asks for: ``(code, pressing_max)`` with ``code`` ``REF_OK`` or
+    the first non-finite one (``REF_Q``, ``REF_POSE``, ``REF_F``; pressing_max NaN then).
+
+    ``q_ref``, ``pose_ref``, ``F_ref``: the fields' (start, stop) columns; ``normal`` (3,) the
+    outward contact normal (pressing ``-F·n``) or empty (pressing ``|F|``, the force part);
+    ``F3`` (m, 3) and ``pressing`` (m,) scratch."""
+    if not _finite(P, q_ref[0], q_ref[1]):
+        return REF_Q, math.nan
+    if not _finite(P, pose_ref[0], pose_ref[1]):
+        return REF_POSE, math.nan
+    if not _finite(P, F_ref[0], F_ref[1]):
+        return REF_F, math.nan
+    f = F_ref[0]
+    for i in range(P.shape[0]):
+        F3[i, 0], F3[i, 1], F3[i, 2] = P[i, f], P[i, f + 1], P[i, f + 2]
+    if normal.shape[0] == 3:
+        np.dot(F3, normal, pressing)
+        for i in range(P.shape[0]):
+            pressing[i] = -pressing[i]
+    else:  # np.linalg.norm(F[..., :3], axis=-1): a plain sum of the three squares
+        for i in range(P.shape[0]):
+            pressing[i] = math.sqrt(F3[i, 0] * F3[i, 0] + F3[i, 1] * F3[i, 1]
+                                    + F3[i, 2] * F3[i, 2])
+    best = pressing[0]
+    for i in range(1, P.shape[0]):
+        if pressing[i] > best or math.isnan(pressing[i]):  # np.max
+            best = pressing[i]
+    return REF_OK, best
