@@ -36,6 +36,7 @@ def _tilt(deg):
 def _ocp(frame=None, terms=(), lag_s=0.0, force_rate="actual"):
     R = _tilt(10.0) if frame is None or frame is False else frame
     weights = Weights(7, q=0.3, p=[1e4, 1e4, 5, 10, 10, 10], F=[0.5, 0, 1, 0, 0, 0], u=0.1,
+                      du=[1e-3, 2e-3, 1e-3, 1e-3, 5e-4, 5e-4, 5e-4],
                       q_T=0.1, p_T=1.0, F_T=0.2, p_free=[0, 0, 30, 0, 0, 0],
                       frame=None if frame is False else R)
     refs = References(q=Constant(Q_READY), F=Constant([0, 0, -2.0, 0, 0, 0]),
@@ -96,12 +97,17 @@ def test_every_term_passes_the_derivative_checker_by_itself(force_rate, frame):
     ocp = _ocp(force_rate=force_rate, frame=frame)
     problems = ocp.term_problems()
     assert list(problems) == [t.name for t in ocp.terms]
-    assert len(problems) == 7
+    assert len(problems) == 8
+    # the solver-level input-rate term is checked too (its gradient on a trajectory)
+    assert problems["input_rate"].input_rate is not None
+    assert all(p.input_rate is None for n, p in problems.items() if n != "input_rate")
+    assert ocp.problem.input_rate == problems["input_rate"].input_rate
     rng = np.random.default_rng(5)
     for x, u, p in _points(ocp, rng, 4):
         for name, prob in problems.items():
             rep = check_derivatives(prob, x, u, p)
             assert rep.ok(1e-6), f"{name}: {rep}"
+            assert ("input_rate" in rep.errors) == (name == "input_rate")
 
 
 def test_a_new_term_is_one_unit_and_one_line():

@@ -21,6 +21,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from types import ModuleType
 
+import numpy as np
+
 from mpic import _cache
 from mpic.ocp.terms import KERNEL_OPTIONS, Stage, Term
 from mpic.solver import _build
@@ -41,6 +43,10 @@ class CostFunctions:
     V: object
     dVdx: object
     module: ModuleType
+    #: The solver-level input-rate weights (nu,) summed over the terms that have them
+    #: (:class:`~mpic.ocp.terms.InputRate`), as the solver problem's ``input_rate``; None if
+    #: no term has one.
+    input_rate: tuple | None = None
 
 
 def current_terms() -> dict:
@@ -80,19 +86,31 @@ def _source(calls: dict[str, list[str]]) -> str:
             + "@njit(**_OPT)\ndef dVdx(out, t, x, p, w):\n" + body(calls["dVdx"], True, False))
 
 
-def cost_functions(terms: Sequence[Term], args: Sequence[tuple[int, ...]]) -> CostFunctions:
+def cost_functions(terms: Sequence[Term], args: Sequence[tuple[int, ...]],
+                   rates: Sequence | None = None) -> CostFunctions:
     """The cost kernels of ``terms``, ``args[i]`` the literal integer arguments of term i
-    (:meth:`~mpic.ocp.terms.Term.args`).
+    (:meth:`~mpic.ocp.terms.Term.args`); ``rates[i]`` a solver-level term's input-rate
+    weights (:meth:`~mpic.ocp.terms.Term.input_rate`, None for the others), summed into
+    :attr:`CostFunctions.input_rate`.
 
     Raises ValueError if a term is not a :class:`Term` with the kernels its stage needs."""
     kernels: dict[str, object] = {}
     calls: dict[str, list[str]] = {"l": [], "dldx": [], "dldu": [], "V": [], "dVdx": []}
-    for i, (term, a) in enumerate(zip(terms, args, strict=True)):
+    rates = [None] * len(terms) if rates is None else list(rates)
+    input_rate = None
+    for i, (term, a, r) in enumerate(zip(terms, args, rates, strict=True)):
         if not isinstance(term, Term):
             raise ValueError(f"terms[{i}]: expected a mpic.ocp.terms.Term, got "
                              f"{type(term).__name__}")
         if not isinstance(term.stage, Stage):
             raise ValueError(f"terms[{i}].stage: expected a Stage, got {term.stage!r}")
+        if term.solver_level:
+            if r is None:
+                raise ValueError(f"terms[{i}] ({term!r}): a solver-level term needs its "
+                                 f"input-rate weights (rates[{i}])")
+            input_rate = (np.asarray(r, dtype=float) if input_rate is None
+                          else input_rate + np.asarray(r, dtype=float))
+            continue
         for kind in ("cost", "grad_x"):
             if not hasattr(getattr(term, kind), "py_func"):
                 raise ValueError(f"terms[{i}] ({term!r}).{kind}: expected a numba.njit "
@@ -129,7 +147,8 @@ def cost_functions(terms: Sequence[Term], args: Sequence[tuple[int, ...]]) -> Co
     if mod is None:
         mod = _load(key, src, {"kernels": kernels, "options": dict(KERNEL_OPTIONS)})
         _LOADED[key] = mod
-    return CostFunctions(mod.l, mod.dldx, mod.dldu, mod.V, mod.dVdx, mod)
+    return CostFunctions(mod.l, mod.dldx, mod.dldu, mod.V, mod.dVdx, mod,
+                         None if input_rate is None else tuple(input_rate.tolist()))
 
 
 def _load(key: str, src: str, context: dict) -> ModuleType:

@@ -32,6 +32,7 @@ from mpic.ocp.references import Function, References
 from mpic.ocp.terms import (
     W_MAX,
     InputPenalty,
+    InputRate,
     JointTracking,
     PoseTracking,
     Stage,
@@ -225,6 +226,9 @@ class Weights:
     p : (6,) [1/m^2, 1/rad^2]  pose error (position, orientation rotation vector)
     F : (6,) [1/N^2, 1/(N*m)^2]  wrench error
     u : (n,) [s^2/rad^2]    control effort on u = dq_d/dt
+    du : (n,) [s^3/rad^2]   input rate: the command's acceleration du/dt over the horizon and
+                            the step from the last applied input (default 0; the solver
+                            evaluates it, :class:`~mpic.ocp.terms.InputRate`)
     q_T, p_T, F_T           terminal weights (default 0)
     p_free : (6,)           pose weights applied only out of contact, scaled by 1 - s with s the
                             geometric contact indicator (default 0; see :mod:`mpic.ocp.terms`)
@@ -241,6 +245,7 @@ class Weights:
     p: np.ndarray = 0.0
     F: np.ndarray = 0.0
     u: np.ndarray = 0.1
+    du: np.ndarray = 0.0
     q_T: np.ndarray = 0.0
     p_T: np.ndarray = 0.0
     F_T: np.ndarray = 0.0
@@ -250,7 +255,7 @@ class Weights:
     def __post_init__(self):
         if not isinstance(self.n, int) or self.n < 1:
             raise ValueError(f"n: expected an int >= 1, got {self.n!r}")
-        for name, dim in (("q", self.n), ("p", 6), ("F", 6), ("u", self.n),
+        for name, dim in (("q", self.n), ("p", 6), ("F", 6), ("u", self.n), ("du", self.n),
                           ("q_T", self.n), ("p_T", 6), ("F_T", 6), ("p_free", 6)):
             object.__setattr__(self, name, _diag_weight(name, getattr(self, name), dim))
         if self.frame is not None:
@@ -266,9 +271,9 @@ class Weights:
 
 def weight_terms(weights: Weights) -> list[Term]:
     """The cost (20) of ``weights`` as terms: joint, pose (with the out-of-contact weight),
-    wrench and input tracking, and the terminal joint, pose and wrench terms. Every term is
-    there whatever its weight (zero weights included), so every choice of weights shares one
-    compiled solver."""
+    wrench and input tracking, the terminal joint, pose and wrench terms, and the input rate.
+    Every term is there whatever its weight (zero weights included), so every choice of
+    weights shares one compiled solver."""
     R = weights.frame
     return [
         JointTracking(weights.q),
@@ -278,6 +283,7 @@ def weight_terms(weights: Weights) -> list[Term]:
         JointTracking(weights.q_T, stage=Stage.TERMINAL, name="joint_T"),
         PoseTracking(weights.p_T, frame=R, stage=Stage.TERMINAL, name="pose_T"),
         WrenchTracking(weights.F_T, frame=R, stage=Stage.TERMINAL, name="wrench_T"),
+        InputRate(weights.du),
     ]
 
 
@@ -475,7 +481,9 @@ class InteractionOCP:
         self.layout = lay
         self._term_args = [term.args(lay, int(o)) for term, o in zip(self.terms, starts,
                                                                      strict=True)]
-        cost = cost_functions(self.terms, self._term_args)
+        self._term_rates = [term.input_rate(lay) if term.solver_level else None
+                            for term in self.terms]
+        cost = cost_functions(self.terms, self._term_args, self._term_rates)
         P = np.zeros((n_hor, lay.np))
         P[:, : L.N_HEADER + L.N_FIELDS] = lay.header()
         P[:, lay.field(L.F_JOINT_T)] = chain.joint_transforms.reshape(-1)
@@ -507,7 +515,7 @@ class InteractionOCP:
             f=model.f, dfdx_vec=model.dfdx_vec, dfdu_vec=model.dfdu_vec,
             l=cost.l, dldx=cost.dldx, dldu=cost.dldu, V=cost.V, dVdx=cost.dVdx,
             h=model.h, dhdx_vec=model.dhdx_vec, dhdu_vec=model.dhdu_vec,
-            name="interaction_ocp", nh_active=self.n_active,
+            name="interaction_ocp", nh_active=self.n_active, input_rate=cost.input_rate,
         )
 
     # -----------------------------------------------------------------------------------------
@@ -516,10 +524,11 @@ class InteractionOCP:
         this OCP's dynamics and constraints and that term as the whole cost), e.g. to run
         :func:`mpic.solver.derivatives.check_derivatives` over every term by itself."""
         out = {}
-        for term, args in zip(self.terms, self._term_args, strict=True):
-            c = cost_functions([term], [args])
+        for term, args, rate in zip(self.terms, self._term_args, self._term_rates, strict=True):
+            c = cost_functions([term], [args], [rate])
             out[term.name] = replace(self.problem, l=c.l, dldx=c.dldx, dldu=c.dldu, V=c.V,
-                                     dVdx=c.dVdx, name=f"interaction_ocp[{term.name}]")
+                                     dVdx=c.dVdx, input_rate=c.input_rate,
+                                     name=f"interaction_ocp[{term.name}]")
         return out
 
     def constraint_labels(self) -> list[str]:

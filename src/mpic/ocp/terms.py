@@ -18,6 +18,11 @@ an instance of a :class:`Term` subclass that supplies
 
   A terminal term's kernels get ``u = x`` (they must not read it).
 
+A term that couples neighbouring grid points cannot be a pointwise kernel: :class:`InputRate`
+(the command's acceleration) is evaluated by the solver itself (:mod:`mpic.solver.input_rate`);
+such a term has no kernels and supplies :meth:`Term.input_rate` instead, which the assembler
+hands to the solver's problem.
+
 Adding a term is one new unit (a subclass with its kernels) and one line where the task is set
 up (``InteractionOCP(..., terms=[...])``); :func:`mpic.ocp.assemble.cost_functions` builds
 ``l, dldx, dldu, V, dVdx`` from the list, and the OCP tests run the derivative checker over
@@ -51,7 +56,7 @@ from mpic._checks import rotation_matrix
 from mpic.ocp import layout as L
 
 __all__ = ["Stage", "Term", "JointTracking", "PoseTracking", "WrenchTracking", "InputPenalty",
-           "weight_matrix", "frame_weight", "W_MAX"]
+           "InputRate", "weight_matrix", "frame_weight", "W_MAX"]
 
 #: Kernel options of every term (and of the generated cost functions).
 KERNEL_OPTIONS = {"cache": True, "fastmath": False, "error_model": "numpy", "_nrt": False}
@@ -140,6 +145,12 @@ class Term:
     cost = None
     grad_x = None
     grad_u = None
+    #: True for a term the solver evaluates itself (no kernels; :meth:`input_rate`).
+    solver_level = False
+
+    def input_rate(self, lay: L.OcpLayout) -> np.ndarray:
+        """A solver-level term's input-rate weights (nu,) (:mod:`mpic.solver.input_rate`)."""
+        raise NotImplementedError  # pragma: no cover - interface
 
     def data(self, lay: L.OcpLayout) -> np.ndarray:
         """The term's constant data (1-D float64), written once into the parameter row."""
@@ -444,3 +455,31 @@ class InputPenalty(Term):
 
     def args(self, lay, offset):
         return (lay.n, offset)
+
+
+@dataclass(frozen=True, repr=False, eq=False)
+class InputRate(Term):
+    """½ Σ_i W_i ∫ (du_i/dt)² dt over the horizon and the step from the last applied input,
+    W (n,) [s³/rad²] diagonal: the command's acceleration [rad/s²] on u = dq_d/dt, what the
+    1 kHz command stream has to follow. The solver evaluates it (it couples neighbouring grid
+    points, :mod:`mpic.solver.input_rate`): no kernels, no parameter data."""
+
+    weight: object
+    stage: Stage = Stage.RUNNING
+    name: str = "input_rate"
+
+    solver_level = True
+
+    def __post_init__(self):
+        if self.stage is not Stage.RUNNING:
+            raise ValueError(f"{self.name}.stage: expected Stage.RUNNING (the terminal cost "
+                             f"has no input), got {self.stage!r}")
+
+    def data(self, lay):
+        return np.zeros(0)
+
+    def args(self, lay, offset):
+        return ()
+
+    def input_rate(self, lay):
+        return _diagonal(f"{self.name}.weight", self.weight, lay.n)

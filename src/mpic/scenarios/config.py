@@ -536,6 +536,10 @@ class MPCConfig(_Section):
     w_u : (n,) tuple or None
         Control weights R on u = dq_d/dt [s^2/rad^2], >= 0, one per joint; None: 0.1 each
         (:class:`mpic.ocp.problem.Weights`' default).
+    w_du : (n,) tuple or None
+        Input-rate weights on du/dt, the command's acceleration [rad/s^2], over the horizon
+        and the step from the last applied input [s^3/rad^2], >= 0, one per joint; None: 0
+        (:class:`mpic.ocp.terms.InputRate`).
     w_p_free : (6,) tuple
         Pose weights that act only out of contact (scaled by 1 - s, s the geometric contact
         indicator): how a force task approaches its surface along the pose reference, >= 0.
@@ -579,6 +583,8 @@ class MPCConfig(_Section):
                       length=6, lo=0.0, hi=_W_MAX)
     w_u: tuple | None = _fld(None, "vec", "s^2/rad^2", "control weights (none: 0.1 each)",
                              lo=0.0, hi=_W_MAX, optional=True)
+    w_du: tuple | None = _fld(None, "vec", "s^3/rad^2", "input-rate weights (none: 0)",
+                              lo=0.0, hi=_W_MAX, optional=True)
     w_p_free: tuple = _fld((0.0,) * 6, "vec", "1/m^2", "pose weights out of contact only",
                            length=6, lo=0.0, hi=_W_MAX)
     w_q_T: tuple | None = _fld(None, "vec", "1/rad^2", "terminal joint weights (none: 0)",

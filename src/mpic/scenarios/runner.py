@@ -82,7 +82,8 @@ def build_chain(cfg: ScenarioConfig) -> SerialChain:
     n = chain.n
     for key, value in (("robot.kp", r.kp), ("robot.kd", r.kd), ("robot.q0", r.q0),
                        ("robot.ik_seed", r.ik_seed), ("mpc.w_q", cfg.mpc.w_q),
-                       ("mpc.w_u", cfg.mpc.w_u), ("mpc.w_q_T", cfg.mpc.w_q_T)):
+                       ("mpc.w_u", cfg.mpc.w_u), ("mpc.w_du", cfg.mpc.w_du),
+                       ("mpc.w_q_T", cfg.mpc.w_q_T)):
         if value is not None and len(value) != n:
             raise ValueError(f"{key}: expected {n} values, one per joint of {what} "
                              f"({chain.name!r}), got {len(value)}: {list(value)!r}")
@@ -469,8 +470,8 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
     ``controller_kw`` go to :class:`InteractionMPC` as they are (e.g. a fault harness's
     clock)."""
     m, mo = cfg.mpc, cfg.model
-    per_joint = {k: v for k, v in (("q", m.w_q), ("u", m.w_u), ("q_T", m.w_q_T))
-                 if v is not None}  # none: Weights' defaults
+    per_joint = {k: v for k, v in (("q", m.w_q), ("u", m.w_u), ("du", m.w_du),
+                                   ("q_T", m.w_q_T)) if v is not None}  # none: Weights' defaults
     weights = Weights(chain.n, p=m.w_p, F=m.w_F, p_T=m.w_p_T, F_T=m.w_F_T, p_free=m.w_p_free,
                       frame=task_frame(cfg) if m.weight_frame == "task" else None,
                       **per_joint)

@@ -13,6 +13,7 @@ import numba as nb
 import numpy as np
 
 from mpic.solver import _layout as L
+from mpic.solver import input_rate as _rate
 from mpic.solver._build import current_build
 
 _P, _TAB = current_build()
@@ -102,12 +103,16 @@ F_XNEXT = L.F["xnext"]
 F_LS = L.F["ls"]
 F_LSJ = L.F["ls_J"]
 F_OUT = L.F["out"]
+F_WDU = L.F["w_du"]
+F_ULAST = L.F["u_last"]
 
 I_STATUS = L.I_STATUS
 I_GRAD_ITER = L.I_GRAD_ITER
 I_MULT_ITER = L.I_MULT_ITER
 I_HAS_PREV = L.I_HAS_PREV
 I_SOLVED = L.I_SOLVED
+I_HAS_LAST = L.I_HAS_LAST
+I_LAST_GIVEN = L.I_LAST_GIVEN
 OUT_COST = L.OUT_COST
 OUT_COST_AUG = L.OUT_COST_AUG
 OUT_VIOL = L.OUT_VIOL
@@ -139,6 +144,7 @@ IO_LS = L.IO["line_search_type"]
 IO_CONV = L.IO["convergence_check"]
 IO_NHA = L.IO_NH_ACTIVE
 IO_SCALED = L.IO_SCALED
+IO_RATE = L.IO_RATE
 
 ST_GRAD_CONV = 1
 ST_CONS_CONV = 2
@@ -186,11 +192,12 @@ def _ineq_bar(hv, mu, c):
 
 @nb.njit(**_HOT)
 def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
-             mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, trial, nha):
+             mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, trial, nha, rate):
     """Integrate x over the grid with input u; return (cost, augmented cost).
 
     ``trial``: all scratch/stage/constraint rows have a leading dimension 1 and are reused.
     ``nha``: the path inequalities in use, the first ``nha`` of NH (the rest are ignored).
+    ``rate``: the input-rate cost's ``(on, W, u_last, dt, has_last)`` (:func:`_rate_args`).
     """
     N = x.shape[0]
     nx = x.shape[1]
@@ -234,6 +241,8 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
     tN = t0 + (N - 1) * h
     iN = 0 if trial else N - 1
     J += _V(tN, x[N - 1], P[N - 1], wg[iN])
+    if rate[0]:
+        J += _rate.cost(u, rate[1], rate[2], h, rate[3], rate[4])
     if NGT > 0:
         _gT(gTv, tN, x[N - 1], P[N - 1], wg[iN])
         for c in range(NGT):
@@ -308,8 +317,9 @@ def _stage_adjoint(i, s, h, t, xs, us, p, ws, lam, d, kap, nu_st, v_nu):
 
 @nb.njit(**_HOT)
 def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
-              gv, hv, gTv, hTv, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, nha):
-    """Exact discrete adjoint of the forward pass; d becomes ∂J_aug/∂u_i / (w_i Δτ)."""
+              gv, hv, gTv, hTv, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, nha, rate):
+    """Exact discrete adjoint of the forward pass; d becomes ∂J_aug/∂u_i / (w_i Δτ), the
+    input-rate cost's share included (``rate`` as in :func:`_forward`)."""
     N = x.shape[0]
     nx = x.shape[1]
     iN = N - 1
@@ -351,6 +361,8 @@ def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec
         inv = 2.0 / h if (i == 0 or i == N - 1) else 1.0 / h
         for j in range(NU):
             d[i, j] *= inv
+    if rate[0]:
+        _rate.add_gradient(d, u, rate[1], rate[2], h, rate[3], rate[4])
 
 
 @nb.njit(**_HOT)
@@ -446,7 +458,7 @@ def _alpha_explicit(u, u_prev, d, d_prev, umin, umax, has_prev, ls_type, opt, sc
 @nb.njit(**_HOT)
 def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0, h,
                     g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT,
-                    mu_hT, c_hT, umin, umax, ls, ls_J, opt, nha, scaled, us):
+                    mu_hT, c_hT, umin, umax, ls, ls_J, opt, nha, scaled, us, rate):
     """GRAMPC's adaptive line search: quadratic fit through three trial steps (with ``scaled``
     along the scaled inputs' gradient, u - α s² d)."""
     mid = ls[1]
@@ -462,7 +474,7 @@ def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0
             _project(u_trial, u, ls[k], d, umin, umax)
         _, Ja = _forward(x_trial, u_trial, P, wg, wst, y_tmp, k_st, u_tmp, xk, t0, h,
                          g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h,
-                         mu_gT, c_gT, mu_hT, c_hT, True, nha)
+                         mu_gT, c_gT, mu_hT, c_hT, True, nha, rate)
         ls_J[k] = Ja
     a0, a1, a2 = ls[0], ls[1], ls[2]
     J0, J1, J2 = ls_J[0], ls_J[1], ls_J[2]
@@ -579,6 +591,13 @@ def _violation(gv, hv, gTv, hTv, nha):
     return v
 
 
+@nb.njit(inline="always", **_JIT)
+def _rate_args(ws, offs, ist, opt, iopt):
+    """The input-rate cost's arguments: (on, W, u_last, Δt, has_last)."""
+    return (iopt[IO_RATE] != 0, _v1(ws, offs, F_WDU), _v1(ws, offs, F_ULAST), opt[O_DT],
+            ist[I_HAS_LAST] != 0 and opt[O_DT] > 0.0)
+
+
 @nb.njit(**_JIT)
 def reset(ws, offs, ist, opt, N):
     """Cold start: u = u_init, μ = 0, c = penalty_min, no previous iterate, no shift."""
@@ -597,6 +616,8 @@ def reset(ws, offs, ist, opt, N):
     ls[2] = opt[O_LSINIT]
     ist[I_HAS_PREV] = 0
     ist[I_SOLVED] = 0
+    ist[I_HAS_LAST] = 0
+    ist[I_LAST_GIVEN] = 0
 
 
 @nb.njit(**_JIT)
@@ -668,6 +689,20 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
         _shift_rows(mu_h, sh, nha)
         _shift_rows(c_h, sh, nha)
         _shift_rows(h_prev, sh, nha)
+    # the input-rate cost's last applied input: the caller's (Solver.set_last_input), else
+    # this solver's own command -- u at grid point 0 after the shift, i.e. the last step's u
+    # at Δt (the interaction controller's q̇_d command), or its u_0 without the shift
+    if ist[I_LAST_GIVEN] != 0:
+        ist[I_HAS_LAST] = 1
+        ist[I_LAST_GIVEN] = 0
+    elif ist[I_SOLVED] != 0:
+        u_last = _v1(ws, offs, F_ULAST)
+        for j in range(NU):
+            u_last[j] = u[0, j]
+        ist[I_HAS_LAST] = 1
+    else:
+        ist[I_HAS_LAST] = 0
+    rate = _rate_args(ws, offs, ist, opt, iopt)
     ls_type = iopt[IO_LS]
     eta = np.inf
     n_grad = 0
@@ -681,10 +716,10 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
         grad_conv = False
         for _j in range(iopt[IO_GRAD]):
             _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
-                     hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha)
+                     hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha, rate)
             _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0,
                       h, g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT,
-                      mu_hT, c_hT, nha)
+                      mu_hT, c_hT, nha, rate)
             if ls_type != LS_ADAPTIVE:
                 alpha = _alpha_explicit(u, u_prev, d, d_prev, umin, umax, ist[I_HAS_PREV] != 0,
                                         ls_type, opt, scaled, us)
@@ -692,7 +727,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
                 alpha = _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp,
                                         xk, t0, h, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g,
                                         mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, umin, umax, ls,
-                                        ls_J, opt, nha, scaled, us)
+                                        ls_J, opt, nha, scaled, us, rate)
             if alpha >= opt[O_LSMAX]:
                 alpha = opt[O_LSMAX]
                 status |= ST_LS_MAX
@@ -724,7 +759,8 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
                 grad_conv = True
                 break
         J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
-                         hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha)
+                         hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha,
+                         rate)
         viol = _violation(g_val, h_val, gT_val, hT_val, nha)
         cons_conv = viol <= opt[O_EPS]
         flags = 0
@@ -780,8 +816,9 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
 
 
 @nb.njit(**_JIT)
-def evaluate(ws, offs, opt, iopt, xk, P, t0, with_gradient):
-    """Forward pass (and adjoint) at the workspace's u with its current multipliers.
+def evaluate(ws, offs, ist, opt, iopt, xk, P, t0, with_gradient):
+    """Forward pass (and adjoint) at the workspace's u with its current multipliers (and the
+    input-rate cost's last input of the last step).
 
     Leaves x, the constraint values and (if ``with_gradient``) d in the workspace; writes
     cost, augmented cost and the violation to ``out``.
@@ -810,14 +847,15 @@ def evaluate(ws, offs, opt, iopt, xk, P, t0, with_gradient):
     hT_val = _v1(ws, offs, F_HTVAL)
     out = _v1(ws, offs, F_OUT)
     nha = iopt[IO_NHA]
+    rate = _rate_args(ws, offs, ist, opt, iopt)
     J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
-                     hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha)
+                     hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha, rate)
     if with_gradient:
         _backward(x, u, P, w, yst, wst, _v2(ws, offs, F_LAM, N, nx), _v2(ws, offs, F_D, N, NU),
                   _v2(ws, offs, F_KAP, S, nx), _v2(ws, offs, F_NUST, S, nx), u_tmp,
                   _v1(ws, offs, F_VNX), _v1(ws, offs, F_VNU), _v1(ws, offs, F_CVEC), t0, h,
                   g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,
-                  nha)
+                  nha, rate)
     out[OUT_COST] = J
     out[OUT_COST_AUG] = Ja
     out[OUT_VIOL] = _violation(g_val, h_val, gT_val, hT_val, nha)

@@ -20,6 +20,8 @@ FIELDS: tuple[tuple[str, str], ...] = (
     ("mu_hT", "nhT"), ("c_hT", "nhT"), ("hT_val", "nhT"), ("hT_prev", "nhT"),
     ("u_min", "nu"), ("u_max", "nu"), ("u_scale", "nu"), ("unext", "nu"), ("xnext", "nx"),
     ("ls", "3"), ("ls_J", "3"), ("out", "4"),
+    # the input-rate cost (mpic.solver.input_rate): its weights and the last applied input
+    ("w_du", "nu"), ("u_last", "nu"),
 )
 F = {name: i for i, (name, _) in enumerate(FIELDS)}
 
@@ -28,7 +30,10 @@ OUT_COST, OUT_COST_AUG, OUT_VIOL, OUT_ALPHA = 0, 1, 2, 3
 
 # Integer state (int64 array).
 I_STATUS, I_GRAD_ITER, I_MULT_ITER, I_HAS_PREV, I_SOLVED = 0, 1, 2, 3, 4
-N_ISTATE = 5
+# The input-rate cost's step from the last applied input: in use this step (I_HAS_LAST);
+# u_last given by the caller for the next step (I_LAST_GIVEN, Solver.set_last_input).
+I_HAS_LAST, I_LAST_GIVEN = 5, 6
+N_ISTATE = 7
 
 # Float options (float64 array), in this order.
 OPT_FLOATS: tuple[str, ...] = (
@@ -46,10 +51,12 @@ OPT_INTS: tuple[str, ...] = (
 )
 IO = {name: i for i, name in enumerate(OPT_INTS)}
 # After the options: the path inequalities in use (Problem.nh_active), whether the inputs are
-# scaled (SolverOptions.input_scale given), then the array's length.
+# scaled (SolverOptions.input_scale given), whether the input-rate cost is on (Problem.
+# input_rate with a weight > 0), then the array's length.
 IO_NH_ACTIVE = len(OPT_INTS)
 IO_SCALED = len(OPT_INTS) + 1
-N_IOPT = len(OPT_INTS) + 2
+IO_RATE = len(OPT_INTS) + 2
+N_IOPT = len(OPT_INTS) + 3
 
 
 def shape_of(spec: str, dims: dict[str, int]) -> tuple[int, ...]:

@@ -1,4 +1,5 @@
-"""Finite-difference check of every derivative product a :class:`Problem` supplies."""
+"""Finite-difference check of every derivative product a :class:`Problem` supplies (and of
+the solver-level input-rate cost's gradient when the problem has one)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mpic.solver import input_rate
 from mpic.solver.problem import Problem
 
 __all__ = ["DerivativeReport", "check_derivatives"]
@@ -161,4 +163,27 @@ def check_derivatives(problem: Problem, x, u, p=None, t: float = 0.0, step: floa
             prod(ox, t, x, p, w0, v)
             e = max(e, rel(ox, Jx.T @ v))
         errors[name] = e
+    if pb.input_rate is not None:
+        errors["input_rate"] = _check_input_rate(pb.input_rate, u, rng, step, rel)
     return DerivativeReport(errors=errors, step=step)
+
+
+def _check_input_rate(W, u, rng, step, rel) -> float:
+    """The solver-level input-rate cost's gradient (:mod:`mpic.solver.input_rate`) against
+    central differences on a random 6-point input trajectory around ``u``, with and without the
+    step from a last input (grid step 10.3 ms, period 10 ms)."""
+    W = np.asarray(W, dtype=float)
+    U = u + rng.standard_normal((6, u.shape[0]))
+    last = u + rng.standard_normal(u.shape[0])
+    h, dt = 0.3 / 29, 0.01
+    err = 0.0
+    for has_last in (False, True):
+        g = input_rate.gradient(U, W, last, h, dt, has_last)
+        num = np.zeros_like(U)
+        for k in np.ndindex(U.shape):
+            E = np.zeros_like(U)
+            E[k] = step * max(1.0, abs(U[k]))
+            num[k] = (input_rate.value(U + E, W, last, h, dt, has_last)
+                      - input_rate.value(U - E, W, last, h, dt, has_last)) / (2.0 * E[k])
+        err = max(err, rel(g, num))
+    return err

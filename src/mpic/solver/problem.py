@@ -36,6 +36,7 @@ point), so they never corrupt any ``w_i``. Functions must not write ``w`` except
 from __future__ import annotations
 
 import inspect
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -112,6 +113,18 @@ def _check_signature(name: str, disp: Any) -> None:
             f"{py.__qualname__}{inspect.signature(py)}")
 
 
+def _rate_weights(value: Any, nu: int) -> tuple[float, ...]:
+    """``input_rate`` checked: nu finite weights >= 0, as a tuple of floats."""
+    try:
+        w = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        w = None
+    if w is None or len(w) != nu or not all(math.isfinite(v) and v >= 0.0 for v in w):
+        raise ValueError(f"input_rate: expected None or {nu} finite weights >= 0 (one per "
+                         f"input), got {value!r}")
+    return w
+
+
 @dataclass(frozen=True)
 class Problem:
     """An optimal control problem for :class:`mpic.solver.Solver` (see the module docstring).
@@ -139,6 +152,12 @@ class Problem:
         rows (None: all). The compiled step depends on ``nh`` only, so problems that differ in
         ``nh_active`` share it; the other rows are never evaluated by the solver (zero
         multipliers, no cost or gradient terms).
+    input_rate : tuple of nu floats >= 0, or None
+        Weights ``W`` of the input-rate cost ½ Σ_j W_j ∫ (du_j/dt)² dt over the horizon and
+        the step from the last applied input (:mod:`mpic.solver.input_rate`; [s³ per squared
+        input unit]), which the solver evaluates itself (it couples neighbouring grid
+        points). None or all zeros: no such cost. A run-time value: problems that differ
+        only in it share one compiled step.
 
     Notes
     -----
@@ -174,6 +193,7 @@ class Problem:
     dhTdx_vec: Any = zero_terminal_vec
     name: str = field(default="problem")
     nh_active: int | None = None
+    input_rate: tuple | None = None
 
     def __post_init__(self) -> None:
         for dim, lo in (("nx", 1), ("nu", 1), ("np", 0), ("nw", 1), ("ng", 0), ("nh", 0),
@@ -186,6 +206,8 @@ class Problem:
                                or not 0 <= na <= self.nh):
             raise ValueError(f"nh_active: expected None or an int in [0, nh = {self.nh}], "
                              f"got {na!r}")
+        if self.input_rate is not None:
+            object.__setattr__(self, "input_rate", _rate_weights(self.input_rate, self.nu))
         for fn in FUNCTION_NAMES:
             if not _is_dispatcher(getattr(self, fn)):
                 raise ValueError(f"{fn}: expected a numba.njit dispatcher, got "

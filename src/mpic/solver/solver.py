@@ -125,14 +125,17 @@ class Solver:
         scale = options.input_scale
         if scale is not None and len(scale) != nu:
             raise ValueError(f"options.input_scale: expected length nu={nu}, got {len(scale)}")
+        rate = problem.input_rate
         self._iopt = np.array([int(getattr(options, n)) for n in L.OPT_INTS]
                               + [problem.nh if problem.nh_active is None else problem.nh_active,
-                                 int(scale is not None)], dtype=np.int64)
+                                 int(scale is not None),
+                                 int(rate is not None and max(rate) > 0.0)], dtype=np.int64)
         self.workspace = Workspace(self._ws, offs, shapes)
         self._ws_out = self.workspace.out
         self.workspace.u_min[:] = umin
         self.workspace.u_max[:] = umax
         self.workspace.u_scale[:] = 1.0 if scale is None else np.asarray(scale)
+        self.workspace.w_du[:] = 0.0 if rate is None else np.asarray(rate)
         self._zero_params = np.zeros((N, problem.np))
         self._shape_u = (N, nu)
         self._shape_p = (N, problem.np)
@@ -156,6 +159,18 @@ class Solver:
     def reset(self) -> None:
         """Cold start: u back to the initial guess, multipliers 0, penalties penalty_min."""
         self._kern.reset(self._ws, self._offs, self._ist, self._opt, self.options.n_hor)
+
+    def set_last_input(self, u_last) -> None:
+        """The input ``u_last`` (nu,) applied before the next step (e.g. the command stream's
+        velocity after the caller overrode the plan), for that step's input-rate cost
+        (``Problem.input_rate``) in place of this solver's own last command (u at grid point 0
+        after the shift). Used once; :meth:`reset` forgets it (set it after a reset)."""
+        u = np.asarray(u_last, dtype=float)
+        if u.shape != (self.problem.nu,) or not np.all(np.isfinite(u)):
+            raise ValueError(f"u_last: expected {self.problem.nu} finite values, got "
+                             f"{u_last!r}")
+        self.workspace.u_last[:] = u
+        self._ist[L.I_LAST_GIVEN] = 1
 
     # -- one MPC step -------------------------------------------------------------------------
     def step(self, x_k, params=None, t0: float = 0.0) -> SolverResult:
@@ -263,8 +278,8 @@ class Solver:
             if u.shape != self._shape_u:
                 raise ValueError(f"u: expected shape {self._shape_u}, got {u.shape}")
             ws.u[:] = u
-        self._kern.evaluate(self._ws, self._offs, self._opt, self._iopt, x_k, params,
-                            float(t0), gradient)
+        self._kern.evaluate(self._ws, self._offs, self._ist, self._opt, self._iopt, x_k,
+                            params, float(t0), gradient)
         grad = None
         if gradient:
             h = self.options.grid_step
