@@ -64,3 +64,17 @@ def test_reference_check_names_the_first_non_finite_and_the_largest_press():
     bad = P.copy()
     bad[0, 12] = bad[0, 28] = np.nan  # both: the first named
     assert reference_check_kernel(bad, *cols, n, F3, pressing)[0] == REF_Q
+
+
+def test_along_normal_is_the_numpy_expression():
+    from mpic.control.step_kernels import along_normal_kernel
+
+    rng = np.random.default_rng(5)
+    Jn, scaled = np.empty(7), np.empty(7)
+    for _ in range(2000):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        J = rng.normal(size=(6, 7))
+        gains = rng.uniform(5.0, 600.0, 7)
+        want = (n @ J[:3]) @ ((n @ J[:3]) / gains)
+        assert along_normal_kernel(n, J, gains, Jn, scaled) == want

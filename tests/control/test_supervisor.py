@@ -206,3 +206,34 @@ def test_depth_limit_half_space_is_the_constructors_bit_for_bit():
         assert np.array_equal(got.A, want.A) and np.array_equal(got.b, want.b)
     with pytest.raises(ValueError, match="NaN"):
         s.no_deeper_than(np.nan)
+
+
+@pytest.mark.parametrize("uncertainty", [0.0, 0.01])
+def test_one_call_step_is_observe_lost_and_the_depth_limit(uncertainty):
+    """The controller's one compiled call per sample gives what the three methods give, in
+    state, sentence and limit, over a random approach, touch, press and loss."""
+    rng = np.random.default_rng(3)
+    a, b = sup(uncertainty_m=uncertainty), sup(uncertainty_m=uncertainty)
+    d, kinds = -0.004, set()
+    for _ in range(2000):
+        d += rng.normal(0.0002, 0.0008)
+        pressing = max(0.0, 800.0 * d + rng.normal(0.0, 0.2)) * (rng.random() < 0.9)
+        p, dt = at(d), 0.01 * rng.choice([1.0, 2.0])
+        args = (1e-4 * rng.random(), rng.choice([500.0, np.inf]), 10.0,
+                None if rng.random() < 0.7 else 0.0005)
+        why, cap = a.step(p, pressing, dt, *args)
+        b.observe(p, pressing)
+        why_b = b.lost(p, dt)
+        cap_b = b.force_depth_limit(p, pressing, *args)
+        assert why == why_b
+        assert (cap is None) == (cap_b is None)
+        if cap is not None:
+            assert np.array_equal(cap.A, cap_b.A) and np.array_equal(cap.b, cap_b.b)
+        assert (a.in_contact, a.touched, a.d_ref, a.depth_last) == (
+            b.in_contact, b.touched, b.d_ref, b.depth_last)
+        kinds.add((why or "kept").split(" ")[3] if why else "kept")
+        kinds.add("capped" if cap is not None else "free")
+        if why is not None and rng.random() < 0.2:
+            a.reset(), b.reset()
+            d = -0.004
+    assert {"kept", "capped", "free"} <= kinds and len(kinds) >= 4  # a loss came up too

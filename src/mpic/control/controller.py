@@ -32,6 +32,7 @@ from mpic.control.step_kernels import (
     REF_OK,
     REF_POSE,
     REF_Q,
+    along_normal_kernel,
     capped_stiffness_kernel,
     reference_check_kernel,
 )
@@ -358,6 +359,7 @@ class InteractionMPC:
         self._K_bar = np.empty((6, 6))
         self._K_scaled = np.empty((6, 6))
         self._Jt = np.empty((6, n))
+        self._Jn, self._Jn_scaled = np.empty(n), np.empty(n)  # scratch of _along_normal
         N = self.ocp.n_hor  # scratch of _check_references
         self._ref_cols = tuple((sl.start, sl.stop) for sl in (
             self.ocp._s_qref, self.ocp._s_pref, self.ocp._s_fref))
@@ -602,8 +604,10 @@ class InteractionMPC:
             pressing = float(self._pressing_of(F))
             if self.estimator is not None:  # [estimation] the environment from this sample
                 self._use_estimate(self.estimator.update(t, kin.tool_pos, F))
-            sup.observe(kin.tool_pos, pressing)
-            lost = sup.lost(kin.tool_pos, t - t_prev if t_prev is not None else 0.0)
+            # observe, lost and the force-depth limit in one compiled call
+            lost, force_cap = sup.step(kin.tool_pos, pressing,
+                                       t - t_prev if t_prev is not None else 0.0,
+                                       *self._force_depth_args())
             if self._q_hold is not None and sup.in_contact:
                 log.warning("t = %.3f s: contact returned (%.2f N): resuming", t, pressing)
                 self._q_hold = None
@@ -612,7 +616,7 @@ class InteractionMPC:
                 log.warning("t = %.3f s: contact lost (%s): stopping", t, lost)
                 self._q_hold = q.copy()
             backoff = self._force_limit_state(t, pressing)
-            self._force_cap = self._force_depth_limit(pressing)
+            self._force_cap = force_cap
             if self._q_hold is not None:
                 events |= SafetyEvent.CONTACT_LOST
                 fallback = f"contact lost ({lost or 'holding'}): tool stopped and held"
@@ -701,24 +705,24 @@ class InteractionMPC:
             self._below_since = None
         return self._backing_off
 
-    def _force_depth_limit(self, pressing: float) -> HalfSpaces | None:
-        """The supervisor's equilibrium depth limit at ``trip_ratio`` of the force limit, with
-        the PD loop's compliance along the normal at the measured q."""
+    def _force_depth_args(self) -> tuple[float, float, float, float | None]:
+        """The supervisor's force-depth limit's arguments beyond the sample
+        (:meth:`ContactSupervisor.force_depth_limit`): the PD loop's compliance along the
+        normal at the measured q [m/N], the model's normal stiffness [N/m], ``trip_ratio`` of
+        the force limit [N] and an identified surface's depth [m] (or None)."""
         if self._normal is None:
-            return None
+            return 0.0, 0.0, 0.0, None
         compliance = self._along_normal(self.ocp.kp)  # the PD loop's [m/N]
         k_model = float(self.contact.stiffness[2])
         est = self.estimate  # [estimation] an identified surface replaces the modelled one
         surface = est.d0 if est is not None and est.identified else None
-        return self.supervisor.force_depth_limit(
-            self._kin.tool_pos, pressing, compliance, k_model,
-            self.safety.trip_ratio * self.force_limit_N, surface)
+        return compliance, k_model, self.safety.trip_ratio * self.force_limit_N, surface
 
     def _along_normal(self, gains: np.ndarray) -> float:
         """``n^T J diag(1/gains) J^T n`` at the measured q: with K_P the PD loop's compliance
         along the contact normal [m/N], with D its mobility [m/(N*s)]."""
-        Jn = self._normal @ self._kin.J[:3]
-        return float(Jn @ (Jn / gains))
+        return along_normal_kernel(self._normal_or_none, self._kin.J, gains, self._Jn,
+                                   self._Jn_scaled)
 
     def _retract(self, q: np.ndarray) -> np.ndarray:
         """The joint command that puts the tool ``safety.retract_m`` out along the normal from

@@ -1,5 +1,6 @@
 """The controller's per-step arithmetic around the solve, compiled (scratch passed in, no
-allocation): K̄'s grid cap and the checks of the references written into the parameters.
+allocation): K̄'s grid cap, the checks of the references written into the parameters and the
+PD loop's compliance along the contact normal.
 
 Each kernel gives the same bits as the NumPy expressions it replaces (the same BLAS calls for
 the products: ``np.dot`` on contiguous operands, as NumPy's ``@`` makes them), which
@@ -13,8 +14,8 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["capped_stiffness_kernel", "reference_check_kernel", "REF_OK", "REF_Q", "REF_POSE",
-           "REF_F"]
+__all__ = ["along_normal_kernel", "capped_stiffness_kernel", "reference_check_kernel", "REF_OK",
+           "REF_Q", "REF_POSE", "REF_F"]
 
 #: :func:`reference_check_kernel`'s codes: fine, or which reference is not finite.
 REF_OK, REF_Q, REF_POSE, REF_F = 0, 1, 2, 3
@@ -88,3 +89,16 @@ def reference_check_kernel(P, q_ref, pose_ref, F_ref, normal, F3, pressing):
         if pressing[i] > best or math.isnan(pressing[i]):  # np.max
             best = pressing[i]
     return REF_OK, best
+
+
+@njit(cache=True)
+def along_normal_kernel(normal, J, gains, Jn, scaled) -> float:
+    """``n^T J diag(1/gains) J^T n`` (NumPy's ``Jn @ (Jn / gains)``, ``Jn = n @ J[:3]``): with
+    the PD loop's K_P the compliance along the normal [m/N], with D its mobility [m/(N*s)].
+
+    ``normal`` (3,), ``J`` (6, n) C-contiguous, ``gains`` (n,); ``Jn``, ``scaled`` (n,)
+    scratch."""
+    np.dot(normal, J[:3], Jn)
+    for j in range(Jn.shape[0]):
+        scaled[j] = Jn[j] / gains[j]
+    return np.dot(Jn, scaled)

@@ -29,15 +29,128 @@ supervision is the unguarded one: a lost contact is a stop, never a search.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from mpic.control.workspace import HalfSpaces
 
 __all__ = ["ContactSupervisor"]
 
+# The supervisor's state (one float64 array; NaN = none): measured contact (0/1), the last
+# contact pose's depth, touched (0/1), the previous sample's depth, the first contact's depth,
+# the depth at the last accepted sample [m].
+_S_CONTACT, _S_D_REF, _S_TOUCHED, _S_D_PREV, _S_D_FIRST, _S_DEPTH_LAST, _N_STATE = range(7)
+# Its constants (one float64 array): contact force [N], travel [m], loss speed [m/s],
+# uncertainty [m], has a normal, has a point (0/1), the normal (3), the point (3), scratch (3).
+_C_FORCE, _C_TRAVEL, _C_LOSS, _C_UNC, _C_HAS_N, _C_HAS_P, _C_N, _C_P, _C_TMP = (
+    0, 1, 2, 3, 4, 5, 6, 9, 12)
+_N_CONST = 15
+# Why contact counts as lost (lost_kernel's codes)
+_KEPT, _SEARCHED, _BEYOND, _ADVANCING = range(4)
+
+
+@njit(cache=True)
+def _depth(c, p) -> float:
+    """``(point - p)·n`` (or ``-p·n`` without a point) [m], NumPy's dot bit for bit."""
+    n = c[_C_N:_C_N + 3]
+    if c[_C_HAS_P] == 0.0:
+        return -np.dot(p, n)
+    d = c[_C_TMP:_C_TMP + 3]
+    for i in range(3):
+        d[i] = c[_C_P + i] - p[i]
+    return np.dot(d, n)
+
+
+@njit(cache=True)
+def observe_kernel(s, c, p, pressing) -> None:
+    """:meth:`ContactSupervisor.observe` on the state ``s`` and constants ``c``."""
+    s[_S_CONTACT] = 1.0 if pressing >= c[_C_FORCE] else 0.0
+    if c[_C_HAS_N] != 0.0:
+        s[_S_DEPTH_LAST] = _depth(c, p)
+        if s[_S_CONTACT] != 0.0:
+            s[_S_D_REF] = _depth(c, p)
+            s[_S_TOUCHED] = 1.0
+            if math.isnan(s[_S_D_FIRST]):
+                s[_S_D_FIRST] = s[_S_D_REF]
+
+
+@njit(cache=True)
+def lost_kernel(s, c, p, dt):
+    """:meth:`ContactSupervisor.lost` as ``(code, beyond_m, speed_m_s)`` (code ``_KEPT``: not
+    lost; the others name the rule that fired, Python builds the sentence)."""
+    has_n = c[_C_HAS_N] != 0.0
+    d = _depth(c, p) if has_n else math.nan
+    d_prev = s[_S_D_PREV]
+    s[_S_D_PREV] = d
+    d_ref = s[_S_D_REF]
+    if s[_S_CONTACT] != 0.0 or not has_n or math.isnan(d_ref):
+        return _KEPT, 0.0, 0.0
+    beyond = d - d_ref
+    travel, unc = c[_C_TRAVEL], c[_C_UNC]
+    touched = s[_S_TOUCHED] != 0.0
+    if not touched and unc > travel:
+        if beyond > unc + travel:
+            return _SEARCHED, beyond, 0.0
+        return _KEPT, 0.0, 0.0
+    if beyond > travel:
+        return _BEYOND, beyond, 0.0
+    if touched and not math.isnan(d_prev) and dt > 0 and beyond > 0.25 * travel:
+        speed = (d - d_prev) / dt
+        if speed > c[_C_LOSS]:
+            return _ADVANCING, beyond, speed
+    return _KEPT, 0.0, 0.0
+
+
+@njit(cache=True)
+def depth_limit_kernel(s, c, p, pressing, compliance, k_model, force_N, surface) -> float:
+    """:meth:`ContactSupervisor.force_depth_limit`'s largest command depth [m] (NaN: none);
+    ``surface`` NaN when there is no identified one."""
+    if s[_S_CONTACT] == 0.0 or c[_C_HAS_N] == 0.0:
+        return math.nan
+    d0 = s[_S_D_FIRST]
+    if not math.isnan(surface):
+        d0 = surface
+    elif c[_C_HAS_P] != 0.0 and (math.isnan(d0) or abs(d0) <= c[_C_TRAVEL]
+                                 or c[_C_UNC] <= 0.0):
+        d0 = 0.0
+    if math.isnan(d0):
+        return math.nan
+    pen = _depth(c, p) - d0
+    k = math.inf
+    if pen > 1e-7:  # max(k_model, pressing / pen)
+        k = pressing / pen
+        if not k > k_model:
+            k = k_model
+    d_max = d0 + force_N * ((1.0 / k if k > 0 else math.inf) + compliance)
+    return d_max if math.isfinite(d_max) else math.nan
+
+
+@njit(cache=True)
+def supervise_kernel(s, c, p, pressing, dt, compliance, k_model, force_N, surface):
+    """One accepted sample in one call: observe, lost, the force-depth limit. Returns
+    ``(lost_code, beyond_m, speed_m_s, d_max_m)``."""
+    observe_kernel(s, c, p, pressing)
+    code, beyond, speed = lost_kernel(s, c, p, dt)
+    d_max = depth_limit_kernel(s, c, p, pressing, compliance, k_model, force_N, surface)
+    return code, beyond, speed, d_max
+
+
+def _state_flag(index: int, doc: str):
+    return property(lambda self: bool(self._s[index]), doc=doc)
+
+
+def _state_depth(index: int, doc: str):
+    return property(lambda self: None if math.isnan(self._s[index]) else float(self._s[index]),
+                    doc=doc)
+
 
 class ContactSupervisor:
     """Measured-contact state and the limits derived from it.
+
+    The per-sample logic runs compiled (:func:`supervise_kernel`); a contact loss's sentence is
+    built in Python when it fires.
 
     Parameters
     ----------
@@ -53,78 +166,116 @@ class ContactSupervisor:
         0: none).
     """
 
+    in_contact = _state_flag(_S_CONTACT, "In measured contact at the last accepted sample.")
+    touched = _state_flag(_S_TOUCHED, "Any measured contact since the last reset.")
+    d_ref = _state_depth(_S_D_REF, "The last contact pose's depth [m] (before any contact: "
+                                   "the modelled surface's, 0; None without one).")
+    depth_last = _state_depth(_S_DEPTH_LAST, "The tool's depth at the last accepted sample "
+                                             "[m] (None before any, or without a normal).")
+
     def __init__(self, normal, point, contact_force_N: float, contact_travel_m: float,
                  loss_speed_m_s: float, uncertainty_m: float = 0.0,
                  guard_speed_m_s: float = 0.02, search_speed_m_s: float = 0.01):
         self.normal = None if normal is None else np.asarray(normal, dtype=float)
+        self._c = c = np.zeros(_N_CONST)
         self.point = None if point is None or normal is None else np.asarray(point, dtype=float)
-        self.contact_force_N = float(contact_force_N)
-        self.travel_m = float(contact_travel_m)
-        self.loss_speed_m_s = float(loss_speed_m_s)
+        c[_C_FORCE] = float(contact_force_N)
+        c[_C_TRAVEL] = self.travel_m = float(contact_travel_m)
+        c[_C_LOSS] = self.loss_speed_m_s = float(loss_speed_m_s)
         # the guarded approach needs a modelled surface to be uncertain about
         self.uncertainty_m = float(uncertainty_m) if self.point is not None else 0.0
+        c[_C_UNC] = self.uncertainty_m
+        c[_C_HAS_N] = float(self.normal is not None)
+        if self.normal is not None:
+            c[_C_N:_C_N + 3] = self.normal
         self.guard_speed_m_s = float(guard_speed_m_s)
         self.search_speed_m_s = float(search_speed_m_s)
         if self.normal is not None:  # the depth limit's row, normalised once as HalfSpaces does
             A = -self.normal.reshape(-1, 3)
             self._depth_norms = np.linalg.norm(A, axis=1)
             self._depth_row = A / self._depth_norms[:, None]
-            c = self.point if self.point is not None else np.zeros(3)
-            self._n_c = self.normal @ c
+            self._depth_norm = float(self._depth_norms[0])
+        self._s = np.empty(_N_STATE)
         self.reset()
+
+    @property
+    def point(self) -> np.ndarray | None:
+        """The modelled surface's point [m] (None: unknown until touched)."""
+        return self._point
+
+    @point.setter
+    def point(self, value) -> None:
+        self._point = None if value is None else np.asarray(value, dtype=float)
+        c = self._c
+        c[_C_HAS_P] = float(self._point is not None)
+        c[_C_P:_C_P + 3] = 0.0 if self._point is None else self._point
+        if self.normal is not None:
+            cp = self._point if self._point is not None else np.zeros(3)
+            self._n_c = self.normal @ cp
+
+    @property
+    def contact_force_N(self) -> float:
+        """Pressing force from which the tool counts as in measured contact [N]."""
+        return float(self._c[_C_FORCE])
+
+    @contact_force_N.setter
+    def contact_force_N(self, value: float) -> None:
+        self._c[_C_FORCE] = float(value)
+
+    @property
+    def _d_first(self) -> float | None:
+        v = self._s[_S_D_FIRST]
+        return None if math.isnan(v) else float(v)
 
     def reset(self) -> None:
         """Forget the contact history (back to the modelled surface)."""
-        self.in_contact = False
-        self.d_ref: float | None = 0.0 if self.point is not None else None
-        self.touched = False
-        self._d_prev: float | None = None
-        self._d_first: float | None = None  # depth at the first measured contact
-        self.depth_last: float | None = None  # the tool's depth at the last accepted sample
+        s = self._s
+        s[:] = np.nan
+        s[_S_CONTACT] = s[_S_TOUCHED] = 0.0
+        if self.point is not None:
+            s[_S_D_REF] = 0.0
 
     def depth(self, p: np.ndarray) -> float:
         """Depth of ``p`` (3,) [m] along the inward normal, from the modelled surface (or from
         the world origin's plane when there is none; only differences matter then)."""
-        if self.point is None:
-            return float(-(p @ self.normal))
-        return float((self.point - p) @ self.normal)
+        if self.normal is None:
+            raise ValueError("depth: the supervisor has no contact normal")
+        return float(_depth(self._c, _vec3(p)))
 
     def observe(self, p_tool: np.ndarray, pressing: float) -> None:
         """Update the contact state with an accepted measurement: the tool position (3,) [m]
         and the pressing force along the inward normal [N]."""
-        self.in_contact = pressing >= self.contact_force_N
-        if self.normal is not None:
-            self.depth_last = self.depth(p_tool)
-        if self.in_contact and self.normal is not None:
-            self.d_ref = self.depth(p_tool)
-            self.touched = True
-            if self._d_first is None:
-                self._d_first = self.d_ref
+        observe_kernel(self._s, self._c, _vec3(p_tool), float(pressing))
 
     def lost(self, p_tool: np.ndarray, dt: float) -> str | None:
         """Why contact counts as lost at the tool position ``p_tool`` (3,) [m] (None if it
         does not); ``dt`` [s] is the time since the previous accepted sample."""
-        d = None if self.normal is None else self.depth(p_tool)
-        d_prev, self._d_prev = self._d_prev, d
-        if self.in_contact or d is None or self.d_ref is None:
+        return self._why(*lost_kernel(self._s, self._c, _vec3(p_tool), float(dt)))
+
+    def step(self, p_tool: np.ndarray, pressing: float, dt: float, compliance_m_per_N: float,
+             k_model_N_per_m: float, force_N: float,
+             surface_m: float | None = None) -> tuple[str | None, HalfSpaces | None]:
+        """An accepted sample in one compiled call: :meth:`observe`, then :meth:`lost` and
+        :meth:`force_depth_limit` (same arguments); returns ``(lost, depth_limit)``."""
+        code, beyond, speed, d_max = supervise_kernel(
+            self._s, self._c, p_tool, float(pressing), float(dt), float(compliance_m_per_N),
+            float(k_model_N_per_m), float(force_N),
+            math.nan if surface_m is None else float(surface_m))
+        why = None if code == _KEPT else self._why(code, beyond, speed)
+        return why, None if math.isnan(d_max) else self.no_deeper_than(d_max)
+
+    def _why(self, code: int, beyond: float, speed: float) -> str | None:
+        """The sentence of :func:`lost_kernel`'s ``code``."""
+        if code == _KEPT:
             return None
-        beyond = d - self.d_ref
-        if not self.touched and self.uncertainty_m > self.travel_m:
-            # searching (the command's advance is capped by guard()): lost only beyond the
-            # uncertainty
-            if beyond > self.uncertainty_m + self.travel_m:
-                return (f"no contact force {beyond * 1e3:.1f} mm beyond the modelled surface "
-                        f"(searched to {(self.uncertainty_m + self.travel_m) * 1e3:.1f} mm)")
-            return None
-        if beyond > self.travel_m:
+        if code == _SEARCHED:
+            return (f"no contact force {beyond * 1e3:.1f} mm beyond the modelled surface "
+                    f"(searched to {(self.uncertainty_m + self.travel_m) * 1e3:.1f} mm)")
+        if code == _BEYOND:
             return (f"no contact force {beyond * 1e3:.1f} mm beyond {self.where()} "
                     f"(> {self.travel_m * 1e3:.1f} mm)")
-        if self.touched and d_prev is not None and dt > 0 and beyond > 0.25 * self.travel_m:
-            speed = (d - d_prev) / dt
-            if speed > self.loss_speed_m_s:
-                return (f"no contact force while advancing at {speed * 1e3:.0f} mm/s "
-                        f"{beyond * 1e3:.1f} mm beyond the last contact pose")
-        return None
+        return (f"no contact force while advancing at {speed * 1e3:.0f} mm/s "
+                f"{beyond * 1e3:.1f} mm beyond the last contact pose")
 
     def guard(self, lag_s: float) -> HalfSpaces | None:
         """The guarded approach's cap on the next command (module docstring): the half-space
@@ -159,20 +310,11 @@ class ContactSupervisor:
         the first contact came more than ``contact_travel_m`` away from it (the surface is not
         where modelled; the touch is where it is) -- or, without a modelled surface, the depth
         of the first contact."""
-        if not self.in_contact or self.normal is None:
-            return None
-        d0 = self._d_first
-        if surface_m is not None:
-            d0 = float(surface_m)
-        elif self.point is not None and (d0 is None or abs(d0) <= self.travel_m
-                                         or self.uncertainty_m <= 0.0):
-            d0 = 0.0
-        if d0 is None:
-            return None
-        pen = self.depth(p_tool) - d0
-        k = max(float(k_model_N_per_m), pressing / pen) if pen > 1e-7 else np.inf
-        d_max = d0 + force_N * ((1.0 / k if k > 0 else np.inf) + compliance_m_per_N)
-        return self.no_deeper_than(d_max) if np.isfinite(d_max) else None
+        d_max = depth_limit_kernel(self._s, self._c, _vec3(p_tool), float(pressing),
+                                   float(compliance_m_per_N), float(k_model_N_per_m),
+                                   float(force_N),
+                                   math.nan if surface_m is None else float(surface_m))
+        return None if math.isnan(d_max) else self.no_deeper_than(d_max)
 
     def approaching(self, zone_m: float) -> bool:
         """Out of measured contact, the tool (at the last accepted sample) within ``zone_m``
@@ -187,10 +329,16 @@ class ContactSupervisor:
         """The half-space of tool points at most ``depth_m`` [m] deep (None without a normal)."""
         if self.normal is None:
             return None
-        # HalfSpaces(-n, [depth_m - n.c]) without re-checking the normal every step
+        # HalfSpaces(-n, [depth_m - n.c]) without re-checking the normal every step (the same
+        # division of the same numbers as its constructor's)
         return HalfSpaces.of_unit_rows(self._depth_row,
-                                       np.array([depth_m - self._n_c]) / self._depth_norms)
+                                       np.array([(depth_m - self._n_c) / self._depth_norm]))
 
     def where(self) -> str:
         """'the last contact pose' or 'the modelled surface' (for messages)."""
         return "the last contact pose" if self.touched else "the modelled surface"
+
+
+def _vec3(p) -> np.ndarray:
+    """``p`` as a contiguous float64 (3,) array for the kernels."""
+    return np.ascontiguousarray(p, dtype=np.float64).reshape(3)

@@ -51,7 +51,7 @@ class HalfSpaces:
         """The set of rows already normalised as the constructor normalises them (``A_unit``
         (m, 3) unit rows, ``b_unit`` (m,) offsets [m] divided by the rows' norms, no NaN): no
         copy, no re-check beyond NaN (for a limit that changes every step)."""
-        if np.isnan(b_unit).any():
+        if not (b_unit == b_unit).all():  # NaN
             raise ValueError(f"b: expected offsets [m] without NaN (inf allowed), got {b_unit!r}")
         out = cls.__new__(cls)
         out.A, out.b = A_unit, b_unit
