@@ -76,6 +76,9 @@ _FAULT_EVENT = {
     MeasurementFault.WRENCH: SafetyEvent.IMPLAUSIBLE_WRENCH,
 }
 
+_NO_EVENTS = SafetyEvent(0)
+_NO_STATUS = Status(0)
+
 #: Table I of the paper: T = 0.3 s, N_hor = 30, 4 gradient and 1 multiplier iteration, 10 ms.
 TABLE_I = {"horizon": 0.3, "n_hor": 30, "max_grad_iter": 4, "max_mult_iter": 1, "dt": 0.01}
 
@@ -360,6 +363,7 @@ class InteractionMPC:
         self._K_scaled = np.empty((6, 6))
         self._Jt = np.empty((6, n))
         self._Jn, self._Jn_scaled = np.empty(n), np.empty(n)  # scratch of _along_normal
+        self._at_dt = self._grid_weight(self.dt)  # where the next period's command is
         N = self.ocp.n_hor  # scratch of _check_references
         self._ref_cols = tuple((sl.start, sl.stop) for sl in (
             self.ocp._s_qref, self.ocp._s_pref, self.ocp._s_fref))
@@ -569,8 +573,8 @@ class InteractionMPC:
             self.q_d = q_d.copy()
         use_dq = dq is not None and self.ocp.layout.lag
         fallback = None
-        events = SafetyEvent(0)
-        status = Status(0)
+        events = _NO_EVENTS
+        status = _NO_STATUS
         cost = float("nan")
         solve_time = 0.0
         kzz = float("nan")
@@ -738,7 +742,7 @@ class InteractionMPC:
     def _solve(self, t, q, F, dq, events):
         """References, K̄, x_k, the solve and its checks. Returns ``(fallback, events, q_d_next,
         dq_d, status, cost, solve_time, K_bar_zz)`` with ``q_d_next`` None on a fallback."""
-        status, cost, solve_time = Status(0), float("nan"), 0.0
+        status, cost, solve_time = _NO_STATUS, float("nan"), 0.0
         K_bar = self._stiffness(q, F)
         kzz = float(K_bar[2, 2])
         ocp = self.ocp
@@ -780,8 +784,9 @@ class InteractionMPC:
         self._prev_u = solver.workspace.u.copy()
         self._prev_t = t
         self._x_pred = solver.workspace.xnext.copy()  # this solve's prediction for t + dt
-        return (None, events, q_d_sol, self._input_at(self._prev_u, self.dt), status, cost,
-                solve_time, kzz)
+        i, w = self._at_dt  # _input_at(u, dt) with the grid index and weight found once
+        dq_d = (1.0 - w) * self._prev_u[i] + w * self._prev_u[i + 1]
+        return (None, events, q_d_sol, dq_d, status, cost, solve_time, kzz)
 
     def _check_references(self, P: np.ndarray) -> str | None:
         """Why the references just written into ``P`` are unusable (None if they are fine)."""
@@ -797,11 +802,16 @@ class InteractionMPC:
                     f"{self.force_limit_N:.3g} N: holding")
         return None
 
-    def _input_at(self, u: np.ndarray, s: float) -> np.ndarray:
-        """The piecewise-linear input trajectory ``u`` (n_hor, n) at horizon time ``s`` [s]."""
+    def _grid_weight(self, s: float) -> tuple[int, float]:
+        """The grid interval ``i`` and weight ``w`` of horizon time ``s`` [s]: the input there
+        is ``(1 - w) u[i] + w u[i + 1]``."""
         tau = self.ocp.tau
         i = min(int(np.searchsorted(tau, s, side="right")) - 1, tau.shape[0] - 2)
-        w = (s - tau[i]) / (tau[i + 1] - tau[i])
+        return i, (s - tau[i]) / (tau[i + 1] - tau[i])
+
+    def _input_at(self, u: np.ndarray, s: float) -> np.ndarray:
+        """The piecewise-linear input trajectory ``u`` (n_hor, n) at horizon time ``s`` [s]."""
+        i, w = self._grid_weight(s)
         return (1.0 - w) * u[i] + w * u[i + 1]
 
     def _fallback_command(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -828,7 +838,7 @@ class InteractionMPC:
     def _limit(self, q_d_next: np.ndarray) -> tuple[np.ndarray, str | None, SafetyEvent]:
         """Rate limit, the workspace box on the command's tool point, joint limits."""
         reasons = []
-        events = SafetyEvent(0)
+        events = _NO_EVENTS
         n = self.chain.n
         out = np.empty(n)
         over = rate_limit_kernel(out, self.q_d, q_d_next, self._rate)

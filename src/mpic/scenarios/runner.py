@@ -184,7 +184,14 @@ def build_plant(cfg: ScenarioConfig, chain: SerialChain, q0: np.ndarray) -> Plan
 
 
 def _quintic(r: np.ndarray) -> np.ndarray:
+    """The quintic ramp from 0 (r <= 0) to 1 (r >= 1) with zero slope and curvature at both
+    ends. Its plateaus are returned as they are (exactly 0 and 1, the polynomial's values
+    there) without evaluating it: a reference past its ramp costs no power per grid point."""
     r = np.clip(r, 0.0, 1.0)
+    if r.min() == 1.0:
+        return np.ones_like(r)
+    if r.max() == 0.0:
+        return np.zeros_like(r)
     return r**3 * (10.0 - 15.0 * r + 6.0 * r**2)
 
 
