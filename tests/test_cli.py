@@ -441,9 +441,14 @@ def test_sweep_without_distributed_names_the_extra(monkeypatch, capsys):
 
 
 @pytest.mark.parametrize("tilt, known", [(15.0, True), (10.0, False)])
-def test_run_names_the_known_gap_of_the_tilt_it_ran(capsys, tilt, known):
-    # force-tilted's in-plane drift is a known gap at 15 deg only: `mpic run force-tilted --set
-    # environment.tilt_deg=15` must say so, not call it an unknown regression
+def test_run_names_the_known_gap_of_the_tilt_it_ran(capsys, monkeypatch, tilt, known):
+    # a gap known at one tilt only (here a drift at 15 deg, as the 1.14 mm one was): `mpic run
+    # force-tilted --set environment.tilt_deg=15` must say so, not call it an unknown regression
+    from mpic.scenarios import bounds as B
+
+    monkeypatch.setitem(B._TILTED_CAUSES, (15.0, "drift_inplane_mm <= 1 mm"),
+                        "at 15 deg the tool drifts in the plane after contact")
+    monkeypatch.setitem(B._TILTED_CEILINGS, (15.0, "drift_inplane_mm <= 1 mm"), 1.42)
     cfg = C.apply_overrides(SCENARIOS["force-tilted"](), [f"environment.tilt_deg={tilt}"])
     cli._print_metrics({"scenario": "force-tilted", "drift_inplane_mm": 1.14}, cfg)
     line = next(x for x in capsys.readouterr().out.splitlines()

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mpic.interaction.indicator import plane_depth
-from mpic.interaction.plane import DEFAULT_BAND_M, DEFAULT_MARGIN_M, Plane
+from mpic.interaction.plane import DEFAULT_BAND_M, DEFAULT_MARGIN_M, Plane, tip_clearance
 from mpic.so3 import frame_from_normal, rot_x
 
 
@@ -93,3 +93,58 @@ def test_bad_input_names_the_value():
         Plane([0, 0, 0], [0, 0, 1], x_axis=[0, 0, 3])
     with pytest.raises(ValueError, match="p: expected finite"):
         Plane([0, 0, 0], [0, 0, 1]).depth([0, np.inf, 0])
+
+
+def _sphere_plane_distance(center, radius, plane_point, normal):
+    """MuJoCo's distance between a sphere geom and a plane geom (the plane's z = ``normal``)."""
+    import mujoco
+
+    from mpic.so3 import frame_from_normal as _frame
+
+    def fmt(v):
+        return " ".join(f"{float(x):.17g}" for x in v)
+
+    R = _frame(normal)
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, R.reshape(-1))
+    xml = f"""<mujoco><worldbody>
+      <geom name="plane" type="plane" size="1 1 0.1" pos="{fmt(plane_point)}"
+            quat="{fmt(quat)}"/>
+      <geom name="tip" type="sphere" size="{radius!r}" pos="{fmt(center)}"/>
+    </worldbody></mujoco>"""
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    return mujoco.mj_geomDistance(m, d, 0, 1, 1.0, None)
+
+
+@pytest.mark.parametrize("tilt_deg", [0.0, 5.0, 15.0, 20.0, 40.0])
+def test_tip_clearance_is_where_mujoco_sees_the_sphere_touch(tilt_deg):
+    # the tool points straight down (z = -world z); the plane is tilted about world x. With the
+    # tool point at the clearance above the plane, MuJoCo's sphere-plane distance is zero.
+    r = 0.01
+    z = np.array([0.0, 0.0, -1.0])
+    n = rot_x(np.deg2rad(tilt_deg))[:, 2]
+    c = tip_clearance(r, z, n)
+    assert c == pytest.approx(r * (1.0 - np.cos(np.deg2rad(tilt_deg))), abs=1e-15)
+    point = np.array([0.5, 0.0, 0.2])
+    p_tool = point + np.array([0.02, -0.01, 0.0]) - (np.array([0.02, -0.01, 0.0]) @ n) * n
+    p_tool = p_tool + c * n  # the tool point `c` above the plane
+    center = p_tool - r * z  # the tip sphere's centre (Tool: the tool point at its far end)
+    assert _sphere_plane_distance(center, r, point, n) == pytest.approx(0.0, abs=1e-12)
+    # the tool point on the plane itself would be `c` inside it already
+    assert _sphere_plane_distance(center - c * n, r, point, n) == pytest.approx(-c, abs=1e-12)
+
+
+def test_tip_clearance_is_exactly_zero_pointing_into_the_plane_and_checks_its_inputs():
+    assert tip_clearance(0.01, [0.0, 0.0, -1.0], [0.0, 0.0, 1.0]) == 0.0
+    assert tip_clearance(0.005, [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]) == 0.0  # the chalk's board
+    assert tip_clearance(0.0, [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]) == 0.0  # a point tip
+    # pointing along the surface: the sphere's side touches, r out
+    assert tip_clearance(0.01, [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]) == pytest.approx(0.01)
+    with pytest.raises(ValueError, match="tip_radius"):
+        tip_clearance(-0.01, [0.0, 0.0, -1.0], [0.0, 0.0, 1.0])
+    with pytest.raises(ValueError, match="tool_axis"):
+        tip_clearance(0.01, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    with pytest.raises(ValueError, match="normal"):
+        tip_clearance(0.01, [0.0, 0.0, -1.0], [np.nan, 0.0, 1.0])

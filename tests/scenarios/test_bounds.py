@@ -20,7 +20,7 @@ def test_known_causes_name_real_bounds_and_say_why():
         ("chalk", "position_rms_mm")}
     assert set(B._KNOWN_CAUSES) <= {(b.scenario, b.text) for b in B.BOUNDS + B.EXTRA_BOUNDS}
     tilted = {b.text for b in B.EXTRA_BOUNDS if b.scenario == "force-tilted"}
-    assert {(d in B.TILT_DEGREES) and (t in tilted) for d, t in B._TILTED_CAUSES} == {True}
+    assert all((d in B.TILT_DEGREES) and (t in tilted) for d, t in B._TILTED_CAUSES)
     assert set(B._TILTED_CEILINGS) == set(B._TILTED_CAUSES)
     for b in known:
         assert len(b.known_cause) > 30 and "\n" not in b.known_cause

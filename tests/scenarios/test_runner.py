@@ -213,3 +213,25 @@ def test_a_lissajous_on_an_oblique_board_is_refused_naming_the_normal():
     _refused(apply_overrides(chalk(), ["environment.normal=[-0.9, 0.1, 0.0]"]),
              "environment.normal: a 'lissajous' reference lays its path out in the two world "
              "axes", "got (-0.9, 0.1, 0.0)")
+
+
+def test_the_model_plane_is_where_the_tip_sphere_touches_the_tilted_surface():
+    # the pushing tip (10 mm sphere, pointing down) meets a plane tilted by 15 deg while its tool
+    # point is r (1 - cos 15 deg) = 0.34 mm out: the MPC's plane, and the approach's landing
+    # point, are that far out along the normal; the paper's scenarios point straight into
+    # their surfaces, so their model plane is the surface itself, exactly
+    cfg = apply_overrides(SCENARIOS["force-tilted"](), ["environment.tilt_deg=15"])
+    n = R.surface_normal(cfg)
+    out = (R.model_surface_point(cfg) - np.asarray(cfg.environment.point)) @ n
+    assert out == pytest.approx(0.01 * (1.0 - np.cos(np.radians(15.0))), rel=1e-12)
+    assert np.allclose(R.model_plane(cfg).point, R.model_surface_point(cfg), atol=0)
+    p0 = np.asarray(cfg.robot.start_position, dtype=float)
+    task = R.build_task(cfg, p0, R.start_rotation(cfg))
+    landing = task.position_ref(np.array([cfg.reference.approach_time]))[0]
+    assert (landing - np.asarray(cfg.environment.point)) @ n == pytest.approx(out, rel=1e-9)
+    shifted = apply_overrides(cfg, ["model.surface_offset_m=0.001"])
+    assert ((R.model_surface_point(shifted) - R.model_surface_point(cfg)) @ n
+            == pytest.approx(0.001, rel=1e-9))
+    for name in ("force-foam", "force-rigid", "force-sine", "chalk", "force-foam-iiwa14"):
+        c = SCENARIOS[name]()
+        assert np.array_equal(R.model_surface_point(c), np.asarray(c.environment.point)), name

@@ -3,7 +3,8 @@
 :mod:`~mpic.interaction.stiffness`: ``cartesian_stiffness`` (11), ``equivalent_stiffness``
 (12)-(13) (series springs, ``np.inf`` = rigid) and their njit kernels.
 :mod:`~mpic.interaction.plane`: ``Plane``, the contact geometry of (17) (point, outward normal,
-task frame, stiffness, the prediction's indicator); its njit kernels ``plane_depth`` and
+task frame, stiffness, the prediction's indicator) and ``tip_clearance`` (where a spherical
+tip's tool point meets it); its njit kernels ``plane_depth`` and
 ``contact_indicator`` in :mod:`~mpic.interaction.indicator`.
 :mod:`~mpic.interaction.contact`: ``ThresholdContact`` (16) with hysteresis.
 :mod:`~mpic.interaction.modes`: the enums ``ContactKind`` and ``ForceRate``.
@@ -20,6 +21,7 @@ _WHERE = {
     "ForceRate": "modes",
     "Plane": "plane",
     "ThresholdContact": "contact",
+    "tip_clearance": "plane",
     "masked_stiffness": "contact",
     "contact_indicator": "indicator",
     "plane_depth": "indicator",

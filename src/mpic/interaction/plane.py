@@ -13,6 +13,8 @@ Conventions
   (:func:`mpic.interaction.indicator.plane_depth`, ``dd/dp = -normal``).
 * The task frame ``R_world_obj`` (3, 3) has z along the outward normal and x, y by the one
   convention of :func:`mpic.so3.frame_from_normal`.
+* The plane the tool point meets: a spherical tip touches a surface it is tilted against
+  before its tool point does (:func:`tip_clearance`).
 * ``stiffness`` is the diagonal of ``K_e`` in the task frame, [N/m, N/m, N/m, N*m/rad,
   N*m/rad, N*m/rad]; a frictionless surface has only the normal (z) entry; ``inf`` = rigid.
 
@@ -39,7 +41,7 @@ import numpy as np
 from mpic._checks import finite_array, number
 from mpic.so3 import frame_from_normal, unit_normal
 
-__all__ = ["DEFAULT_BAND_M", "DEFAULT_MARGIN_M", "DEFAULT_STIFFNESS_N_M", "Plane"]
+__all__ = ["DEFAULT_BAND_M", "DEFAULT_MARGIN_M", "DEFAULT_STIFFNESS_N_M", "Plane", "tip_clearance"]
 
 #: The indicator's ramp: 1 mm wide, centred on the surface (the force scenarios' tuning:
 #: a 20 mm band from 1 mm outside made the prediction press before it touched).
@@ -136,3 +138,29 @@ class Plane:
         from mpic.interaction.indicator import contact_indicator  # numba, imported when used
 
         return contact_indicator(self.depth(p), self.margin, self.band)
+
+
+def tip_clearance(tip_radius: float, tool_axis, normal) -> float:
+    """How far above a plane [m], along its outward ``normal``, the tool point of a spherical
+    tip lies when the sphere touches the plane: ``r (1 + z . n)``.
+
+    The tool point sits on the sphere's surface at its far end along the tool z axis ``z``
+    (:class:`mpic.robot.chain.Tool`: centre ``o = p - r z``); the sphere touches when
+    ``(o - point) . n = r``, i.e. ``(p - point) . n = r (1 + z . n)``. Pointing straight into
+    the plane (``z = -n``) that is exactly 0; tilted by θ against it, ``r (1 - cos θ)``
+    (the force tasks' 10 mm tip on a plane tilted by 15 deg: 0.34 mm, so a contact model of the
+    tool point on the plane itself meets the surface 0.34 mm late).
+
+    Parameters
+    ----------
+    tip_radius : float
+        Radius r of the tip sphere [m], >= 0 (0: a point tip, clearance 0).
+    tool_axis : (3,) array
+        The tool z axis in the world frame (normalised here).
+    normal : (3,) array
+        The plane's outward normal (normalised here).
+    """
+    r = number("tip_radius", tip_radius, lo=0.0, unit="m")
+    z = unit_normal("tool_axis", tool_axis)
+    n = unit_normal("normal", normal)
+    return float(r * (1.0 + float(z @ n)))

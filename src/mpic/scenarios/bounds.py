@@ -166,26 +166,21 @@ _KNOWN_CAUSES: dict[tuple[str, str], str] = {
         "does not know the rate limits the 1 kHz command stream enforces)",
     ("force-tilted", "overshoot_pct <= 2 %"):
         "as force-foam's (2.46 %): the 4-iteration solve is not converged at the impact and "
-        "the lumped inertial lag under-predicts it (2.47-2.52 % along the normal at 5-15 deg)",
+        "the lumped inertial lag under-predicts it (2.40-2.47 % along the normal at 5-20 deg)",
 }
 
 
 #: force-tilted: (environment.tilt_deg, bound text) -> why this version does not meet it there
 #: (the bounds are checked at each of :data:`TILT_DEGREES`; see :func:`tilted_cause`).
-_TILTED_CAUSES: dict[tuple[float, str], str] = {
-    (15.0, "drift_inplane_mm <= 1 mm"):
-        "at 15 deg the tool meets the surface while still ~1 mm behind the pose reference in "
-        "the plane (world x: the joint motion of the tilted approach couples into it) and "
-        "converges after contact: 1.14 mm from the contact position (0.29 mm at 5 deg, "
-        "0.75 mm at 10 deg)",
-}
+_TILTED_CAUSES: dict[tuple[float, str], str] = {}
+# (The 15 deg in-plane drift, 1.14 mm, is met since the MPC's contact plane is where the tip
+# sphere touches the tilted surface (mpic.interaction.plane.tip_clearance): the tool touched
+# 0.34 mm early, at 0.41 s, still approaching; now 0.36 mm at 5-20 deg.)
 
 
 #: force-tilted: (environment.tilt_deg, bound text) -> the ceiling of a bound known unmet at
 #: that tilt only (1.25x the value measured when it was set).
-_TILTED_CEILINGS: dict[tuple[float, str], float] = {
-    (15.0, "drift_inplane_mm <= 1 mm"): 1.42,  # measured 1.139 mm
-}
+_TILTED_CEILINGS: dict[tuple[float, str], float] = {}
 
 
 def tilted_ceiling(deg: float, bound: Bound) -> float | None:
@@ -207,7 +202,7 @@ _CEILINGS: dict[tuple[str, str], float] = {
     ("force-foam", "overshoot_pct <= 2 %"): 3.05,  # measured 2.460 %
     ("force-rigid", "steady_state_error_N <= 0.02 N"): 0.0355,  # measured 0.02848 N
     ("chalk", "position_rms_mm <= 2 mm"): 4.45,  # measured 3.580 mm
-    ("force-tilted", "overshoot_pct <= 2 %"): 3.15,  # measured 2.519 % (15 deg; 5-15 deg)
+    ("force-tilted", "overshoot_pct <= 2 %"): 3.08,  # measured 2.468 % (5 deg; 5-20 deg)
 }
 
 

@@ -33,7 +33,7 @@ from mpic.control.stream import CommandStream
 from mpic.estimation.environment import EnvironmentEstimator, EstimatorConfig
 from mpic.estimation.plausibility import PlausibilityLimits
 from mpic.interaction.modes import ContactKind, ForceRate
-from mpic.interaction.plane import Plane
+from mpic.interaction.plane import Plane, tip_clearance
 from mpic.ocp.problem import Constraints, InteractionOCP, Weights, check_grid_step
 from mpic.ocp.references import Function, PoseReference, References
 from mpic.robot.chain import MODELS, SerialChain, Tool
@@ -46,6 +46,13 @@ from mpic.sim.environments import FoamBlock, RigidSurface
 from mpic.sim.plant import ObserverConfig, Plant, PlantConfig
 from mpic.solver._build import build_key
 from mpic.solver.options import Integrator, LineSearchType, SolverOptions
+
+
+def build_tool(cfg: ScenarioConfig) -> Tool:
+    """The tool ``robot.tool`` names, ``robot.tool_length`` long."""
+    r = cfg.robot
+    return (Tool.chalk(length=r.tool_length) if r.tool == "chalk"
+            else Tool.pushing_tip(length=r.tool_length))
 
 
 def build_chain(cfg: ScenarioConfig) -> SerialChain:
@@ -61,8 +68,7 @@ def build_chain(cfg: ScenarioConfig) -> SerialChain:
         ``robot.kp``/``robot.kd``.
     """
     r = cfg.robot
-    tool = Tool.chalk(length=r.tool_length) if r.tool == "chalk" else Tool.pushing_tip(
-        length=r.tool_length)
+    tool = build_tool(cfg)
     if r.urdf is None:
         chain = MODELS[r.model](tool)
         what = f"robot.model = {r.model!r}"
@@ -136,10 +142,16 @@ def task_frame(cfg: ScenarioConfig) -> np.ndarray:
 
 
 def model_surface_point(cfg: ScenarioConfig) -> np.ndarray:
-    """Where the controller believes the surface is: ``environment.point`` moved by
-    ``model.surface_offset_m`` along the outward normal [m]."""
+    """Where the controller believes the surface is, for the tool point: ``environment.point``
+    moved along the outward normal by ``model.surface_offset_m`` and by the tip's clearance
+    (:func:`mpic.interaction.plane.tip_clearance`: a spherical tip tilted against the surface
+    touches it while its tool point is still that far out; taken with the tool axis of
+    ``robot.start_rotation``, which the force and chalk tasks hold; 0 when the tool points
+    straight into the surface, as in the paper's five scenarios) [m]."""
+    n = surface_normal(cfg)
+    clearance = tip_clearance(build_tool(cfg).tip_radius, start_rotation(cfg)[:, 2], n)
     return (np.asarray(cfg.environment.point, dtype=float)
-            + cfg.model.surface_offset_m * surface_normal(cfg))
+            + (cfg.model.surface_offset_m + clearance) * n)
 
 
 def model_plane(cfg: ScenarioConfig) -> Plane:
