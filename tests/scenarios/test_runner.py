@@ -235,3 +235,18 @@ def test_the_model_plane_is_where_the_tip_sphere_touches_the_tilted_surface():
     for name in ("force-foam", "force-rigid", "force-sine", "chalk", "force-foam-iiwa14"):
         c = SCENARIOS[name]()
         assert np.array_equal(R.model_surface_point(c), np.asarray(c.environment.point)), name
+
+
+def test_quintic_plateaus_are_the_polynomials_values_bit_for_bit():
+    """The ramp returns its plateaus without evaluating the polynomial: exactly what the
+    polynomial gives there (the closed loop is sensitive to the last bit), NaN still NaN."""
+    from mpic.scenarios.runner import _quintic
+
+    for r in (np.ones(30), np.full(30, 3.0), np.zeros(30), np.full(30, -2.0),
+              np.linspace(-1.0, 2.0, 30), np.array([5.0]), np.array([np.nan, 2.0]),
+              np.array([-0.5, 1.0])):
+        c = np.clip(r, 0.0, 1.0)
+        want = c**3 * (10.0 - 15.0 * c + 6.0 * c**2)
+        got = _quintic(r)
+        assert np.array_equal(got, want, equal_nan=True)
+        assert np.array_equal(np.signbit(got), np.signbit(want))

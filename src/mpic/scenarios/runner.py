@@ -199,11 +199,11 @@ def _quintic(r: np.ndarray) -> np.ndarray:
     """The quintic ramp from 0 (r <= 0) to 1 (r >= 1) with zero slope and curvature at both
     ends. Its plateaus are returned as they are (exactly 0 and 1, the polynomial's values
     there) without evaluating it: a reference past its ramp costs no power per grid point."""
-    r = np.clip(r, 0.0, 1.0)
-    if r.min() == 1.0:
+    if r.min() >= 1.0:  # (NaN compares False: evaluated, and NaN comes out)
         return np.ones_like(r)
-    if r.max() == 0.0:
+    if r.max() <= 0.0:
         return np.zeros_like(r)
+    r = np.clip(r, 0.0, 1.0)
     return r**3 * (10.0 - 15.0 * r + 6.0 * r**2)
 
 
@@ -225,13 +225,14 @@ def build_task(cfg: ScenarioConfig, p0: np.ndarray, R0: np.ndarray) -> Task:
         a = contact_axis(cfg)
         inplane = [i for i in range(3) if i != a]
         x_land = c - ref.approach_depth * n
+        dx_land = x_land[a] - p0[a]
 
         def position(t):
             # along the normal: a quintic from the start to the board, landing at zero speed at
             # approach_time, then held; in the plane: the Lissajous path
             out = np.empty((t.shape[0], 3))
             s = _quintic(t / ref.approach_time)
-            out[:, a] = p0[a] + s * (x_land[a] - p0[a])
+            out[:, a] = p0[a] + s * dx_land
             out[:, inplane] = ref.path_at(t)
             return out
 
@@ -246,15 +247,18 @@ def build_task(cfg: ScenarioConfig, p0: np.ndarray, R0: np.ndarray) -> Task:
         # land on the surface point below the start, approach_depth beyond it, at approach_time
         p_land = p0 - ((p0 - c) @ n) * n - ref.approach_depth * n
 
+        dp_land = p_land - p0
+        n6 = np.concatenate([n, np.zeros(3)])
+
         def position(t):
             s = _quintic(t / ref.approach_time)[:, None]
-            return p0 + s * (p_land - p0)
+            return p0 + s * dp_land
 
         def force(t):
             F = ref.force_at(t)
             if ref.kind == "force" and ref.force_ramp_s > 0:
                 F = F * _quintic((t - ref.approach_time) / ref.force_ramp_s)
-            return np.outer(F, np.concatenate([n, np.zeros(3)]))
+            return np.outer(F, n6)
 
     refs = References(F=Function(force, 6, "force"),
                       pose=PoseReference(Function(position, 3, "position"), R0))
