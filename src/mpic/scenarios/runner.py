@@ -41,6 +41,7 @@ from mpic.robot.ik import IKError, inverse_kinematics
 from mpic.robot.kinematics import forward_kinematics
 from mpic.scenarios.config import ScenarioConfig, validate
 from mpic.scenarios.metrics import axis_of, compute_metrics
+from mpic.scenarios.reference_kernels import lissajous_position_kernel, scaled_rows_kernel
 from mpic.scenarios.report import write_outputs
 from mpic.sim.environments import FoamBlock, RigidSurface
 from mpic.sim.plant import ObserverConfig, Plant, PlantConfig
@@ -227,13 +228,19 @@ def build_task(cfg: ScenarioConfig, p0: np.ndarray, R0: np.ndarray) -> Task:
         x_land = c - ref.approach_depth * n
         dx_land = x_land[a] - p0[a]
 
+        # the path's constants as ReferenceConfig.path_at forms them
+        center, amplitude = (np.asarray(v, dtype=float) for v in (ref.lissajous_center,
+                                                                   ref.lissajous_amplitude))
+        omega = 2.0 * np.pi * np.asarray(ref.lissajous_freq, dtype=float)
+        p0_a = float(p0[a])
+
         def position(t):
             # along the normal: a quintic from the start to the board, landing at zero speed at
-            # approach_time, then held; in the plane: the Lissajous path
+            # approach_time, then held; in the plane: the Lissajous path (one compiled call)
+            t = np.ascontiguousarray(t, dtype=float)
             out = np.empty((t.shape[0], 3))
-            s = _quintic(t / ref.approach_time)
-            out[:, a] = p0[a] + s * dx_land
-            out[:, inplane] = ref.path_at(t)
+            lissajous_position_kernel(out, t, _quintic(t / ref.approach_time), a, inplane[0],
+                                      inplane[1], p0_a, dx_land, center, amplitude, omega)
             return out
 
         F_vec = np.concatenate([-ref.board_force * n, np.zeros(3)])  # into the board, along -n
@@ -242,7 +249,9 @@ def build_task(cfg: ScenarioConfig, p0: np.ndarray, R0: np.ndarray) -> Task:
             F = np.ones(t.shape[0])
             if ref.force_ramp_s > 0:
                 F = _quintic((t - ref.approach_time) / ref.force_ramp_s)
-            return np.outer(F, F_vec)
+            out = np.empty((F.shape[0], 6))
+            scaled_rows_kernel(out, F, F_vec)  # np.outer(F, F_vec)
+            return out
     else:
         # land on the surface point below the start, approach_depth beyond it, at approach_time
         p_land = p0 - ((p0 - c) @ n) * n - ref.approach_depth * n
@@ -258,7 +267,9 @@ def build_task(cfg: ScenarioConfig, p0: np.ndarray, R0: np.ndarray) -> Task:
             F = ref.force_at(t)
             if ref.kind == "force" and ref.force_ramp_s > 0:
                 F = F * _quintic((t - ref.approach_time) / ref.force_ramp_s)
-            return np.outer(F, n6)
+            out = np.empty((F.shape[0], 6))
+            scaled_rows_kernel(out, np.ascontiguousarray(F, dtype=float), n6)  # outer(F, n6)
+            return out
 
     refs = References(F=Function(force, 6, "force"),
                       pose=PoseReference(Function(position, 3, "position"), R0))
