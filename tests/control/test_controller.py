@@ -214,3 +214,40 @@ def test_a_force_weight_needs_a_contact_stiffness():
         with pytest.raises(ValueError, match=r"weights.F, contact: a force weight needs a "
                                              r"contact model with a stiffness > 0"):
             InteractionMPC(chain, KP, KD, w, Constraints(), refs, contact)
+
+
+def test_force_lag_advances_the_measured_wrench_along_the_models_force_rate():
+    # a measurement lagging the true wrench by force_lag_s (first order): the prediction starts
+    # from F + lag s K̄ J dq (lagged model, force rate of the actual motion), K̄ the step's
+    chain = panda()
+    pose = forward_kinematics(chain, Q_READY)
+    plane = Plane(pose.position + [0.0, 0.0, 0.001], [0.0, 0.0, 1.0], stiffness=500.0)  # 1 mm in
+    contact = ContactModel(kind="geometric", plane=plane, force_rate="actual")
+    refs = References(F=Constant([0.0, 0.0, -2.0, 0.0, 0.0, 0.0]),
+                      pose=PoseReference(Constant(pose.position), pose.rotation))
+    weights = Weights(7, p=[1e4, 1e4, 0, 10, 10, 10], F=[0, 0, 1, 0, 0, 0], u=0.1)
+    F = np.array([0.0, 0.0, -0.5, 0.0, 0.0, 0.0])
+    dq = np.array([0.0, 0.02, 0.0, -0.03, 0.0, 0.01, 0.0])
+    x0 = {}
+    for lag in (0.0, 0.01):
+        mpc = InteractionMPC(chain, KP, KD, weights, Constraints(), refs, contact, lag_s=0.03,
+                             safety=SafetyConfig(deadline=DeadlinePolicy.REPORT),
+                             force_lag_s=lag)
+        assert mpc.force_lag_s == lag
+        mpc.reset(Q_READY)
+        cmd = mpc.step(0.0, Q_READY, F, dq=dq)
+        assert cmd.fallback is None
+        x0[lag] = mpc.solver.workspace.x[0].copy()
+        K = mpc._stiffness(Q_READY, F)
+    lay = mpc.ocp.layout
+    J = mpc._kin.J
+    s, _ = plane.indicator(pose.position)
+    assert s == 1.0
+    np.testing.assert_allclose(x0[0.0][lay.F], F, atol=0)
+    np.testing.assert_allclose(x0[0.01][lay.F], F + 0.01 * s * (K @ (J @ dq)), rtol=1e-12,
+                               atol=1e-15)
+    assert abs(x0[0.01][lay.F][2] - F[2]) > 1e-4  # the lead is real
+    for bad in (-0.01, np.nan, np.inf):
+        with pytest.raises(ValueError, match="force_lag_s"):
+            InteractionMPC(chain, KP, KD, weights, Constraints(), refs, contact,
+                           force_lag_s=bad)

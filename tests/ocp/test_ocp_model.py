@@ -253,3 +253,49 @@ def test_an_infinite_bound_on_the_wrong_side_is_refused():
         Constraints(F_min=[-inf, -inf, inf, -inf, -inf, -inf]).resolve(panda())
     with pytest.raises(ValueError, match=r"p_max\[0\]: expected an upper bound > -inf"):
         Constraints(p_max=[-inf, inf, inf, inf, inf, inf]).resolve(panda())
+
+
+@pytest.mark.parametrize("force_rate, lag", [("actual", 0.03), ("actual", 0.0),
+                                             ("desired", 0.03)])
+def test_lead_wrench_advances_the_wrench_along_the_models_force_rate(force_rate, lag):
+    # F += lag_s * s K̄ J(q) r, r = v (lagged model), q' of (7) (first order) or u (desired);
+    # J from the kinematics checked against MuJoCo's, s from the plane's own indicator
+    from mpic.robot.kinematics import forward_kinematics, jacobian
+
+    base = _ocp(force_rate)
+    rng = np.random.default_rng(5)
+    K = rng.normal(size=(6, 6))
+    K = 300 * K @ K.T
+    q = Q_READY + 0.1 * rng.normal(size=7)
+    pose = forward_kinematics(base.chain, q)
+    # the tool 10 mm out of a plane whose indicator ramps over 20 mm: 0 < s < 1
+    p_tool = pose.position
+    n = np.array([0.0, 0.2, 1.0]) / np.linalg.norm([0.0, 0.2, 1.0])
+    ocp_plane = Plane(p_tool - 0.01 * n, n, margin=1e-3, band=0.02)
+    ocp = InteractionOCP(base.chain, KP, KD, base.weights, Constraints(), base.references,
+                         0.3, 30, contact=ocp_plane, force_rate=force_rate, lag_s=lag)
+    lay = ocp.layout
+    F_meas = np.array([0.1, -0.2, -1.5, 0.01, 0.0, -0.02])
+    dq = 0.1 * rng.normal(size=7)
+    q_d = q + 0.01 * rng.normal(size=7)
+    x = ocp.initial_state(q, q_d, F_meas, pose.rotation, dq=dq if lag else None)
+    ocp.update(0.0, K, pose.rotation, q, F_meas, x[lay.p])
+    s, _ = ocp_plane.indicator(p_tool)
+    assert 0.2 < s < 0.8
+    J = jacobian(ocp.chain, q)
+    u = rng.normal(size=7)
+    if force_rate == "desired":
+        r = J @ u
+    elif lag:
+        r = J @ dq
+    else:
+        r = J @ ((KP * (q_d - q) - J.T @ F_meas) / KD)
+    x0 = x.copy()
+    out = ocp.lead_wrench(x, u, 0.01)
+    assert out is x
+    np.testing.assert_allclose(x[lay.F], F_meas + 0.01 * s * (K @ r), rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(np.delete(x, np.arange(lay.F.start, lay.F.stop)),
+                                  np.delete(x0, np.arange(lay.F.start, lay.F.stop)))
+    # no lag, no change
+    y = x0.copy()
+    np.testing.assert_array_equal(ocp.lead_wrench(y, u, 0.0), x0)

@@ -16,8 +16,7 @@ def test_one_copy_of_the_bounds():
 def test_known_causes_name_real_bounds_and_say_why():
     known = [b for b in B.BOUNDS if b.known_cause]
     assert {(b.scenario, b.metric) for b in known} >= {
-        ("force-foam", "overshoot_pct"), ("force-rigid", "steady_state_error_N"),
-        ("chalk", "position_rms_mm")}
+        ("force-rigid", "steady_state_error_N"), ("chalk", "position_rms_mm")}
     assert set(B._KNOWN_CAUSES) <= {(b.scenario, b.text) for b in B.BOUNDS + B.EXTRA_BOUNDS}
     tilted = {b.text for b in B.EXTRA_BOUNDS if b.scenario == "force-tilted"}
     assert all((d in B.TILT_DEGREES) and (t in tilted) for d, t in B._TILTED_CAUSES)
@@ -38,9 +37,10 @@ def test_every_known_unmet_bound_has_a_ceiling_beyond_the_bound():
 
 
 def test_cause_of_each_kind_of_unmet_bound():
-    assert B.cause(_result("force-foam", "overshoot_pct <= 2 %", 1.0)) == ""  # met
-    known = B.cause(_result("force-foam", "overshoot_pct <= 2 %", 2.5))
-    assert known == "known limitation: " + B._KNOWN_CAUSES[("force-foam", "overshoot_pct <= 2 %")]
+    sse = "steady_state_error_N <= 0.02 N"
+    assert B.cause(_result("force-rigid", sse, 0.01)) == ""  # met
+    known = B.cause(_result("force-rigid", sse, 0.03))
+    assert known == "known limitation: " + B._KNOWN_CAUSES[("force-rigid", sse)]
     timing = B.cause(_result("chalk", "solve_ms_p99 <= 1 ms", 4.0))
     assert "shared machine" in timing and "load average" in timing and "mpic bench" in timing
     other = B.cause(_result("chalk", "4.5 N <= force_mean_N <= 5.5 N", 6.0))

@@ -235,3 +235,15 @@ def test_the_model_plane_is_where_the_tip_sphere_touches_the_tilted_surface():
     for name in ("force-foam", "force-rigid", "force-sine", "chalk", "force-foam-iiwa14"):
         c = SCENARIOS[name]()
         assert np.array_equal(R.model_surface_point(c), np.asarray(c.environment.point)), name
+
+
+def test_the_mpc_makes_up_for_the_sensings_lag_unless_told_otherwise():
+    cfg = force_foam()
+    assert R.force_lag(cfg) == pytest.approx(1.0 / cfg.sensor.observer_gain) == 0.01
+    assert R.force_lag(apply_overrides(cfg, ["sensor.observer_gain=400"])) == 1.0 / 400
+    assert R.force_lag(apply_overrides(cfg, ["sensor.use_ft_sensor=true"])) == 0.0
+    assert R.force_lag(apply_overrides(cfg, ["model.force_lag_s=0.002"])) == 0.002
+    assert R.force_lag(apply_overrides(cfg, ["model.force_lag_s=0"])) == 0.0
+    with pytest.raises(ValueError, match="model.force_lag_s"):
+        apply_overrides(cfg, ["model.force_lag_s=-0.01"])
+    assert R.build(cfg).mpc.force_lag_s == 0.01

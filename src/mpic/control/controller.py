@@ -23,7 +23,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from mpic._checks import finite_array
+from mpic._checks import finite_array, number
 from mpic.control.events import SafetyEvent
 from mpic.control.safety import DeadlinePolicy, SafetyConfig, default_force_limit
 from mpic.control.supervisor import ContactSupervisor
@@ -282,6 +282,13 @@ class InteractionMPC:
     terms : sequence of Term or ConstraintTerm, optional
         Cost and constraint terms added to those of ``weights`` and ``constraints``
         (:class:`~mpic.ocp.InteractionOCP`, :mod:`mpic.ocp.terms`, :mod:`mpic.ocp.constraints`).
+    force_lag_s : float, optional
+        The lag [s] of the measured wrench ``F_ext`` behind the true one, as a first-order lag
+        (a momentum observer's ``1/K_O``); default 0, the measurement as it is. The
+        prediction then starts from the measurement advanced by it along the model's own force
+        rate (:meth:`~mpic.ocp.InteractionOCP.lead_wrench`): a lagging estimate otherwise
+        shows the MPC less force than it already exerts, by ``lag * Ḟ`` -- on the paper's foam
+        ramp (10 ms, 5 N/s) 0.05 N, found only as the ramp ends: 2.5 % overshoot.
     """
 
     def __init__(self, chain: SerialChain, kp, kd, weights: Weights, constraints: Constraints,
@@ -289,7 +296,8 @@ class InteractionMPC:
                  options: SolverOptions | None = None, deadline_s: float | None = None,
                  lag_s: float = 0.0, safety: SafetyConfig | None = None,
                  clock: Callable[[], float] = time.perf_counter,
-                 estimator: EnvironmentEstimator | None = None, terms: Sequence = ()):
+                 estimator: EnvironmentEstimator | None = None, terms: Sequence = (),
+                 force_lag_s: float = 0.0):
         if not isinstance(chain, SerialChain):
             raise ValueError(f"chain: expected a SerialChain, got {type(chain).__name__}")
         contact = ContactModel(kind=ContactKind.NONE) if contact is None else contact
@@ -310,6 +318,8 @@ class InteractionMPC:
             raise ValueError(f"options.n_hor: expected an int >= {N_HOR_MIN} (at least two "
                              f"grid intervals), got {options.n_hor!r}")
         lag_s = lag_time(lag_s)
+        #: The measured wrench's lag [s] the initial state compensates (``force_lag_s``).
+        self.force_lag_s = number("force_lag_s", force_lag_s, lo=0.0, unit="s")
         stiff = contact.kind is not ContactKind.NONE and bool(np.any(contact.stiffness > 0))
         if isinstance(weights, Weights) and not stiff and (np.any(weights.F > 0)
                                                            or np.any(weights.F_T > 0)):
@@ -649,7 +659,7 @@ class InteractionMPC:
             return None
         self._kin.update(np.clip(q_hat, self.chain.q_min, self.chain.q_max))
         why, events, q_d_next, dq_d, status, cost, solve_time, kzz = self._solve(
-            t, q_hat, F_hat, dq_hat, events)
+            t, q_hat, F_hat, dq_hat, events, measured=False)
         if why is not None:
             return None
         self._coast_s += self.dt
@@ -712,9 +722,11 @@ class InteractionMPC:
         dx = np.concatenate([n_out * self.safety.retract_m, np.zeros(3)])
         return q + J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), dx)
 
-    def _solve(self, t, q, F, dq, events):
+    def _solve(self, t, q, F, dq, events, measured: bool = True):
         """References, K̄, x_k, the solve and its checks. Returns ``(fallback, events, q_d_next,
-        dq_d, status, cost, solve_time, K_bar_zz)`` with ``q_d_next`` None on a fallback."""
+        dq_d, status, cost, solve_time, K_bar_zz)`` with ``q_d_next`` None on a fallback.
+        ``measured``: ``F`` is the measurement (advanced by ``force_lag_s``), not a
+        prediction."""
         status, cost, solve_time = Status(0), float("nan"), 0.0
         K_bar = self._stiffness(q, F)
         kzz = float(K_bar[2, 2])
@@ -731,6 +743,10 @@ class InteractionMPC:
         if why is not None:
             return (why, events | SafetyEvent.REFERENCE_ERROR, None, None, status, cost,
                     solve_time, kzz)
+        if measured and self.force_lag_s > 0.0:
+            u_now = (np.zeros(self.chain.n) if self._prev_u is None else
+                     self._input_at(self._prev_u, min(t - self._prev_t, ocp.tau[-1])))
+            ocp.lead_wrench(x_k, u_now, self.force_lag_s, t)
         # the compiled step without the result object (x_k and P are the OCP's own
         # contiguous float64 arrays); only the command and the warm-start input are copied
         solver = self.solver

@@ -503,6 +503,8 @@ class InteractionOCP:
         self.params = P
         self._pref = np.empty((n_hor, 6))
         self._e3 = np.empty(3)
+        self._f_out = np.empty(lay.nx)  # lead_wrench's dynamics and scratch rows
+        self._f_w = np.zeros(lay.nw)
         self._R_const = (None if references.pose is None or callable(references.pose.rotation)
                          else np.ascontiguousarray(references.pose.rotation, dtype=np.float64))
         self._s_kbar = lay.field(L.F_KBAR)
@@ -564,6 +566,27 @@ class InteractionOCP:
                 pref[:, 3:] = self._e3
             P[:, self._s_pref] = pref
         return P
+
+    def lead_wrench(self, x: np.ndarray, u: np.ndarray, lag_s: float,
+                    t: float = 0.0) -> np.ndarray:
+        """Advance the wrench of the initial state ``x`` (in place) by ``lag_s`` [s] along the
+        model's own force rate: ``F += lag_s Ḟ(x, u)``, the wrench block of the dynamics (19)
+        with grid row 0 of :attr:`params` (call it after :meth:`update`: K̄ and the contact
+        indicator of the step). ``u`` (n,) [rad/s] is the input at ``t`` (the force rate of
+        ``ForceRate.ACTUAL`` does not depend on it). Returns ``x``.
+
+        For a force measurement that follows the true wrench with a first-order lag of time
+        constant ``lag_s`` (the momentum observer's ``1/K_O``): ``F_meas' = (F - F_meas) /
+        lag_s``, so ``F = F_meas + lag_s F_meas'``, with the measurement's rate taken as the
+        model's (no differentiation of a noisy signal). A non-finite rate leaves ``x``
+        unchanged."""
+        lay = self.layout
+        self.problem.f(self._f_out, float(t), x, np.asarray(u, dtype=float), self.params[0],
+                       self._f_w)
+        rate = self._f_out[lay.F]
+        if np.isfinite(rate).all():
+            x[lay.F] += float(lag_s) * rate
+        return x
 
     def anchor(self, t_k: float, R_now: np.ndarray) -> np.ndarray:
         """The orientation anchor at ``t_k``: the reference's rotation (or the current one)."""

@@ -144,29 +144,23 @@ def _within(lo, hi):
     return lambda v, _m: lo <= v <= hi
 
 
-#: (scenario, bound text) -> why this version does not meet it.
+#: (scenario, bound text) -> why this version does not meet it. (The foam overshoot, 2.46 %
+#: along the normal on force-foam, 2.40-2.47 % on force-tilted, is met since the MPC makes up
+#: for the momentum observer's 10 ms lag (InteractionMPC's force_lag_s, model.force_lag_s):
+#: 0.78 % and 0.76-0.79 % at 5-20 deg.)
 _KNOWN_CAUSES: dict[tuple[str, str], str] = {
-    ("force-foam", "overshoot_pct <= 2 %"):
-        "with Table I's 4 gradient iterations the solve is not converged at the impact "
-        "(2.46 %; 20 iterations: 1.57 %) and no step rule or input scaling converges faster "
-        "per iteration on this OCP (reduced Hessian's condition ~6e3; measured in "
-        "benchmarks/convergence_study.md); the lumped inertial lag of the second-order robot "
-        "model also leaves the impact slightly under-predicted",
     ("force-rigid", "steady_state_error_N <= 0.02 N"):
         "on the rigid table the tool barely penetrates, so the contact indicator rests at "
         "s ~ 0.5 and the out-of-contact z weight pulls against the force term; 4 gradient "
         "iterations per step do not reach that balance (0.028 N; 20 iterations: 0.012 N, "
         "benchmarks/convergence_study.md)",
     ("chalk", "position_rms_mm <= 2 mm"):
-        "with Table I's 4 gradient iterations the solve lags the Lissajous (3.6 mm; the "
+        "with Table I's 4 gradient iterations the solve lags the Lissajous (3.4 mm; the "
         "reduced Hessian's condition number is 6e4-2e5 and no step rule, input scaling or "
         "block preconditioner measured converges faster at 4, benchmarks/convergence_study.md); "
         "more iterations track closer but then plan faster than the robot's acceleration "
         "limits allow and lose contact (8: 6.8 mm, 1.5 s lost; 20: 2.4 mm, 1.1 s lost; the OCP "
         "does not know the rate limits the 1 kHz command stream enforces)",
-    ("force-tilted", "overshoot_pct <= 2 %"):
-        "as force-foam's (2.46 %): the 4-iteration solve is not converged at the impact and "
-        "the lumped inertial lag under-predicts it (2.40-2.47 % along the normal at 5-20 deg)",
 }
 
 
@@ -199,10 +193,8 @@ def tilted_cause(deg: float, bound: Bound) -> str | None:
 #: most 1.25x the value measured when it was set (in the comment; main d86da8a, default
 #: settings). Lower it when the value improves; never raise it to get a test green.
 _CEILINGS: dict[tuple[str, str], float] = {
-    ("force-foam", "overshoot_pct <= 2 %"): 3.05,  # measured 2.460 %
     ("force-rigid", "steady_state_error_N <= 0.02 N"): 0.0355,  # measured 0.02848 N
-    ("chalk", "position_rms_mm <= 2 mm"): 4.45,  # measured 3.580 mm
-    ("force-tilted", "overshoot_pct <= 2 %"): 3.08,  # measured 2.468 % (5 deg; 5-20 deg)
+    ("chalk", "position_rms_mm <= 2 mm"): 4.23,  # measured 3.384 mm (force lag made up for)
 }
 
 

@@ -445,6 +445,11 @@ class ModelConfig(_Section):
         Robot model: 0 is the paper's first-order model (7); > 0 adds the joint velocity as a
         state with this inertial lag [s] (:func:`mpic.control.controller.velocity_lag`);
         None computes it from the robot's inertia at the start configuration.
+    force_lag_s : float or None
+        The lag [s] of the measured wrench behind the true one that the MPC's initial wrench
+        makes up for (:class:`mpic.control.InteractionMPC`'s ``force_lag_s``: the measurement
+        advanced along the model's force rate); None: the sensing's own, the momentum
+        observer's ``1 / sensor.observer_gain`` (0 with ``sensor.use_ft_sensor``); 0: none.
     surface_offset_m : float
         Where the model puts the surface: ``environment.point + surface_offset_m * normal``
         [m], for the contact model and the task's landing point (a model error: > 0 the real
@@ -480,6 +485,9 @@ class ModelConfig(_Section):
     lag_s: float | None = _fld(None, "float", "s", "second-order lag of the robot model "
                                "(none: from the robot's inertia at the start)", lo=0.0,
                                optional=True)
+    force_lag_s: float | None = _fld(None, "float", "s", "lag of the measured wrench the "
+                                     "prediction's initial wrench makes up for (none: the "
+                                     "sensor's)", lo=0.0, optional=True)
     surface_offset_m: float = _fld(0.0, "float", "m", "modelled surface along the normal from "
                                    "the real one")
     estimate: bool = _fld(False, "bool", doc="estimate stiffness and surface online")

@@ -499,17 +499,27 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
     kp, kd = joint_gains(cfg, chain)
     return InteractionMPC(chain, kp, kd, weights, cons, task.references, contact, options,
                           lag_s=lag_s, safety=build_safety(cfg),
-                          estimator=build_estimator(cfg, contact), **controller_kw)
+                          estimator=build_estimator(cfg, contact), force_lag_s=force_lag(cfg),
+                          **controller_kw)
+
+
+def force_lag(cfg: ScenarioConfig) -> float:
+    """The lag [s] of the measured wrench behind the true one: ``model.force_lag_s``, or
+    (None) the sensing's, the momentum observer's ``1 / sensor.observer_gain`` (0 for the F/T
+    sensor)."""
+    if cfg.model.force_lag_s is not None:
+        return float(cfg.model.force_lag_s)
+    return 0.0 if cfg.sensor.use_ft_sensor else 1.0 / cfg.sensor.observer_gain
 
 
 def build_estimator(cfg: ScenarioConfig, contact: ContactModel) -> EnvironmentEstimator | None:
     """The online environment estimator when ``model.estimate`` (None otherwise): the model's
-    stiffness and plane as the prior, the force sensing's lag (the momentum observer's 1/K_O;
-    none for the F/T sensor), contact data from ``model.estimate_contact_N``."""
+    stiffness and plane as the prior, the force sensing's lag (:func:`force_lag`),
+    contact data from ``model.estimate_contact_N``."""
     mo = cfg.model
     if not mo.estimate or contact.kind is not ContactKind.GEOMETRIC:
         return None
-    lag = 0.0 if cfg.sensor.use_ft_sensor else 1.0 / cfg.sensor.observer_gain
+    lag = force_lag(cfg)
     est_cfg = EstimatorConfig(k_min=mo.estimate_k_min, k_max=mo.estimate_k_max,
                               window_m=mo.estimate_window_m, forgetting=mo.estimate_forgetting,
                               contact_force_N=mo.estimate_contact_N, force_lag_s=lag)
