@@ -800,9 +800,8 @@ class InteractionMPC:
         self._prev_u = solver.workspace.u.copy()
         self._prev_t = t
         self._x_pred = solver.workspace.xnext.copy()  # this solve's prediction for t + dt
-        i, w = self._at_dt  # _input_at(u, dt) with the grid index and weight found once
-        dq_d = (1.0 - w) * self._prev_u[i] + w * self._prev_u[i + 1]
-        return (None, events, q_d_sol, dq_d, status, cost, solve_time, kzz)
+        return (None, events, q_d_sol, self._input_at(self._prev_u, self.dt), status, cost,
+                solve_time, kzz)
 
     def _check_references(self, P: np.ndarray) -> str | None:
         """Why the references just written into ``P`` are unusable (None if they are fine)."""
@@ -827,7 +826,7 @@ class InteractionMPC:
 
     def _input_at(self, u: np.ndarray, s: float) -> np.ndarray:
         """The piecewise-linear input trajectory ``u`` (n_hor, n) at horizon time ``s`` [s]."""
-        i, w = self._grid_weight(s)
+        i, w = self._at_dt if s == self.dt else self._grid_weight(s)
         return (1.0 - w) * u[i] + w * u[i + 1]
 
     def _fallback_command(self, t: float) -> tuple[np.ndarray, np.ndarray]:
