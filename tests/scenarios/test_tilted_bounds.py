@@ -57,3 +57,16 @@ def test_bound(tilted_runs, deg, bound):
             f"measured {result.value!r}")
         pytest.xfail(f"known unmet ({known}); measured {result.value!r}")
     assert result.status == "met", f"{deg} deg: {bound.text}: measured {result.value!r}"
+
+
+def test_world_frame_weights_are_not_free_along_the_normal():
+    # the finding behind the task-frame weights: world-frame weights (world x, y stiff, world z
+    # free) press the tool straight down world z, so compressing the foam by d = 2 N / 500 N/m
+    # along the tilted normal slides it d tan(15 deg) = 1.07 mm along the plane; the task-frame
+    # weights (free along the normal, stiff in the plane) hold it there
+    cfg = _cfg(15.0)
+    world = run(replace(cfg, mpc=replace(cfg.mpc, weight_frame="world")))[1]
+    task = run(cfg)[1]
+    slide = 2.0 / 500.0 * np.tan(np.radians(15.0)) * 1e3
+    assert world["drift_inplane_mm"] == pytest.approx(slide, abs=0.15)
+    assert task["drift_inplane_mm"] < 0.5 * slide

@@ -359,6 +359,7 @@ class InteractionMPC:
         self._bad_bits = int(Status.NONFINITE | Status.INFEASIBLE)
         self.q_d: np.ndarray | None = None
         self._prev_u: np.ndarray | None = None  # last good input trajectory (n_hor, nu)
+        self._u_zero = np.zeros(n)
         self._prev_t = 0.0
         self._init_safety(SafetyConfig() if safety is None else safety, clock, constraints)
         self._init_estimator(estimator)  # [estimation]
@@ -744,8 +745,10 @@ class InteractionMPC:
             return (why, events | SafetyEvent.REFERENCE_ERROR, None, None, status, cost,
                     solve_time, kzz)
         if measured and self.force_lag_s > 0.0:
-            u_now = (np.zeros(self.chain.n) if self._prev_u is None else
-                     self._input_at(self._prev_u, min(t - self._prev_t, ocp.tau[-1])))
+            # the input at t (the previous plan's) drives only the paper's force rate (14)
+            u_now = self._u_zero
+            if self.contact.force_rate is ForceRate.DESIRED and self._prev_u is not None:
+                u_now = self._input_at(self._prev_u, min(t - self._prev_t, ocp.tau[-1]))
             ocp.lead_wrench(x_k, u_now, self.force_lag_s, t)
         # the compiled step without the result object (x_k and P are the OCP's own
         # contiguous float64 arrays); only the command and the warm-start input are copied

@@ -572,7 +572,7 @@ class InteractionOCP:
         """Advance the wrench of the initial state ``x`` (in place) by ``lag_s`` [s] along the
         model's own force rate: ``F += lag_s Ḟ(x, u)``, the wrench block of the dynamics (19)
         with grid row 0 of :attr:`params` (call it after :meth:`update`: K̄ and the contact
-        indicator of the step). ``u`` (n,) [rad/s] is the input at ``t`` (the force rate of
+        indicator of the step). ``u`` (n,) float64 [rad/s] is the input at ``t`` (the force rate of
         ``ForceRate.ACTUAL`` does not depend on it). Returns ``x``.
 
         For a force measurement that follows the true wrench with a first-order lag of time
@@ -581,8 +581,7 @@ class InteractionOCP:
         model's (no differentiation of a noisy signal). A non-finite rate leaves ``x``
         unchanged."""
         lay = self.layout
-        self.problem.f(self._f_out, float(t), x, np.asarray(u, dtype=float), self.params[0],
-                       self._f_w)
+        self.problem.f(self._f_out, float(t), x, u, self.params[0], self._f_w)
         rate = self._f_out[lay.F]
         if np.isfinite(rate).all():
             x[lay.F] += float(lag_s) * rate
