@@ -36,7 +36,7 @@ def _tilt(deg):
 def _ocp(frame=None, terms=(), lag_s=0.0, force_rate="actual"):
     R = _tilt(10.0) if frame is None or frame is False else frame
     weights = Weights(7, q=0.3, p=[1e4, 1e4, 5, 10, 10, 10], F=[0.5, 0, 1, 0, 0, 0], u=0.1,
-                      du=[1e-3, 2e-3, 1e-3, 1e-3, 5e-4, 5e-4, 5e-4],
+                      du=[1e-3, 2e-3, 1e-3, 1e-3, 5e-4, 5e-4, 5e-4], du_free=50.0,
                       q_T=0.1, p_T=1.0, F_T=0.2, p_free=[0, 0, 30, 0, 0, 0],
                       frame=None if frame is False else R)
     refs = References(q=Constant(Q_READY), F=Constant([0, 0, -2.0, 0, 0, 0]),

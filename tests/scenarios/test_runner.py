@@ -172,7 +172,7 @@ def test_robot_model_builds_its_arm_with_its_gains_and_seed(model, n):
 def test_per_joint_keys_follow_the_robot_and_name_a_wrong_length():
     ur = apply_overrides(force_foam(), ["robot.model=ur5e"])
     for key in ("robot.kp", "robot.kd", "robot.q0", "robot.ik_seed", "mpc.w_q", "mpc.w_u",
-                "mpc.w_q_T"):
+                "mpc.w_du", "mpc.w_q_T"):
         cfg = apply_overrides(ur, [f"{key}=[1, 1, 1, 1, 1, 1, 1]"])
         with pytest.raises(ValueError, match=rf"{key}: expected 6 values, one per joint of "
                                              r"robot.model = 'ur5e' \('ur5e'\), got 7"):

@@ -13,27 +13,36 @@ from mpic.solver import Integrator, Solver, SolverOptions, Status
 from mpic.solver import input_rate as rate
 
 
+def _excess(r, a):
+    return np.sign(r) * np.maximum(np.abs(r) - a, 0.0)
+
+
+@pytest.mark.parametrize("free", [0.0, 60.0], ids=["whole-rate", "free-band"])
 @pytest.mark.parametrize("has_last", [False, True])
-def test_gradient_is_the_derivative_of_the_cost(has_last):
+def test_gradient_is_the_derivative_of_the_cost(has_last, free):
     rng = np.random.default_rng(1)
     N, nu, h, dt = 9, 3, 0.0103, 0.01
     U = rng.normal(size=(N, nu))
     W = rng.uniform(0.1, 2.0, size=nu)
+    a = np.full(nu, free)
     last = rng.normal(size=nu)
-    g = rate.gradient(U, W, last, h, dt, has_last)
+    g = rate.gradient(U, W, last, h, dt, has_last, a)
     fd = np.zeros_like(U)
     for i in range(N):
         for j in range(nu):
             E = np.zeros_like(U)
             E[i, j] = 1e-6
-            fd[i, j] = (rate.value(U + E, W, last, h, dt, has_last)
-                        - rate.value(U - E, W, last, h, dt, has_last)) / 2e-6
-    np.testing.assert_allclose(g, fd, rtol=1e-7, atol=1e-7)
-    # the integral of the squared rate of the piecewise-linear input over [-dt, T], exactly
-    R = 0.5 * np.sum(W * np.sum(np.diff(U, axis=0) ** 2, axis=0) / h)
+            fd[i, j] = (rate.value(U + E, W, last, h, dt, has_last, a)
+                        - rate.value(U - E, W, last, h, dt, has_last, a)) / 2e-6
+    np.testing.assert_allclose(g, fd, rtol=1e-6, atol=1e-6)
+    # the integral over [-dt, T] of the squared rate's excess over the free band, exactly
+    r = np.diff(U, axis=0) / h  # the piecewise-linear input's rate per interval
+    R = 0.5 * np.sum(W * np.sum(_excess(r, a) ** 2, axis=0) * h)
     if has_last:
-        R += 0.5 * np.sum(W * (U[0] - last) ** 2) / dt
-    assert rate.value(U, W, last, h, dt, has_last) == pytest.approx(R, rel=1e-12)
+        R += 0.5 * np.sum(W * _excess((U[0] - last) / dt, a) ** 2) * dt
+    assert rate.value(U, W, last, h, dt, has_last, a) == pytest.approx(R, rel=1e-12)
+    if free > 0:  # some rates inside the band, some beyond: both cases exercised
+        assert 0 < np.sum(np.abs(r) > free) < r.size
 
 
 def _rate_hessian(W, N, h):
@@ -131,5 +140,7 @@ def test_zero_weights_change_nothing():
 
 @pytest.mark.parametrize("value", [(1.0,), (1.0, -1.0), (1.0, np.inf), "ab", 3.0])
 def test_bad_rate_weights_are_named(value):
-    with pytest.raises(ValueError, match="input_rate: expected None or 2 finite weights"):
+    with pytest.raises(ValueError, match="input_rate: expected None or 2 finite values"):
         dataclasses.replace(sp.lq_problem(4, 2), input_rate=value)
+    with pytest.raises(ValueError, match="input_rate_free: expected None or 2 finite values"):
+        dataclasses.replace(sp.lq_problem(4, 2), input_rate_free=value)

@@ -44,9 +44,10 @@ class CostFunctions:
     dVdx: object
     module: ModuleType
     #: The solver-level input-rate weights (nu,) summed over the terms that have them
-    #: (:class:`~mpic.ocp.terms.InputRate`), as the solver problem's ``input_rate``; None if
-    #: no term has one.
+    #: (:class:`~mpic.ocp.terms.InputRate`), as the solver problem's ``input_rate``, and their
+    #: free band (``input_rate_free``); None if no term has one.
     input_rate: tuple | None = None
+    input_rate_free: tuple | None = None
 
 
 def current_terms() -> dict:
@@ -90,14 +91,14 @@ def cost_functions(terms: Sequence[Term], args: Sequence[tuple[int, ...]],
                    rates: Sequence | None = None) -> CostFunctions:
     """The cost kernels of ``terms``, ``args[i]`` the literal integer arguments of term i
     (:meth:`~mpic.ocp.terms.Term.args`); ``rates[i]`` a solver-level term's input-rate
-    weights (:meth:`~mpic.ocp.terms.Term.input_rate`, None for the others), summed into
-    :attr:`CostFunctions.input_rate`.
+    weights and free band (:meth:`~mpic.ocp.terms.Term.input_rate`, None for the others), the
+    weights summed into :attr:`CostFunctions.input_rate` (the bands must agree).
 
     Raises ValueError if a term is not a :class:`Term` with the kernels its stage needs."""
     kernels: dict[str, object] = {}
     calls: dict[str, list[str]] = {"l": [], "dldx": [], "dldu": [], "V": [], "dVdx": []}
     rates = [None] * len(terms) if rates is None else list(rates)
-    input_rate = None
+    input_rate = free = None
     for i, (term, a, r) in enumerate(zip(terms, args, rates, strict=True)):
         if not isinstance(term, Term):
             raise ValueError(f"terms[{i}]: expected a mpic.ocp.terms.Term, got "
@@ -108,8 +109,12 @@ def cost_functions(terms: Sequence[Term], args: Sequence[tuple[int, ...]],
             if r is None:
                 raise ValueError(f"terms[{i}] ({term!r}): a solver-level term needs its "
                                  f"input-rate weights (rates[{i}])")
-            input_rate = (np.asarray(r, dtype=float) if input_rate is None
-                          else input_rate + np.asarray(r, dtype=float))
+            W, a = (np.asarray(v, dtype=float) for v in r)
+            if free is not None and not np.array_equal(a, free):
+                raise ValueError(f"terms[{i}] ({term!r}).free: expected the free band of the "
+                                 f"other input-rate terms, {free.tolist()}, got {a.tolist()}")
+            input_rate = W if input_rate is None else input_rate + W
+            free = a
             continue
         for kind in ("cost", "grad_x"):
             if not hasattr(getattr(term, kind), "py_func"):
@@ -148,7 +153,8 @@ def cost_functions(terms: Sequence[Term], args: Sequence[tuple[int, ...]],
         mod = _load(key, src, {"kernels": kernels, "options": dict(KERNEL_OPTIONS)})
         _LOADED[key] = mod
     return CostFunctions(mod.l, mod.dldx, mod.dldu, mod.V, mod.dVdx, mod,
-                         None if input_rate is None else tuple(input_rate.tolist()))
+                         None if input_rate is None else tuple(input_rate.tolist()),
+                         None if free is None else tuple(free.tolist()))
 
 
 def _load(key: str, src: str, context: dict) -> ModuleType:

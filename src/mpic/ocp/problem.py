@@ -229,6 +229,8 @@ class Weights:
     du : (n,) [s^3/rad^2]   input rate: the command's acceleration du/dt over the horizon and
                             the step from the last applied input (default 0; the solver
                             evaluates it, :class:`~mpic.ocp.terms.InputRate`)
+    du_free : (n,) [rad/s^2]  the input rate's free band: only |du/dt| beyond it is penalised
+                            by ``du`` (a soft acceleration bound; default 0: all of it)
     q_T, p_T, F_T           terminal weights (default 0)
     p_free : (6,)           pose weights applied only out of contact, scaled by 1 - s with s the
                             geometric contact indicator (default 0; see :mod:`mpic.ocp.terms`)
@@ -246,6 +248,7 @@ class Weights:
     F: np.ndarray = 0.0
     u: np.ndarray = 0.1
     du: np.ndarray = 0.0
+    du_free: np.ndarray = 0.0
     q_T: np.ndarray = 0.0
     p_T: np.ndarray = 0.0
     F_T: np.ndarray = 0.0
@@ -256,6 +259,7 @@ class Weights:
         if not isinstance(self.n, int) or self.n < 1:
             raise ValueError(f"n: expected an int >= 1, got {self.n!r}")
         for name, dim in (("q", self.n), ("p", 6), ("F", 6), ("u", self.n), ("du", self.n),
+                          ("du_free", self.n),
                           ("q_T", self.n), ("p_T", 6), ("F_T", 6), ("p_free", 6)):
             object.__setattr__(self, name, _diag_weight(name, getattr(self, name), dim))
         if self.frame is not None:
@@ -283,7 +287,7 @@ def weight_terms(weights: Weights) -> list[Term]:
         JointTracking(weights.q_T, stage=Stage.TERMINAL, name="joint_T"),
         PoseTracking(weights.p_T, frame=R, stage=Stage.TERMINAL, name="pose_T"),
         WrenchTracking(weights.F_T, frame=R, stage=Stage.TERMINAL, name="wrench_T"),
-        InputRate(weights.du),
+        InputRate(weights.du, free=weights.du_free),
     ]
 
 
@@ -516,6 +520,7 @@ class InteractionOCP:
             l=cost.l, dldx=cost.dldx, dldu=cost.dldu, V=cost.V, dVdx=cost.dVdx,
             h=model.h, dhdx_vec=model.dhdx_vec, dhdu_vec=model.dhdu_vec,
             name="interaction_ocp", nh_active=self.n_active, input_rate=cost.input_rate,
+            input_rate_free=cost.input_rate_free,
         )
 
     # -----------------------------------------------------------------------------------------
@@ -528,6 +533,7 @@ class InteractionOCP:
             c = cost_functions([term], [args], [rate])
             out[term.name] = replace(self.problem, l=c.l, dldx=c.dldx, dldu=c.dldu, V=c.V,
                                      dVdx=c.dVdx, input_rate=c.input_rate,
+                                     input_rate_free=c.input_rate_free,
                                      name=f"interaction_ocp[{term.name}]")
         return out
 

@@ -148,8 +148,9 @@ class Term:
     #: True for a term the solver evaluates itself (no kernels; :meth:`input_rate`).
     solver_level = False
 
-    def input_rate(self, lay: L.OcpLayout) -> np.ndarray:
-        """A solver-level term's input-rate weights (nu,) (:mod:`mpic.solver.input_rate`)."""
+    def input_rate(self, lay: L.OcpLayout) -> tuple[np.ndarray, np.ndarray]:
+        """A solver-level term's input-rate weights and free band, each (nu,)
+        (:mod:`mpic.solver.input_rate`)."""
         raise NotImplementedError  # pragma: no cover - interface
 
     def data(self, lay: L.OcpLayout) -> np.ndarray:
@@ -459,12 +460,15 @@ class InputPenalty(Term):
 
 @dataclass(frozen=True, repr=False, eq=False)
 class InputRate(Term):
-    """½ Σ_i W_i ∫ (du_i/dt)² dt over the horizon and the step from the last applied input,
-    W (n,) [s³/rad²] diagonal: the command's acceleration [rad/s²] on u = dq_d/dt, what the
-    1 kHz command stream has to follow. The solver evaluates it (it couples neighbouring grid
-    points, :mod:`mpic.solver.input_rate`): no kernels, no parameter data."""
+    """½ Σ_i W_i ∫ e_i² dt over the horizon and the step from the last applied input, e_i the
+    part of du_i/dt beyond ``free`` (n,) [rad/s²] (0: the whole rate; > 0: a soft bound
+    |du_i/dt| <= free_i), W (n,) [s³/rad²] diagonal: the command's acceleration [rad/s²] on
+    u = dq_d/dt, what the 1 kHz command stream has to follow. The solver evaluates it (it
+    couples neighbouring grid points, :mod:`mpic.solver.input_rate`): no kernels, no parameter
+    data."""
 
     weight: object
+    free: object = 0.0
     stage: Stage = Stage.RUNNING
     name: str = "input_rate"
 
@@ -482,4 +486,5 @@ class InputRate(Term):
         return ()
 
     def input_rate(self, lay):
-        return _diagonal(f"{self.name}.weight", self.weight, lay.n)
+        return (_diagonal(f"{self.name}.weight", self.weight, lay.n),
+                _diagonal(f"{self.name}.free", self.free, lay.n))

@@ -540,6 +540,10 @@ class MPCConfig(_Section):
         Input-rate weights on du/dt, the command's acceleration [rad/s^2], over the horizon
         and the step from the last applied input [s^3/rad^2], >= 0, one per joint; None: 0
         (:class:`mpic.ocp.terms.InputRate`).
+    du_free_scale : float
+        The input rate's free band as a fraction of the chain's acceleration limits
+        (``ddq_max``), in [0, 1]: ``w_du`` penalises only the part of |du/dt| beyond it (a soft
+        acceleration bound); 0: the whole rate.
     w_p_free : (6,) tuple
         Pose weights that act only out of contact (scaled by 1 - s, s the geometric contact
         indicator): how a force task approaches its surface along the pose reference, >= 0.
@@ -585,6 +589,8 @@ class MPCConfig(_Section):
                              lo=0.0, hi=_W_MAX, optional=True)
     w_du: tuple | None = _fld(None, "vec", "s^3/rad^2", "input-rate weights (none: 0)",
                               lo=0.0, hi=_W_MAX, optional=True)
+    du_free_scale: float = _fld(0.0, "float", "", "input-rate free band, fraction of ddq_max",
+                                lo=0.0, hi=1.0)
     w_p_free: tuple = _fld((0.0,) * 6, "vec", "1/m^2", "pose weights out of contact only",
                            length=6, lo=0.0, hi=_W_MAX)
     w_q_T: tuple | None = _fld(None, "vec", "1/rad^2", "terminal joint weights (none: 0)",

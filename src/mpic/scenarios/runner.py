@@ -474,7 +474,8 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
                                    ("q_T", m.w_q_T)) if v is not None}  # none: Weights' defaults
     weights = Weights(chain.n, p=m.w_p, F=m.w_F, p_T=m.w_p_T, F_T=m.w_F_T, p_free=m.w_p_free,
                       frame=task_frame(cfg) if m.weight_frame == "task" else None,
-                      **per_joint)
+                      du_free=(m.du_free_scale * chain.rate_limits()[1] if m.du_free_scale > 0
+                               else 0.0), **per_joint)
     cons = build_constraints(cfg)
     options = build_solver_options(cfg, chain, cons)
     if mo.contact == ContactKind.NONE or cfg.environment.kind == "none":

@@ -104,6 +104,7 @@ F_LS = L.F["ls"]
 F_LSJ = L.F["ls_J"]
 F_OUT = L.F["out"]
 F_WDU = L.F["w_du"]
+F_ADU = L.F["a_du"]
 F_ULAST = L.F["u_last"]
 
 I_STATUS = L.I_STATUS
@@ -197,7 +198,7 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
 
     ``trial``: all scratch/stage/constraint rows have a leading dimension 1 and are reused.
     ``nha``: the path inequalities in use, the first ``nha`` of NH (the rest are ignored).
-    ``rate``: the input-rate cost's ``(on, W, u_last, dt, has_last)`` (:func:`_rate_args`).
+    ``rate``: the input-rate cost's ``(on, W, a, u_last, dt, has_last)`` (:func:`_rate_args`).
     """
     N = x.shape[0]
     nx = x.shape[1]
@@ -242,7 +243,7 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
     iN = 0 if trial else N - 1
     J += _V(tN, x[N - 1], P[N - 1], wg[iN])
     if rate[0]:
-        J += _rate.cost(u, rate[1], rate[2], h, rate[3], rate[4])
+        J += _rate.cost(u, rate[1], rate[2], rate[3], h, rate[4], rate[5])
     if NGT > 0:
         _gT(gTv, tN, x[N - 1], P[N - 1], wg[iN])
         for c in range(NGT):
@@ -362,7 +363,7 @@ def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec
         for j in range(NU):
             d[i, j] *= inv
     if rate[0]:
-        _rate.add_gradient(d, u, rate[1], rate[2], h, rate[3], rate[4])
+        _rate.add_gradient(d, u, rate[1], rate[2], rate[3], h, rate[4], rate[5])
 
 
 @nb.njit(**_HOT)
@@ -593,9 +594,9 @@ def _violation(gv, hv, gTv, hTv, nha):
 
 @nb.njit(inline="always", **_JIT)
 def _rate_args(ws, offs, ist, opt, iopt):
-    """The input-rate cost's arguments: (on, W, u_last, Δt, has_last)."""
-    return (iopt[IO_RATE] != 0, _v1(ws, offs, F_WDU), _v1(ws, offs, F_ULAST), opt[O_DT],
-            ist[I_HAS_LAST] != 0 and opt[O_DT] > 0.0)
+    """The input-rate cost's arguments: (on, W, free band a, u_last, Δt, has_last)."""
+    return (iopt[IO_RATE] != 0, _v1(ws, offs, F_WDU), _v1(ws, offs, F_ADU),
+            _v1(ws, offs, F_ULAST), opt[O_DT], ist[I_HAS_LAST] != 0 and opt[O_DT] > 0.0)
 
 
 @nb.njit(**_JIT)

@@ -21,7 +21,7 @@ FIELDS: tuple[tuple[str, str], ...] = (
     ("u_min", "nu"), ("u_max", "nu"), ("u_scale", "nu"), ("unext", "nu"), ("xnext", "nx"),
     ("ls", "3"), ("ls_J", "3"), ("out", "4"),
     # the input-rate cost (mpic.solver.input_rate): its weights and the last applied input
-    ("w_du", "nu"), ("u_last", "nu"),
+    ("w_du", "nu"), ("a_du", "nu"), ("u_last", "nu"),
 )
 F = {name: i for i, (name, _) in enumerate(FIELDS)}
 

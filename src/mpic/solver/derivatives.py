@@ -164,26 +164,27 @@ def check_derivatives(problem: Problem, x, u, p=None, t: float = 0.0, step: floa
             e = max(e, rel(ox, Jx.T @ v))
         errors[name] = e
     if pb.input_rate is not None:
-        errors["input_rate"] = _check_input_rate(pb.input_rate, u, rng, step, rel)
+        errors["input_rate"] = _check_input_rate(pb.input_rate, pb.input_rate_free, u, rng,
+                                                 step, rel)
     return DerivativeReport(errors=errors, step=step)
 
 
-def _check_input_rate(W, u, rng, step, rel) -> float:
+def _check_input_rate(W, a, u, rng, step, rel) -> float:
     """The solver-level input-rate cost's gradient (:mod:`mpic.solver.input_rate`) against
     central differences on a random 6-point input trajectory around ``u``, with and without the
-    step from a last input (grid step 10.3 ms, period 10 ms)."""
+    step from a last input (grid step 10.3 ms, period 10 ms; free band ``a``, None: 0)."""
     W = np.asarray(W, dtype=float)
     U = u + rng.standard_normal((6, u.shape[0]))
     last = u + rng.standard_normal(u.shape[0])
     h, dt = 0.3 / 29, 0.01
     err = 0.0
     for has_last in (False, True):
-        g = input_rate.gradient(U, W, last, h, dt, has_last)
+        g = input_rate.gradient(U, W, last, h, dt, has_last, a)
         num = np.zeros_like(U)
         for k in np.ndindex(U.shape):
             E = np.zeros_like(U)
             E[k] = step * max(1.0, abs(U[k]))
-            num[k] = (input_rate.value(U + E, W, last, h, dt, has_last)
-                      - input_rate.value(U - E, W, last, h, dt, has_last)) / (2.0 * E[k])
+            num[k] = (input_rate.value(U + E, W, last, h, dt, has_last, a)
+                      - input_rate.value(U - E, W, last, h, dt, has_last, a)) / (2.0 * E[k])
         err = max(err, rel(g, num))
     return err

@@ -113,14 +113,14 @@ def _check_signature(name: str, disp: Any) -> None:
             f"{py.__qualname__}{inspect.signature(py)}")
 
 
-def _rate_weights(value: Any, nu: int) -> tuple[float, ...]:
-    """``input_rate`` checked: nu finite weights >= 0, as a tuple of floats."""
+def _rate_weights(name: str, value: Any, nu: int) -> tuple[float, ...]:
+    """``input_rate`` or ``input_rate_free`` checked: nu finite values >= 0, a float tuple."""
     try:
         w = tuple(float(v) for v in value)
     except (TypeError, ValueError):
         w = None
     if w is None or len(w) != nu or not all(math.isfinite(v) and v >= 0.0 for v in w):
-        raise ValueError(f"input_rate: expected None or {nu} finite weights >= 0 (one per "
+        raise ValueError(f"{name}: expected None or {nu} finite values >= 0 (one per "
                          f"input), got {value!r}")
     return w
 
@@ -158,6 +158,9 @@ class Problem:
         input unit]), which the solver evaluates itself (it couples neighbouring grid
         points). None or all zeros: no such cost. A run-time value: problems that differ
         only in it share one compiled step.
+    input_rate_free : tuple of nu floats >= 0, or None
+        The input-rate cost's free band ``a`` [input units/s]: only the rate's part beyond
+        ``|du_j/dt| = a_j`` is penalised (a soft rate bound); None: 0 (the whole rate).
 
     Notes
     -----
@@ -194,6 +197,7 @@ class Problem:
     name: str = field(default="problem")
     nh_active: int | None = None
     input_rate: tuple | None = None
+    input_rate_free: tuple | None = None
 
     def __post_init__(self) -> None:
         for dim, lo in (("nx", 1), ("nu", 1), ("np", 0), ("nw", 1), ("ng", 0), ("nh", 0),
@@ -206,8 +210,10 @@ class Problem:
                                or not 0 <= na <= self.nh):
             raise ValueError(f"nh_active: expected None or an int in [0, nh = {self.nh}], "
                              f"got {na!r}")
-        if self.input_rate is not None:
-            object.__setattr__(self, "input_rate", _rate_weights(self.input_rate, self.nu))
+        for name in ("input_rate", "input_rate_free"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, _rate_weights(name, getattr(self, name),
+                                                             self.nu))
         for fn in FUNCTION_NAMES:
             if not _is_dispatcher(getattr(self, fn)):
                 raise ValueError(f"{fn}: expected a numba.njit dispatcher, got "

@@ -136,6 +136,8 @@ class Solver:
         self.workspace.u_max[:] = umax
         self.workspace.u_scale[:] = 1.0 if scale is None else np.asarray(scale)
         self.workspace.w_du[:] = 0.0 if rate is None else np.asarray(rate)
+        free = problem.input_rate_free
+        self.workspace.a_du[:] = 0.0 if free is None else np.asarray(free)
         self._zero_params = np.zeros((N, problem.np))
         self._shape_u = (N, nu)
         self._shape_p = (N, problem.np)
