@@ -313,3 +313,15 @@ def nl_cost_np(x0, U, P, h, scheme="HEUN"):
     wt = trap_weights(U.shape[0], h)
     J = sum(wt[i] * nl_l_np(X[i], U[i], P[i]) for i in range(U.shape[0]))
     return J + nl_V_np(X[-1], P[-1]), X
+
+
+def fd_gradient(solver, x0, P, U, which: int = 0, step: float = 1e-6) -> np.ndarray:
+    """Central differences of ``solver.evaluate``'s cost (``which`` 0) or augmented cost (1)
+    with respect to every grid input of ``U``."""
+    fd = np.zeros_like(U)
+    for k in np.ndindex(U.shape):
+        E = np.zeros_like(U)
+        E[k] = step
+        fd[k] = (solver.evaluate(x0, P, U + E, gradient=False)[which]
+                 - solver.evaluate(x0, P, U - E, gradient=False)[which]) / (2 * step)
+    return fd

@@ -38,13 +38,7 @@ def test_augmented_gradient_is_exact_with_active_multipliers(integrator):
     assert pytest.approx(Jnp, rel=1e-12) == J
     np.testing.assert_allclose(ws.x, X, rtol=1e-12, atol=1e-13)
     assert Ja != pytest.approx(J)
-    fd = np.zeros_like(U)
-    for i in range(N):
-        for j in range(2):
-            E = np.zeros_like(U)
-            E[i, j] = 1e-6
-            fd[i, j] = (solver.evaluate(X0, P, U + E, gradient=False)[1]
-                        - solver.evaluate(X0, P, U - E, gradient=False)[1]) / 2e-6
+    fd = sp.fd_gradient(solver, X0, P, U, which=1)
     np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-7)
 
 

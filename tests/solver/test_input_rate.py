@@ -95,13 +95,7 @@ def test_solver_gradient_with_the_step_from_the_last_input_is_exact():
     np.testing.assert_allclose(last, 0.5 * (first.u[0] + first.u[1]), rtol=1e-12)
     U = np.random.default_rng(0).standard_normal((N, 2))
     J, Ja, grad = solver.evaluate(x0, P, U)
-    fd = np.zeros_like(U)
-    for i in range(N):
-        for j in range(2):
-            E = np.zeros_like(U)
-            E[i, j] = 1e-6
-            fd[i, j] = (solver.evaluate(x0, P, U + E, gradient=False)[0]
-                        - solver.evaluate(x0, P, U - E, gradient=False)[0]) / 2e-6
+    fd = sp.fd_gradient(solver, x0, P, U)
     np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-8)
     base = Solver(sp.lq_problem(4, 2), SolverOptions(horizon=T, dt=dt, n_hor=N))
     J0 = base.evaluate(x0, P, U, gradient=False)[0]

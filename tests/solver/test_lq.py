@@ -85,11 +85,5 @@ def test_lq_gradient_of_discretised_cost_is_exact():
     U = np.random.default_rng(0).standard_normal((N, 2))
     J, Ja, grad = solver.evaluate(x0, P, U)
     assert pytest.approx(Ja) == J
-    fd = np.zeros_like(U)
-    for i in range(N):
-        for j in range(2):
-            E = np.zeros_like(U)
-            E[i, j] = 1e-6
-            fd[i, j] = (solver.evaluate(x0, P, U + E, gradient=False)[0]
-                        - solver.evaluate(x0, P, U - E, gradient=False)[0]) / 2e-6
+    fd = sp.fd_gradient(solver, x0, P, U)
     np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-8)

@@ -319,6 +319,13 @@ def _input_grad_u(out, t, x, u, p, w, m, ow):
 # ---------------------------------------------------------------------------------------------
 # the terms
 # ---------------------------------------------------------------------------------------------
+def _input_stage(term: Term) -> None:
+    """ValueError unless an input term is a running term (the terminal cost has no input)."""
+    if term.stage is not Stage.RUNNING:
+        raise ValueError(f"{term.name}.stage: expected Stage.RUNNING (the terminal cost has no "
+                         f"input), got {term.stage!r}")
+
+
 def _diagonal(name: str, value, dim: int) -> np.ndarray:
     W = weight_matrix(name, value, dim)
     if np.any(np.diag(np.diag(W)) != W):
@@ -447,9 +454,7 @@ class InputPenalty(Term):
     grad_u = _input_grad_u
 
     def __post_init__(self):
-        if self.stage is not Stage.RUNNING:
-            raise ValueError(f"{self.name}.stage: expected Stage.RUNNING (the terminal cost "
-                             f"has no input), got {self.stage!r}")
+        _input_stage(self)
 
     def data(self, lay):
         return _diagonal(f"{self.name}.weight", self.weight, lay.n)
@@ -475,9 +480,7 @@ class InputRate(Term):
     solver_level = True
 
     def __post_init__(self):
-        if self.stage is not Stage.RUNNING:
-            raise ValueError(f"{self.name}.stage: expected Stage.RUNNING (the terminal cost "
-                             f"has no input), got {self.stage!r}")
+        _input_stage(self)
 
     def data(self, lay):
         return np.zeros(0)

@@ -162,8 +162,11 @@ _KNOWN_CAUSES: dict[tuple[str, str], str] = {
         "reduced Hessian's condition number is 6e4-2e5 and no step rule, input scaling or "
         "block preconditioner measured converges faster at 4, benchmarks/convergence_study.md); "
         "more iterations track closer but then plan faster than the robot's acceleration "
-        "limits allow and lose contact (8: 6.8 mm, 1.5 s lost; 20: 2.4 mm, 1.1 s lost; the OCP "
-        "does not know the rate limits the 1 kHz command stream enforces)",
+        "limits allow and lose contact (8: 2.9 mm, 0.5 s lost; 20: 2.9 mm, 1.1 s lost); with "
+        "the input-rate term mpc.w_du = 0.01 per joint 8 and 20 iterations track at 1.0 and "
+        "0.40 mm without contact loss, but at 4 iterations the same weight slows the solve "
+        "(4.4 mm, touch peak 11 N), so it is not the default "
+        "(benchmarks/input_rate_study.md)",
     ("force-tilted", "overshoot_pct <= 2 %"):
         "as force-foam's (2.46 %): the 4-iteration solve is not converged at the impact and "
         "the lumped inertial lag under-predicts it (2.47-2.52 % along the normal at 5-15 deg)",
