@@ -33,7 +33,7 @@ from mpic.control.stream import CommandStream
 from mpic.estimation.environment import EnvironmentEstimator, EstimatorConfig
 from mpic.estimation.plausibility import PlausibilityLimits
 from mpic.interaction.modes import ContactKind, ForceRate
-from mpic.interaction.plane import Plane
+from mpic.interaction.plane import Plane, tip_clearance
 from mpic.ocp.problem import Constraints, InteractionOCP, Weights, check_grid_step
 from mpic.ocp.references import Function, PoseReference, References
 from mpic.robot.chain import MODELS, SerialChain, Tool
@@ -46,6 +46,13 @@ from mpic.sim.environments import FoamBlock, RigidSurface
 from mpic.sim.plant import ObserverConfig, Plant, PlantConfig
 from mpic.solver._build import build_key
 from mpic.solver.options import Integrator, LineSearchType, SolverOptions
+
+
+def build_tool(cfg: ScenarioConfig) -> Tool:
+    """The tool ``robot.tool`` names, ``robot.tool_length`` long."""
+    r = cfg.robot
+    return (Tool.chalk(length=r.tool_length) if r.tool == "chalk"
+            else Tool.pushing_tip(length=r.tool_length))
 
 
 def build_chain(cfg: ScenarioConfig) -> SerialChain:
@@ -61,8 +68,7 @@ def build_chain(cfg: ScenarioConfig) -> SerialChain:
         ``robot.kp``/``robot.kd``.
     """
     r = cfg.robot
-    tool = Tool.chalk(length=r.tool_length) if r.tool == "chalk" else Tool.pushing_tip(
-        length=r.tool_length)
+    tool = build_tool(cfg)
     if r.urdf is None:
         chain = MODELS[r.model](tool)
         what = f"robot.model = {r.model!r}"
@@ -137,10 +143,16 @@ def task_frame(cfg: ScenarioConfig) -> np.ndarray:
 
 
 def model_surface_point(cfg: ScenarioConfig) -> np.ndarray:
-    """Where the controller believes the surface is: ``environment.point`` moved by
-    ``model.surface_offset_m`` along the outward normal [m]."""
+    """Where the controller believes the surface is, for the tool point: ``environment.point``
+    moved along the outward normal by ``model.surface_offset_m`` and by the tip's clearance
+    (:func:`mpic.interaction.plane.tip_clearance`: a spherical tip tilted against the surface
+    touches it while its tool point is still that far out; taken with the tool axis of
+    ``robot.start_rotation``, which the force and chalk tasks hold; 0 when the tool points
+    straight into the surface, as in the paper's five scenarios) [m]."""
+    n = surface_normal(cfg)
+    clearance = tip_clearance(build_tool(cfg).tip_radius, start_rotation(cfg)[:, 2], n)
     return (np.asarray(cfg.environment.point, dtype=float)
-            + cfg.model.surface_offset_m * surface_normal(cfg))
+            + (cfg.model.surface_offset_m + clearance) * n)
 
 
 def model_plane(cfg: ScenarioConfig) -> Plane:
@@ -488,17 +500,27 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
     kp, kd = joint_gains(cfg, chain)
     return InteractionMPC(chain, kp, kd, weights, cons, task.references, contact, options,
                           lag_s=lag_s, safety=build_safety(cfg),
-                          estimator=build_estimator(cfg, contact), **controller_kw)
+                          estimator=build_estimator(cfg, contact), force_lag_s=force_lag(cfg),
+                          **controller_kw)
+
+
+def force_lag(cfg: ScenarioConfig) -> float:
+    """The lag [s] of the measured wrench behind the true one: ``model.force_lag_s``, or
+    (None) the sensing's, the momentum observer's ``1 / sensor.observer_gain`` (0 for the F/T
+    sensor)."""
+    if cfg.model.force_lag_s is not None:
+        return float(cfg.model.force_lag_s)
+    return 0.0 if cfg.sensor.use_ft_sensor else 1.0 / cfg.sensor.observer_gain
 
 
 def build_estimator(cfg: ScenarioConfig, contact: ContactModel) -> EnvironmentEstimator | None:
     """The online environment estimator when ``model.estimate`` (None otherwise): the model's
-    stiffness and plane as the prior, the force sensing's lag (the momentum observer's 1/K_O;
-    none for the F/T sensor), contact data from ``model.estimate_contact_N``."""
+    stiffness and plane as the prior, the force sensing's lag (:func:`force_lag`),
+    contact data from ``model.estimate_contact_N``."""
     mo = cfg.model
     if not mo.estimate or contact.kind is not ContactKind.GEOMETRIC:
         return None
-    lag = 0.0 if cfg.sensor.use_ft_sensor else 1.0 / cfg.sensor.observer_gain
+    lag = force_lag(cfg)
     est_cfg = EstimatorConfig(k_min=mo.estimate_k_min, k_max=mo.estimate_k_max,
                               window_m=mo.estimate_window_m, forgetting=mo.estimate_forgetting,
                               contact_force_N=mo.estimate_contact_N, force_lag_s=lag)
