@@ -159,11 +159,11 @@ _KNOWN_CAUSES: dict[tuple[str, str], str] = {
         "reduced Hessian's condition number is 6e4-2e5 and no step rule, input scaling or "
         "block preconditioner measured converges faster at 4, benchmarks/convergence_study.md); "
         "more iterations track closer but then plan faster than the robot's acceleration "
-        "limits allow and lose contact (8: 2.9 mm, 0.5 s lost; 20: 2.9 mm, 1.1 s lost); with "
-        "the input-rate term mpc.w_du = 0.01 per joint 8 and 20 iterations track at 1.0 and "
-        "0.40 mm without contact loss, but at 4 iterations the same weight slows the solve "
-        "(4.4 mm, touch peak 11 N), so it is not the default "
-        "(benchmarks/input_rate_study.md)",
+        "limits allow: the touch peaks at 43-69 N and contact is lost (8: 1.1 mm, 0.21 s lost; "
+        "20: 0.66 mm, 0.03 s lost); with the input-rate term mpc.w_du = 0.01 per joint 8 and "
+        "20 iterations track at 1.04 and 0.39 mm with no contact loss and an 8 N touch, but at "
+        "4 iterations the same weight slows the solve (4.5 mm, touch peak 10.8 N), so it is "
+        "not the default (benchmarks/input_rate_study.md)",
 }
 
 
