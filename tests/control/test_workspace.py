@@ -61,3 +61,17 @@ def test_inside_command_unchanged():
     q, changed = project_command(kin, CHAIN, Q_READY, Q_READY + 0.01, hs)
     assert not changed
     np.testing.assert_array_equal(q, Q_READY + 0.01)
+
+
+def test_compiled_violation_is_the_numpy_expression():
+    from mpic.control.workspace import violation_kernel
+
+    rng = np.random.default_rng(2)
+    for m in (1, 2, 5):
+        for _ in range(300):
+            hs = HalfSpaces(rng.normal(size=(m, 3)), rng.normal(size=m))
+            p = rng.normal(size=3)
+            assert hs.violation(p) == np.max(hs.A @ p - hs.b)
+    assert violation_kernel(np.zeros((0, 3)), np.zeros(0), np.zeros(3)) == -np.inf
+    hs = HalfSpaces(np.eye(3), [1.0, 1.0, np.inf])
+    assert hs.violation(np.zeros(3)) == np.max(hs.A @ np.zeros(3) - hs.b) == -1.0

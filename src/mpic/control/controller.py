@@ -78,6 +78,7 @@ _FAULT_EVENT = {
 
 _NO_EVENTS = SafetyEvent(0)
 _NO_STATUS = Status(0)
+_STATUS: dict[int, Status] = {}  # the solver's status bits as flags, built once per value
 
 #: Table I of the paper: T = 0.3 s, N_hor = 30, 4 gradient and 1 multiplier iteration, 10 ms.
 TABLE_I = {"horizon": 0.3, "n_hor": 30, "max_grad_iter": 4, "max_mult_iter": 1, "dt": 0.01}
@@ -653,7 +654,8 @@ class InteractionMPC:
         if fallback is not None:
             log.warning("t = %.3f s: fallback (%s)", t, fallback)
         q_d_next, clamped, limit_events = self._limit(q_d_next)
-        events |= limit_events
+        if limit_events:
+            events |= limit_events
         if clamped:
             log.info("t = %.3f s: command clamped (%s)", t, clamped)
             if limit_events & (SafetyEvent.WORKSPACE_LIMIT | SafetyEvent.FORCE_LIMIT):
@@ -784,7 +786,10 @@ class InteractionMPC:
         t_solve = clock()
         bits = solver.step_raw(x_k, P, float(t))
         solve_time = clock() - t_solve
-        status, cost = Status(bits), solver.last_cost
+        status = _STATUS.get(bits)
+        if status is None:
+            status = _STATUS[bits] = Status(bits)
+        cost = solver.last_cost
         q_d_sol = solver.workspace.xnext[self._sq_d].copy()
         if bits & self._bad_bits or not np.isfinite(q_d_sol).all():
             solver.reset()

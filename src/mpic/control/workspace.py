@@ -10,7 +10,10 @@ PD loop follows q_d without overshoot (well-damped, eq. (7)), so the tool stays 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from mpic._checks import finite_array
 from mpic.robot.chain import SerialChain
@@ -20,6 +23,26 @@ __all__ = ["HalfSpaces", "project_command", "TOL_M"]
 
 #: How far outside the set the command's tool point may be before it is moved [m].
 TOL_M = 1e-5
+
+
+@njit(cache=True)
+def violation_kernel(A, b, p) -> float:
+    """``max(A p - b)`` [m] for ``A`` (m, 3), ``b`` (m,), ``p`` (3,) (-inf for m = 0); the
+    product is NumPy's ``A @ p`` bit for bit (the same BLAS call: a dot for one row, a
+    matrix-vector product for more)."""
+    if A.shape[0] == 0:
+        return -np.inf
+    if A.shape[0] == 1:
+        return np.dot(np.ascontiguousarray(A[0]), p) - b[0]
+    Ap = np.dot(np.ascontiguousarray(A), p)
+    worst = -np.inf
+    for i in range(A.shape[0]):
+        v = Ap[i] - b[i]
+        if v > worst or math.isnan(v):  # np.max: NaN wins
+            worst = v
+            if math.isnan(v):
+                break
+    return worst
 
 
 class HalfSpaces:
@@ -74,10 +97,9 @@ class HalfSpaces:
         return self.b.shape[0]
 
     def violation(self, p: np.ndarray) -> float:
-        """Largest ``A p - b`` [m] (<= 0 inside; -inf for no rows)."""
-        if len(self) == 0:
-            return -np.inf
-        return float(np.max(self.A @ p - self.b))
+        """Largest ``A p - b`` [m] (<= 0 inside; -inf for no rows), compiled
+        (:func:`violation_kernel`)."""
+        return violation_kernel(self.A, self.b, np.ascontiguousarray(p, dtype=np.float64))
 
     def project(self, p: np.ndarray, sweeps: int = 50) -> np.ndarray:
         """The closest point of the set to ``p`` (Dykstra's alternating projections)."""
