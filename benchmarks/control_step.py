@@ -35,7 +35,6 @@ import time
 
 import numpy as np
 
-from mpic.ocp import layout as OL
 from mpic.scenarios.bench import bench_config
 from mpic.scenarios.kernel_timing import kernel_breakdown
 from mpic.scenarios.runner import build as runner_build
@@ -85,17 +84,12 @@ def closed_loop(steps: int):
 # ---------------------------------------------------------------------------------------------
 # 2. controller replay (captures the solver's inputs)
 # ---------------------------------------------------------------------------------------------
-def _varying_fields(mpc) -> list[slice]:
-    lay = mpc.ocp.layout
-    return [lay.field(k) for k in (OL.F_KBAR, OL.F_Q_REF, OL.F_P_REF, OL.F_F_REF)]
-
-
 def replay_controller(mpc, q0, rec):
     steps = rec["t"].shape[0]
     solver = mpc.solver
-    fields = _varying_fields(mpc)
+    C = solver.problem.constants  # K̄ (and an estimated plane) change per step: captured too
     cap = {"x": np.empty((steps, solver.problem.nx)), "t": np.empty(steps),
-           "pv": np.empty((steps, mpc.options.n_hor, sum(s.stop - s.start for s in fields)))}
+           "P": np.empty((steps,) + mpc.ocp.params.shape), "c": np.empty((steps, C.shape[0]))}
     k_box = [0]
     raw_step, wrapped_step = solver.step_raw, solver.step
 
@@ -103,7 +97,8 @@ def replay_controller(mpc, q0, rec):
         k = k_box[0]
         cap["x"][k] = x_k
         cap["t"][k] = t0
-        cap["pv"][k] = np.concatenate([P[:, s] for s in fields], axis=1)
+        cap["P"][k] = P
+        cap["c"][k] = C
 
     def step_capture(x_k, params=None, t0=0.0):
         capture(x_k, params, t0)
@@ -142,8 +137,8 @@ def replay_controller(mpc, q0, rec):
 # ---------------------------------------------------------------------------------------------
 def replay_solver(mpc, cap):
     solver = mpc.solver
-    fields = _varying_fields(mpc)
     P = mpc.ocp.params.copy()
+    C = solver.problem.constants
     steps = cap["t"].shape[0]
     N = mpc.options.n_hor
     res = {"ms": np.empty(steps), "u": np.empty((steps, N, solver.problem.nu)),
@@ -152,11 +147,8 @@ def replay_solver(mpc, cap):
     solver.reset()
     ws = solver.workspace
     for k in range(steps):
-        col = 0
-        for s in fields:
-            m = s.stop - s.start
-            P[:, s] = cap["pv"][k, :, col:col + m]
-            col += m
+        P[:] = cap["P"][k]
+        C[:] = cap["c"][k]
         x = cap["x"][k]
         t0 = float(cap["t"][k])
         t = time.perf_counter()

@@ -36,7 +36,7 @@ NP = NJ + NF + NF  # q_ref, F_ref, p_ref
 
 
 @nb.njit(cache=True)
-def f(out, t, x, u, p, w):
+def f(out, t, x, u, p, c, ci, w):
     # 7 sin/cos pairs of the cumulative angles (like FK), then J and the sine suffix sums
     # by angle-addition identities: 6x7 entries, a few flops each (like the Jacobian)
     s_k = 0.0
@@ -69,7 +69,7 @@ def f(out, t, x, u, p, w):
 
 
 @nb.njit(cache=True)
-def dfdx_vec(out, t, x, u, p, w, vec):
+def dfdx_vec(out, t, x, u, p, c, ci, w, vec):
     for m in range(NJ):
         acc = -KD * vec[m]
         for r in range(NF):
@@ -92,7 +92,7 @@ def dfdx_vec(out, t, x, u, p, w, vec):
 
 
 @nb.njit(cache=True)
-def dfdu_vec(out, t, x, u, p, w, vec):
+def dfdu_vec(out, t, x, u, p, c, ci, w, vec):
     for j in range(NJ):
         acc = vec[7 + j]
         for r in range(NF):
@@ -104,7 +104,7 @@ WQ, WF, WP, WU = 1.0, 0.5, 100.0, 0.01
 
 
 @nb.njit(cache=True)
-def l(t, x, u, p, w):  # noqa: E743  (named like the Problem field)
+def l(t, x, u, p, c, ci, w):  # noqa: E743  (named like the Problem field)
     acc = 0.0
     for j in range(NJ):
         acc += WQ * (x[j] - p[j]) ** 2 + WU * u[j] ** 2
@@ -114,7 +114,7 @@ def l(t, x, u, p, w):  # noqa: E743  (named like the Problem field)
 
 
 @nb.njit(cache=True)
-def dldx(out, t, x, u, p, w):
+def dldx(out, t, x, u, p, c, ci, w):
     for j in range(NJ):
         out[j] = WQ * (x[j] - p[j])
         out[7 + j] = 0.0
@@ -124,13 +124,13 @@ def dldx(out, t, x, u, p, w):
 
 
 @nb.njit(cache=True)
-def dldu(out, t, x, u, p, w):
+def dldu(out, t, x, u, p, c, ci, w):
     for j in range(NJ):
         out[j] = WU * u[j]
 
 
 @nb.njit(cache=True)
-def V(t, x, p, w):
+def V(t, x, p, c, ci, w):
     acc = 0.0
     for r in range(NF):
         acc += WP * (x[20 + r] - p[13 + r]) ** 2
@@ -138,14 +138,14 @@ def V(t, x, p, w):
 
 
 @nb.njit(cache=True)
-def dVdx(out, t, x, p, w):
+def dVdx(out, t, x, p, c, ci, w):
     out[:] = 0.0
     for r in range(NF):
         out[20 + r] = WP * (x[20 + r] - p[13 + r])
 
 
 @nb.njit(cache=True)
-def h(out, t, x, u, p, w):
+def h(out, t, x, u, p, c, ci, w):
     for j in range(NJ):
         out[j] = x[j] - Q_MAX
         out[NJ + j] = -Q_MAX - x[j]
@@ -154,7 +154,7 @@ def h(out, t, x, u, p, w):
 
 
 @nb.njit(cache=True)
-def dhdx_vec(out, t, x, u, p, w, vec):
+def dhdx_vec(out, t, x, u, p, c, ci, w, vec):
     out[:] = 0.0
     for j in range(NJ):
         out[j] = vec[j] - vec[NJ + j]
@@ -162,7 +162,7 @@ def dhdx_vec(out, t, x, u, p, w, vec):
 
 
 @nb.njit(cache=True)
-def dhdu_vec(out, t, x, u, p, w, vec):
+def dhdu_vec(out, t, x, u, p, c, ci, w, vec):
     out[:] = 0.0
 
 

@@ -11,7 +11,6 @@ from mpic.control.controller import ContactModel, InteractionMPC
 from mpic.control.events import SafetyEvent
 from mpic.estimation.environment import EnvironmentEstimator
 from mpic.interaction.plane import Plane
-from mpic.ocp import layout as L
 from mpic.ocp.problem import Constraints, Weights
 from mpic.ocp.references import Constant, PoseReference, References
 from mpic.robot.chain import panda
@@ -29,8 +28,7 @@ KD = np.array([80.0, 80, 80, 80, 10, 10, 10])
 
 
 def _plane_point(mpc):
-    start = mpc.ocp.layout.field(L.F_CONTACT).start
-    return mpc.ocp.params[:, start + 1 : start + 4]
+    return mpc.ocp.plane_point
 
 
 def test_the_hook_feeds_the_contact_model_and_resets():

@@ -57,16 +57,16 @@ def test_specialised_functions_equal_the_generic_ones(force_rate):
         x[lay.q] = q
         x[2 * 7 + 6:2 * 7 + 9] = [0.5, 0.0, 0.3 + 0.01 * rng.uniform(-1, 2)]
         u, vec = rng.normal(size=7), rng.normal(size=lay.nx)
-        p = ocp.params[trial % 30]
+        p, c, ci = ocp.params[trial % 30], ocp.constants, ocp.int_constants
         res = []
         for m in (mod, generic):
             w = np.zeros(lay.nw)
             fx, gx, gu, h = (np.empty(lay.nx), np.empty(lay.nx), np.empty(7),
                              np.empty(lay.nh))
-            m.f(fx, 0.0, x, u, p, w)
-            m.dfdx_vec(gx, 0.0, x, u, p, w, vec)
-            m.dfdu_vec(gu, 0.0, x, u, p, w, vec)
-            m.h(h, 0.0, x, u, p, w)
+            m.f(fx, 0.0, x, u, p, c, ci, w)
+            m.dfdx_vec(gx, 0.0, x, u, p, c, ci, w, vec)
+            m.dfdu_vec(gu, 0.0, x, u, p, c, ci, w, vec)
+            m.h(h, 0.0, x, u, p, c, ci, w)
             res.append([fx, gx, gu, h[:ocp.n_active], w])
         for got, ref in zip(*res, strict=True):  # each output relative to its own scale
             worst = max(worst, float(np.max(np.abs(got - ref)) / max(np.max(np.abs(ref)), 1.0)))

@@ -31,7 +31,8 @@ def _ocp(terms=(), constraints=None):
 
 def _h(ocp, x):
     out = np.zeros(ocp.layout.nh)
-    ocp.problem.h(out, 0.0, x, np.zeros(7), ocp.params[0], np.zeros(ocp.layout.nw))
+    ocp.problem.h(out, 0.0, x, np.zeros(7), ocp.params[0], ocp.constants, ocp.int_constants,
+                  np.zeros(ocp.layout.nw))
     return out[: ocp.n_active]
 
 

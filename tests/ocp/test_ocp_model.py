@@ -44,7 +44,7 @@ def _ocp(force_rate="desired", geometric=True, **kw):
     cons = Constraints(F_min=[-np.inf, -np.inf, -8, -np.inf, -np.inf, -np.inf],
                        p_min=[0.2, -0.5, 0.1, -np.inf, -np.inf, -np.inf])
     return InteractionOCP(chain, KP, KD, weights, cons, refs, 0.3, 30, contact=contact,
-                          force_rate=force_rate)
+                          force_rate=force_rate, **kw)
 
 
 @pytest.mark.parametrize("force_rate", ["desired", "actual"])
@@ -78,7 +78,7 @@ def test_free_motion_dynamics_follow_the_first_order_model():
     u = np.arange(7.0)
     out = np.zeros(lay.nx)
     w = np.zeros(lay.nw)
-    model.f(out, 0.0, x, u, ocp.params[0], w)
+    model.f(out, 0.0, x, u, ocp.params[0], ocp.constants, ocp.int_constants, w)
     qdot = KP / KD * 0.01
     np.testing.assert_allclose(out[lay.q], qdot, rtol=1e-12)
     np.testing.assert_allclose(out[lay.q_d], u)
@@ -97,19 +97,61 @@ def test_box_constraints_and_labels():
     out = np.zeros(ocp.layout.nh)
     x = np.zeros(ocp.layout.nx)
     x[2 * 7 + 2] = -9.0  # F_z = -9 N violates F_z >= -8 N by 1 N
-    model.h(out, 0.0, x, np.zeros(7), ocp.params[0], np.zeros(ocp.layout.nw))
+    model.h(out, 0.0, x, np.zeros(7), ocp.params[0], ocp.constants, ocp.int_constants,
+            np.zeros(ocp.layout.nw))
     assert out[labels.index("F[2] >= -8")] == pytest.approx(1.0)
 
 
-def test_layout_header_is_self_describing():
-    lay = L.OcpLayout(7, 5)
-    P = _ocp().params
-    assert P.shape[1] == _ocp().layout.np
-    h = lay.header()
-    assert h[0] == 7 and h[1] == 5
+def test_the_constant_data_fields_tile_the_vector():
+    """c's fields follow each other without gap or overlap up to the terms' data; the grid row
+    holds only the references; the integers are int64."""
+    ocp = _ocp()
+    lay = ocp.layout
     assert lay.nx == 26 and lay.nu == 7
-    offs = lay.offsets()
-    assert np.all(np.diff(offs) >= 0) and offs[0] == L.N_HEADER + L.N_FIELDS
+    fields = [lay.c_kbar, lay.c_plane, lay.c_lag, lay.c_tool_t, lay.c_base_t, lay.c_a, lay.c_b,
+              lay.c_joint_t, lay.c_rows]
+    assert fields[0].start == 0
+    for a, b in zip(fields, fields[1:], strict=False):
+        assert a.stop == b.start
+    assert lay.data_start == fields[-1].stop and lay.nc == lay.data_start + lay.n_data
+    assert ocp.constants.shape == (lay.nc,) and ocp.problem.constants is ocp.constants
+    assert ocp.int_constants.dtype == np.int64 and ocp.problem.int_constants is ocp.int_constants
+    assert ocp.int_constants.shape == (lay.ci_rows.stop,)
+    refs = [lay.g_f_ref, lay.g_p_ref, lay.g_q_ref]
+    assert refs[0].start == 0 and refs[0].stop == refs[1].start and refs[1].stop == refs[2].start
+    assert ocp.params.shape == (30, refs[-1].stop) == (30, 19)
+    # the chain and gains where the compiled functions read them
+    np.testing.assert_array_equal(ocp.constants[lay.c_a], KP / KD)
+    np.testing.assert_array_equal(ocp.constants[lay.c_b], 1.0 / KD)
+    np.testing.assert_array_equal(ocp.constants[lay.c_joint_t],
+                                  ocp.chain.joint_transforms.reshape(-1))
+
+
+@pytest.mark.parametrize("force_rate, geometric, lag_s", [
+    ("desired", True, 0.0), ("actual", False, 0.0), ("actual", True, 0.02)])
+def test_mode_switches_are_integers(force_rate, geometric, lag_s):
+    ocp = _ocp(force_rate, geometric, lag_s=lag_s)
+    ci = ocp.int_constants
+    assert ci[L.I_N_ACTIVE] == ocp.n_active
+    assert ci[L.I_GEOMETRIC] == int(geometric)
+    assert ci[L.I_RATE] == (L.RATE_ACTUAL if force_rate == "actual" else L.RATE_DESIRED)
+    assert ci[L.I_LAGGED] == int(lag_s > 0)
+    assert ocp.constants[L.C_LAG] == lag_s
+    rows = ci[ocp.layout.ci_rows].reshape(-1, 2)
+    assert np.all(rows[: ocp.n_active, 1] >= 1) and np.all(rows[ocp.n_active:] == 0)
+
+
+def test_update_writes_the_stiffness_once_and_the_references_per_row():
+    ocp = _ocp()
+    K = np.arange(36.0).reshape(6, 6)
+    before = ocp.constants.copy()
+    P = ocp.update(0.0, K, TOOL_DOWN, Q_READY, np.zeros(6), np.zeros(6))
+    lay = ocp.layout
+    np.testing.assert_array_equal(ocp.constants[lay.c_kbar], K.reshape(-1))
+    changed = np.flatnonzero(ocp.constants != before)
+    assert set(changed) <= set(range(lay.c_kbar.start, lay.c_kbar.stop))
+    assert P is ocp.params and P.shape[1] == lay.np
+    np.testing.assert_array_equal(P[:, lay.g_q_ref], np.broadcast_to(Q_READY, (30, 7)))
 
 
 def test_references_on_the_grid():
@@ -121,9 +163,9 @@ def test_references_on_the_grid():
     P = ocp.update(0.5, np.zeros((6, 6)), TOOL_DOWN, Q_READY, np.zeros(6), np.zeros(6))
     lay = ocp.layout
     t = 0.5 + np.linspace(0, 0.3, 30)
-    np.testing.assert_allclose(P[:, lay.field(L.F_F_REF)][:, 2], np.sin(t))
-    np.testing.assert_allclose(P[:, lay.field(L.F_P_REF)][:, 2], 0.3 - 0.1 * t)
-    np.testing.assert_allclose(P[:, lay.field(L.F_P_REF)][:, 3:], 0.0, atol=1e-12)
+    np.testing.assert_allclose(P[:, lay.g_f_ref][:, 2], np.sin(t))
+    np.testing.assert_allclose(P[:, lay.g_p_ref][:, 2], 0.3 - 0.1 * t)
+    np.testing.assert_allclose(P[:, lay.g_p_ref][:, 3:], 0.0, atol=1e-12)
 
 
 @pytest.mark.parametrize(

@@ -25,14 +25,14 @@ def test_functions_stay_inside_the_scratch_row_and_cache_the_jacobian(force_rate
     extra = 17
     w = np.full(lay.nw + extra, 123.0)
     out = np.empty(lay.nx)
-    p = ocp.params[0]
-    model.f(out, 0.0, x, u, p, w)
+    p, c, ci = ocp.params[0], ocp.constants, ocp.int_constants
+    model.f(out, 0.0, x, u, p, c, ci, w)
     J = w[L.W_J:L.W_J + 6 * 7].reshape(6, 7)
     np.testing.assert_allclose(J, jacobian(ocp.chain, x[lay.q]), rtol=0, atol=1e-15)
     cached = w[:L.W_J + 6 * 7 + 7 + 4 + 6].copy()
-    model.dfdx_vec(out, 0.0, x, u, p, w, vec)
-    model.dfdu_vec(np.empty(7), 0.0, x, u, p, w, vec)
-    ocp.problem.l(0.0, x, u, p, w)
-    ocp.problem.dldx(out, 0.0, x, u, p, w)
+    model.dfdx_vec(out, 0.0, x, u, p, c, ci, w, vec)
+    model.dfdu_vec(np.empty(7), 0.0, x, u, p, c, ci, w, vec)
+    ocp.problem.l(0.0, x, u, p, c, ci, w)
+    ocp.problem.dldx(out, 0.0, x, u, p, c, ci, w)
     assert np.all(w[lay.nw:] == 123.0)
     assert np.array_equal(w[:cached.size], cached)  # the products leave f's cache alone

@@ -45,6 +45,11 @@ def _ocp(frame=None, terms=(), lag_s=0.0, force_rate="actual"):
                           contact=contact, force_rate=force_rate, lag_s=lag_s, terms=terms)
 
 
+def _const(ocp):
+    """The OCP's constant data, as the solver passes it."""
+    return ocp.constants, ocp.int_constants
+
+
 def _points(ocp, rng, k):
     lay = ocp.layout
     for trial in range(k):
@@ -61,17 +66,17 @@ def _points(ocp, rng, k):
 # a new term, defined here: a joint-velocity penalty on the lagged model's velocity block
 # ---------------------------------------------------------------------------------------------
 @njit(inline="always", **KERNEL_OPTIONS)
-def _vel_cost(t, x, u, p, w, b, m, ow):
+def _vel_cost(t, x, u, p, c, w, b, m, ow):
     acc = 0.0
     for i in range(m):
-        acc += p[ow + i] * x[b + i] * x[b + i]
+        acc += c[ow + i] * x[b + i] * x[b + i]
     return 0.5 * acc
 
 
 @njit(inline="always", **KERNEL_OPTIONS)
-def _vel_grad_x(out, t, x, u, p, w, b, m, ow):
+def _vel_grad_x(out, t, x, u, p, c, w, b, m, ow):
     for i in range(m):
-        out[b + i] += p[ow + i] * x[b + i]
+        out[b + i] += c[ow + i] * x[b + i]
 
 
 class JointVelocityPenalty(Term):
@@ -118,10 +123,11 @@ def test_a_new_term_is_one_unit_and_one_line():
         w = np.zeros(lay.nw)
         wb = np.zeros(base.layout.nw)
         out = np.zeros(lay.nx)
-        ocp.problem.f(out, 0.0, x, u, p, w)
-        base.problem.f(out, 0.0, x, u, pb, wb)
+        ocp.problem.f(out, 0.0, x, u, p, *_const(ocp), w)
+        base.problem.f(out, 0.0, x, u, pb, *_const(base), wb)
         v = x[lay.v]
-        extra = ocp.problem.l(0.0, x, u, p, w) - base.problem.l(0.0, x, u, pb, wb)
+        extra = (ocp.problem.l(0.0, x, u, p, *_const(ocp), w)
+                 - base.problem.l(0.0, x, u, pb, *_const(base), wb))
         assert extra == pytest.approx(0.25 * v @ v, rel=1e-9)
 
 
@@ -131,16 +137,16 @@ def test_task_frame_weights_act_on_the_error_in_that_frame():
     pose = next(t for t in ocp.terms if t.name == "pose")
     lay = ocp.layout
     x, u, p = next(_points(ocp, np.random.default_rng(2), 1))
-    e = x[lay.p] - p[lay.field(8)]
+    e = x[lay.p] - p[lay.g_p_ref]
     B = np.zeros((6, 6))
     B[:3, :3] = B[3:, 3:] = R
     et = B.T @ e  # the error in the task frame
     w = np.zeros(lay.nw)
-    ocp.problem.f(np.zeros(lay.nx), 0.0, x, u, p, w)
+    ocp.problem.f(np.zeros(lay.nx), 0.0, x, u, p, *_const(ocp), w)
     s = w[lay.w_s]
     D = np.diag(pose.weight) + (1 - s) * np.diag(pose.free)
     c = ocp.term_problems()["pose"]
-    assert c.l(0.0, x, u, p, w) == pytest.approx(0.5 * et @ D @ et, rel=1e-12)
+    assert c.l(0.0, x, u, p, *_const(ocp), w) == pytest.approx(0.5 * et @ D @ et, rel=1e-12)
     # world-frame weights of the tilted frame are full: the normal couples y and z
     W = frame_weight(weight_matrix("w", [1.0, 1.0, 0.0, 0, 0, 0], 6), R)
     assert W[1, 2] != 0.0
@@ -152,10 +158,10 @@ def test_world_frame_weights_give_the_diagonal_cost_exactly():
     lay = ocp.layout
     for x, u, p in _points(ocp, np.random.default_rng(9), 3):
         w = np.zeros(lay.nw)
-        ocp.problem.f(np.zeros(lay.nx), 0.0, x, u, p, w)
+        ocp.problem.f(np.zeros(lay.nx), 0.0, x, u, p, *_const(ocp), w)
         g = np.zeros(lay.nx)
-        ocp.term_problems()["wrench"].dldx(g, 0.0, x, u, p, w)
-        e = x[lay.F] - p[lay.field(9)]
+        ocp.term_problems()["wrench"].dldx(g, 0.0, x, u, p, *_const(ocp), w)
+        e = x[lay.F] - p[lay.g_f_ref]
         assert np.array_equal(g[lay.F], np.array([0.5, 0, 1, 0, 0, 0]) * e)
 
 
@@ -165,12 +171,14 @@ def test_generated_cost_is_the_sum_of_its_terms():
     probs = ocp.term_problems()
     for x, u, p in _points(ocp, np.random.default_rng(4), 3):
         w = np.zeros(lay.nw)
-        ocp.problem.f(np.zeros(lay.nx), 0.0, x, u, p, w)
-        total = ocp.problem.l(0.0, x, u, p, w)
-        assert total == pytest.approx(sum(pr.l(0.0, x, u, p, w) for pr in probs.values()),
+        ocp.problem.f(np.zeros(lay.nx), 0.0, x, u, p, *_const(ocp), w)
+        total = ocp.problem.l(0.0, x, u, p, *_const(ocp), w)
+        c, ci = _const(ocp)
+        assert total == pytest.approx(sum(pr.l(0.0, x, u, p, c, ci, w) for pr in probs.values()),
                                       rel=1e-13)
-        V = ocp.problem.V(0.0, x, p, w)
-        assert pytest.approx(sum(pr.V(0.0, x, p, w) for pr in probs.values()), rel=1e-13) == V
+        V = ocp.problem.V(0.0, x, p, *_const(ocp), w)
+        assert pytest.approx(sum(pr.V(0.0, x, p, c, ci, w) for pr in probs.values()),
+                             rel=1e-13) == V
         assert V > 0
 
 

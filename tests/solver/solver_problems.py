@@ -25,7 +25,7 @@ def lq_params(A, B, q, r, pT) -> np.ndarray:
 
 
 @nb.njit(cache=True)
-def lq_f(out, t, x, u, p, w):
+def lq_f(out, t, x, u, p, c, ci, w):
     nx = x.shape[0]
     nu = u.shape[0]
     ob = nx * nx
@@ -40,7 +40,7 @@ def lq_f(out, t, x, u, p, w):
 
 
 @nb.njit(cache=True)
-def lq_dfdx_vec(out, t, x, u, p, w, vec):
+def lq_dfdx_vec(out, t, x, u, p, c, ci, w, vec):
     nx = x.shape[0]
     for j in range(nx):
         acc = 0.0
@@ -50,7 +50,7 @@ def lq_dfdx_vec(out, t, x, u, p, w, vec):
 
 
 @nb.njit(cache=True)
-def lq_dfdu_vec(out, t, x, u, p, w, vec):
+def lq_dfdu_vec(out, t, x, u, p, c, ci, w, vec):
     nx = x.shape[0]
     nu = u.shape[0]
     ob = nx * nx
@@ -62,7 +62,7 @@ def lq_dfdu_vec(out, t, x, u, p, w, vec):
 
 
 @nb.njit(cache=True)
-def lq_l(t, x, u, p, w):
+def lq_l(t, x, u, p, c, ci, w):
     nx = x.shape[0]
     nu = u.shape[0]
     oq = nx * nx + nx * nu
@@ -75,7 +75,7 @@ def lq_l(t, x, u, p, w):
 
 
 @nb.njit(cache=True)
-def lq_dldx(out, t, x, u, p, w):
+def lq_dldx(out, t, x, u, p, c, ci, w):
     nx = x.shape[0]
     nu = u.shape[0]
     oq = nx * nx + nx * nu
@@ -84,7 +84,7 @@ def lq_dldx(out, t, x, u, p, w):
 
 
 @nb.njit(cache=True)
-def lq_dldu(out, t, x, u, p, w):
+def lq_dldu(out, t, x, u, p, c, ci, w):
     nx = x.shape[0]
     nu = u.shape[0]
     orr = nx * nx + nx * nu + nx
@@ -93,7 +93,7 @@ def lq_dldu(out, t, x, u, p, w):
 
 
 @nb.njit(cache=True)
-def lq_V(t, x, p, w):
+def lq_V(t, x, p, c, ci, w):
     nx = x.shape[0]
     op = p.shape[0] - nx
     acc = 0.0
@@ -103,7 +103,7 @@ def lq_V(t, x, p, w):
 
 
 @nb.njit(cache=True)
-def lq_dVdx(out, t, x, p, w):
+def lq_dVdx(out, t, x, p, c, ci, w):
     nx = x.shape[0]
     op = p.shape[0] - nx
     for i in range(nx):
@@ -122,7 +122,7 @@ NL_B = 0.1
 
 
 @nb.njit(cache=True)
-def nl_f(out, t, x, u, p, w):
+def nl_f(out, t, x, u, p, c, ci, w):
     # Cached for the other functions at the same point. h, V, hT and dhTdx_vec read ω from
     # w[2] instead of x[1]: a solver that broke the scratch contract would give wrong values
     # there, which the tests (NumPy references, FD gradients, SLSQP) would catch.
@@ -134,100 +134,100 @@ def nl_f(out, t, x, u, p, w):
 
 
 @nb.njit(cache=True)
-def nl_dfdx_vec(out, t, x, u, p, w, vec):
+def nl_dfdx_vec(out, t, x, u, p, c, ci, w, vec):
     out[0] = -w[1] * vec[1]
     out[1] = vec[0] - NL_B * vec[1]
 
 
 @nb.njit(cache=True)
-def nl_dfdu_vec(out, t, x, u, p, w, vec):
+def nl_dfdu_vec(out, t, x, u, p, c, ci, w, vec):
     out[0] = vec[1]
     out[1] = 0.5 * vec[1]
 
 
 @nb.njit(cache=True)
-def nl_l(t, x, u, p, w):
+def nl_l(t, x, u, p, c, ci, w):
     e = x[0] - p[0]
     return 0.5 * (e * e + 0.1 * x[1] * x[1] + 0.1 * u[0] * u[0] + 0.1 * u[1] * u[1])
 
 
 @nb.njit(cache=True)
-def nl_dldx(out, t, x, u, p, w):
+def nl_dldx(out, t, x, u, p, c, ci, w):
     out[0] = x[0] - p[0]
     out[1] = 0.1 * x[1]
 
 
 @nb.njit(cache=True)
-def nl_dldu(out, t, x, u, p, w):
+def nl_dldu(out, t, x, u, p, c, ci, w):
     out[0] = 0.1 * u[0]
     out[1] = 0.1 * u[1]
 
 
 @nb.njit(cache=True)
-def nl_V(t, x, p, w):
+def nl_V(t, x, p, c, ci, w):
     e = x[0] - p[0]
     return 0.5 * (2.0 * e * e + w[2] * w[2])
 
 
 @nb.njit(cache=True)
-def nl_dVdx(out, t, x, p, w):
+def nl_dVdx(out, t, x, p, c, ci, w):
     out[0] = 2.0 * (x[0] - p[0])
     out[1] = x[1]
 
 
 @nb.njit(cache=True)
-def nl_g(out, t, x, u, p, w):
+def nl_g(out, t, x, u, p, c, ci, w):
     out[0] = u[0] - u[1] - p[1]
 
 
 @nb.njit(cache=True)
-def nl_dgdx_vec(out, t, x, u, p, w, vec):
+def nl_dgdx_vec(out, t, x, u, p, c, ci, w, vec):
     out[0] = 0.0
     out[1] = 0.0
 
 
 @nb.njit(cache=True)
-def nl_dgdu_vec(out, t, x, u, p, w, vec):
+def nl_dgdu_vec(out, t, x, u, p, c, ci, w, vec):
     out[0] = vec[0]
     out[1] = -vec[0]
 
 
 @nb.njit(cache=True)
-def nl_h(out, t, x, u, p, w):
+def nl_h(out, t, x, u, p, c, ci, w):
     out[0] = w[2] - p[2]
     out[1] = u[0] * u[0] + u[1] * u[1] - 2.0
 
 
 @nb.njit(cache=True)
-def nl_dhdx_vec(out, t, x, u, p, w, vec):
+def nl_dhdx_vec(out, t, x, u, p, c, ci, w, vec):
     out[0] = 0.0
     out[1] = vec[0]
 
 
 @nb.njit(cache=True)
-def nl_dhdu_vec(out, t, x, u, p, w, vec):
+def nl_dhdu_vec(out, t, x, u, p, c, ci, w, vec):
     out[0] = 2.0 * u[0] * vec[1]
     out[1] = 2.0 * u[1] * vec[1]
 
 
 @nb.njit(cache=True)
-def nl_gT(out, t, x, p, w):
+def nl_gT(out, t, x, p, c, ci, w):
     out[0] = p[4] * (x[0] - p[3])
 
 
 @nb.njit(cache=True)
-def nl_dgTdx_vec(out, t, x, p, w, vec):
+def nl_dgTdx_vec(out, t, x, p, c, ci, w, vec):
     out[0] = p[4] * vec[0]
     out[1] = 0.0
 
 
 @nb.njit(cache=True)
-def nl_hT(out, t, x, p, w):
+def nl_hT(out, t, x, p, c, ci, w):
     out[0] = w[2] * w[2] - 0.01
 
 
 @nb.njit(cache=True)
-def nl_dhTdx_vec(out, t, x, p, w, vec):
+def nl_dhTdx_vec(out, t, x, p, c, ci, w, vec):
     out[0] = 0.0
     out[1] = 2.0 * w[2] * vec[0]
 

@@ -20,19 +20,19 @@ def _scalar_problem(f, dfdx_vec) -> Problem:
     """ẋ = f(x) + u with l = ½(x² + u²), nx = nu = 1: only f and its product vary."""
 
     @nb.njit
-    def dfdu_vec(out, t, x, u, p, w, vec):
+    def dfdu_vec(out, t, x, u, p, c, ci, w, vec):
         out[0] = vec[0]
 
     @nb.njit
-    def l(t, x, u, p, w):
+    def l(t, x, u, p, c, ci, w):
         return 0.5 * (x[0] * x[0] + u[0] * u[0])
 
     @nb.njit
-    def dldx(out, t, x, u, p, w):
+    def dldx(out, t, x, u, p, c, ci, w):
         out[0] = x[0]
 
     @nb.njit
-    def dldu(out, t, x, u, p, w):
+    def dldu(out, t, x, u, p, c, ci, w):
         out[0] = u[0]
 
     return Problem(nx=1, nu=1, f=f, dfdx_vec=dfdx_vec, dfdu_vec=dfdu_vec, l=l, dldx=dldx,
@@ -43,11 +43,11 @@ def linear_problem(a: float) -> Problem:
     """ẋ = a x + u, with ``a`` a closure constant (frozen into the compiled code)."""
 
     @nb.njit
-    def f(out, t, x, u, p, w):
+    def f(out, t, x, u, p, c, ci, w):
         out[0] = a * x[0] + u[0]
 
     @nb.njit
-    def dfdx_vec(out, t, x, u, p, w, vec):
+    def dfdx_vec(out, t, x, u, p, c, ci, w, vec):
         out[0] = a * vec[0]
 
     return _scalar_problem(f, dfdx_vec)
@@ -71,11 +71,11 @@ def test_closure_constants_give_distinct_compiled_steps():
 
 def _with_defaults(a: float) -> Problem:
     @nb.njit
-    def f(out, t, x, u, p, w, gain=a):
+    def f(out, t, x, u, p, c, ci, w, gain=a):
         out[0] = gain * x[0] + u[0]
 
     @nb.njit
-    def dfdx_vec(out, t, x, u, p, w, vec, gain=a):
+    def dfdx_vec(out, t, x, u, p, c, ci, w, vec, gain=a):
         out[0] = gain * vec[0]
 
     return _scalar_problem(f, dfdx_vec)
@@ -83,11 +83,11 @@ def _with_defaults(a: float) -> Problem:
 
 def _with_kwdefaults(a: float) -> Problem:
     @nb.njit
-    def f(out, t, x, u, p, w, *, gain=a):
+    def f(out, t, x, u, p, c, ci, w, *, gain=a):
         out[0] = gain * x[0] + u[0]
 
     @nb.njit
-    def dfdx_vec(out, t, x, u, p, w, vec, *, gain=a):
+    def dfdx_vec(out, t, x, u, p, c, ci, w, vec, *, gain=a):
         out[0] = gain * vec[0]
 
     return _scalar_problem(f, dfdx_vec)
@@ -102,11 +102,11 @@ def test_default_values_are_in_the_key(factory):
 def test_closure_arrays_and_functions_are_in_the_key():
     def make(vec, inner):
         @nb.njit
-        def f(out, t, x, u, p, w):
+        def f(out, t, x, u, p, c, ci, w):
             out[0] = vec[0] * inner(x[0]) + u[0]
 
         @nb.njit
-        def dfdx_vec(out, t, x, u, p, w, vec_):
+        def dfdx_vec(out, t, x, u, p, c, ci, w, vec_):
             out[0] = vec[0] * vec_[0]
 
         return _scalar_problem(f, dfdx_vec)
@@ -146,32 +146,32 @@ from mpic.solver import Problem
 
 
 @nb.njit(cache=True)
-def f(out, t, x, u, p, w):
+def f(out, t, x, u, p, c, ci, w):
     out[0] = helpers.gain() * u[0]
 
 
 @nb.njit(cache=True)
-def dfdx_vec(out, t, x, u, p, w, vec):
+def dfdx_vec(out, t, x, u, p, c, ci, w, vec):
     out[0] = 0.0
 
 
 @nb.njit(cache=True)
-def dfdu_vec(out, t, x, u, p, w, vec):
+def dfdu_vec(out, t, x, u, p, c, ci, w, vec):
     out[0] = helpers.gain() * vec[0]
 
 
 @nb.njit(cache=True)
-def l(t, x, u, p, w):
+def l(t, x, u, p, c, ci, w):
     return x[0]
 
 
 @nb.njit(cache=True)
-def dldx(out, t, x, u, p, w):
+def dldx(out, t, x, u, p, c, ci, w):
     out[0] = 1.0
 
 
 @nb.njit(cache=True)
-def dldu(out, t, x, u, p, w):
+def dldu(out, t, x, u, p, c, ci, w):
     out[0] = 0.0
 
 
@@ -188,7 +188,8 @@ sys.path.insert(0, sys.argv[1])
 import mpic_test_kernels as k
 
 out = np.zeros(1)
-k.f(out, 0.0, np.zeros(1), np.ones(1), np.zeros(0), np.zeros(1))  # compiled (or loaded) here
+k.f(out, 0.0, np.zeros(1), np.ones(1), np.zeros(0), np.zeros(0), np.zeros(0, np.int64),
+    np.zeros(1))  # compiled (or loaded) here
 opt = SolverOptions(horizon=0.1, dt=0.01, n_hor=11, integrator=Integrator.EULER)
 solver = Solver(k.problem(), opt)
 solver.evaluate(np.zeros(1), u=np.ones((11, 1)), gradient=False)

@@ -32,7 +32,7 @@ def test_lq_problem_passes_checker(nx, nu):
 
 
 @nb.njit(cache=True)
-def wrong_dhdu_vec(out, t, x, u, p, w, vec):
+def wrong_dhdu_vec(out, t, x, u, p, c, ci, w, vec):
     out[0] = 2.0 * u[0] * vec[1]
     out[1] = 2.1 * u[1] * vec[1]  # wrong factor
 

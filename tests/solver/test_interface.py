@@ -78,7 +78,7 @@ def test_bad_problem_and_bounds_raise():
                 l=sp.lq_l, dldx=sp.lq_dldx, dldu=sp.lq_dldu)
     with pytest.raises(ValueError, match="dldu: expected a numba.njit dispatcher"):
         Problem(nx=1, nu=1, f=sp.lq_f, dfdx_vec=sp.lq_dfdx_vec, dfdu_vec=sp.lq_dfdu_vec,
-                l=sp.lq_l, dldx=sp.lq_dldx, dldu=lambda out, t, x, u, p, w: None)
+                l=sp.lq_l, dldx=sp.lq_dldx, dldu=lambda out, t, x, u, p, c, ci, w: None)
     with pytest.raises(ValueError, match="u_min: expected length nu=2"):
         Solver(sp.lq_problem(4, 2), SolverOptions(horizon=1.0, dt=0.1, u_min=(0,),
                                                   u_max=(1,)))
@@ -152,13 +152,13 @@ def test_xnext_interpolates_predicted_trajectory():
 
 def test_kernel_signatures_are_pinned():
     expected = {
-        "f": ["out", "t", "x", "u", "p", "w"],
-        "dfdx_vec": ["out", "t", "x", "u", "p", "w", "vec"],
-        "l": ["t", "x", "u", "p", "w"],
-        "V": ["t", "x", "p", "w"],
-        "dVdx": ["out", "t", "x", "p", "w"],
-        "gT": ["out", "t", "x", "p", "w"],
-        "dhTdx_vec": ["out", "t", "x", "p", "w", "vec"],
+        "f": ["out", "t", "x", "u", "p", "c", "ci", "w"],
+        "dfdx_vec": ["out", "t", "x", "u", "p", "c", "ci", "w", "vec"],
+        "l": ["t", "x", "u", "p", "c", "ci", "w"],
+        "V": ["t", "x", "p", "c", "ci", "w"],
+        "dVdx": ["out", "t", "x", "p", "c", "ci", "w"],
+        "gT": ["out", "t", "x", "p", "c", "ci", "w"],
+        "dhTdx_vec": ["out", "t", "x", "p", "c", "ci", "w", "vec"],
     }
     pb = sp.nl_problem()
     for name, args in expected.items():

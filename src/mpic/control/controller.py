@@ -41,7 +41,6 @@ from mpic.interaction.modes import (
 from mpic.interaction.modes import force_rate as as_force_rate
 from mpic.interaction.plane import Plane
 from mpic.interaction.stiffness import cartesian_stiffness, equivalent_stiffness
-from mpic.ocp import layout as _L
 from mpic.ocp.problem import (
     N_HOR_MIN,
     Constraints,
@@ -381,13 +380,12 @@ class InteractionMPC:
     def _use_estimate(self, est: EnvironmentEstimate) -> None:
         """[estimation] The contact model takes the estimate: its planning stiffness as K_e
         along the task-frame normal (read by :meth:`_stiffness`, which caps it at the grid's
-        rigid limit) and the plane point (the OCP's ``F_CONTACT`` parameter row)."""
+        rigid limit) and the plane point (the OCP's constant data)."""
         k = self.contact.stiffness.copy()
         k[2] = est.planning_stiffness
         plane = replace(self.contact.plane, stiffness=k, point=est.point)
         self.contact = replace(self.contact, plane=plane)
-        start = self.ocp.layout.field(_L.F_CONTACT).start
-        self.ocp.params[:, start + 1 : start + 4] = est.point
+        self.ocp.set_plane_point(est.point)
         self.estimate = est
 
     def _init_safety(self, safety: SafetyConfig, clock, constraints: Constraints) -> None:

@@ -57,9 +57,9 @@ def _source(calls: dict[str, list[str]]) -> str:
         if zero:
             out += ["    for j in range(out.shape[0]):", "        out[j] = 0.0"]
         if value:
-            out.append("    c = 0.0")
-            out += [f"    c += {c}" for c in lines]
-            out.append("    return c")
+            out.append("    acc = 0.0")
+            out += [f"    acc += {c}" for c in lines]
+            out.append("    return acc")
         else:
             out += [f"    {c}" for c in lines]
         return "\n".join(out) + "\n"
@@ -71,13 +71,16 @@ def _source(calls: dict[str, list[str]]) -> str:
             "globals().update(_K['kernels'])\n"
             "_OPT = _K['options']\n\n\n")
     return (head
-            + "@njit(**_OPT)\ndef l(t, x, u, p, w):\n" + body(calls["l"], False, True) + "\n\n"
-            + "@njit(**_OPT)\ndef dldx(out, t, x, u, p, w):\n" + body(calls["dldx"], True, False)
+            + "@njit(**_OPT)\ndef l(t, x, u, p, c, ci, w):\n" + body(calls["l"], False, True)
             + "\n\n"
-            + "@njit(**_OPT)\ndef dldu(out, t, x, u, p, w):\n" + body(calls["dldu"], True, False)
+            + "@njit(**_OPT)\ndef dldx(out, t, x, u, p, c, ci, w):\n"
+            + body(calls["dldx"], True, False) + "\n\n"
+            + "@njit(**_OPT)\ndef dldu(out, t, x, u, p, c, ci, w):\n"
+            + body(calls["dldu"], True, False) + "\n\n"
+            + "@njit(**_OPT)\ndef V(t, x, p, c, ci, w):\n" + body(calls["V"], False, True)
             + "\n\n"
-            + "@njit(**_OPT)\ndef V(t, x, p, w):\n" + body(calls["V"], False, True) + "\n\n"
-            + "@njit(**_OPT)\ndef dVdx(out, t, x, p, w):\n" + body(calls["dVdx"], True, False))
+            + "@njit(**_OPT)\ndef dVdx(out, t, x, p, c, ci, w):\n"
+            + body(calls["dVdx"], True, False))
 
 
 def cost_functions(terms: Sequence[Term], args: Sequence[tuple[int, ...]]) -> CostFunctions:
@@ -103,20 +106,20 @@ def cost_functions(terms: Sequence[Term], args: Sequence[tuple[int, ...]]) -> Co
         kernels[f"_c{i}"] = term.cost
         kernels[f"_g{i}"] = term.grad_x
         if term.stage is Stage.RUNNING:
-            calls["l"].append(f"_c{i}(t, x, u, p, w{lit})")
-            calls["dldx"].append(f"_g{i}(out, t, x, u, p, w{lit})")
+            calls["l"].append(f"_c{i}(t, x, u, p, c, w{lit})")
+            calls["dldx"].append(f"_g{i}(out, t, x, u, p, c, w{lit})")
             if term.grad_u is not None:
                 if not hasattr(term.grad_u, "py_func"):
                     raise ValueError(f"terms[{i}] ({term!r}).grad_u: expected a numba.njit "
                                      f"dispatcher or None, got {term.grad_u!r}")
                 kernels[f"_u{i}"] = term.grad_u
-                calls["dldu"].append(f"_u{i}(out, t, x, u, p, w{lit})")
+                calls["dldu"].append(f"_u{i}(out, t, x, u, p, c, w{lit})")
         else:
             if term.grad_u is not None:
                 raise ValueError(f"terms[{i}] ({term!r}): a terminal term has no input "
                                  f"(grad_u must be None)")
-            calls["V"].append(f"_c{i}(t, x, x, p, w{lit})")
-            calls["dVdx"].append(f"_g{i}(out, t, x, x, p, w{lit})")
+            calls["V"].append(f"_c{i}(t, x, x, p, c, w{lit})")
+            calls["dVdx"].append(f"_g{i}(out, t, x, x, p, c, w{lit})")
     src = _source(calls)
     h = hashlib.sha256(src.encode())
     h.update(repr(sorted(KERNEL_OPTIONS.items())).encode())

@@ -8,12 +8,12 @@ copy of its source is imported per chain as ``mpic_ocp_model_<key>`` from the co
 (:func:`mpic._cache.import_generated`) and that one global is rebound before anything is
 compiled; numba links globals statically, so the copy's functions inline the generated kernel.
 The copy's source also has the joint count compiled in: each :data:`N_STATEMENT` (how model.py
-reads n from the parameter row's header) becomes ``n = <the chain's n>``, so the loops over the
-joints have a constant trip count (~13 % off ``f`` and ``dfdx_vec``).
+gets n) becomes ``n = <the chain's n>``, so the loops over the joints have a constant trip count
+(~13 % off ``f`` and ``dfdx_vec``) and every offset into the constant data is a literal.
 ``<key>`` hashes model.py's text and the generated module's name (itself a hash of the chain's
 generated source and the kinematics module), so the copy's numba cache can never hold another
 chain's code, and the solver's cache key (which hashes the problem functions' globals) differs
-per chain too. The parameter row keeps the chain's transforms (the generic functions, the
+per chain too. The constant data keeps the chain's transforms (the generic functions, the
 derivative checker and the tests read them).
 """
 
@@ -33,9 +33,9 @@ __all__ = ["KINEMATICS_GLOBAL", "N_STATEMENT", "chain_model", "chain_model_sourc
 KINEMATICS_GLOBAL = "fk_jacobian_flat_kernel"
 """The name of :mod:`mpic.ocp.model`'s kinematics kernel, rebound in each chain's copy."""
 
-N_STATEMENT = "n = int(p[0])"
-"""How :mod:`mpic.ocp.model` reads the joint count (``p[0]``, see :mod:`mpic.ocp.layout`);
-replaced by the chain's constant in each copy."""
+N_STATEMENT = "n = u.shape[0]"
+"""How :mod:`mpic.ocp.model` gets the joint count (the input's length); replaced by the chain's
+constant in each copy, which makes every layout offset (:mod:`mpic.ocp.layout`) a literal."""
 
 
 def chain_model_source(chain: SerialChain) -> str:

@@ -163,19 +163,20 @@ class HalfSpace(ConstraintTerm):
                     f"{self.name}: n.p <= {_fmt(float(n @ c))} (n = {np.round(n, 4).tolist()})")]
 
 
-def row_data(rows: list[Row], nh: int) -> np.ndarray:
-    """The rows as the parameter field :data:`mpic.ocp.layout.F_H_ROWS` (nh * ROW_SIZE,):
-    per row ``start, m, bound, a_0 .. a_5``; rows past ``len(rows)`` zero (masked)."""
+def row_data(rows: list[Row], nh: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rows as constant data (:mod:`mpic.ocp.layout`): the floats (nh * ROW_SIZE,), per
+    row ``bound, a_0 .. a_5``, and the integers (2 nh,), per row its first state index and
+    coefficient count; rows past ``len(rows)`` zero (masked)."""
     if len(rows) > nh:
         raise ValueError(f"constraints: expected at most {nh} rows (the box rows plus "
                          f"{L.N_EXTRA_ROWS} more), got {len(rows)}")
     out = np.zeros((nh, L.ROW_SIZE))
+    idx = np.zeros((nh, 2), dtype=np.int64)
     for k, r in enumerate(rows):
         m = len(r.coeffs)
         if not 1 <= m <= 6:
             raise ValueError(f"{r.label}: expected 1-6 coefficients, got {m}")
-        out[k, 0] = r.start
-        out[k, 1] = m
-        out[k, 2] = r.bound
-        out[k, 3 : 3 + m] = r.coeffs
-    return out.reshape(-1)
+        idx[k] = r.start, m
+        out[k, 0] = r.bound
+        out[k, 1 : 1 + m] = r.coeffs
+    return out.reshape(-1), idx.reshape(-1)

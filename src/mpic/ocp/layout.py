@@ -1,12 +1,25 @@
-"""Memory layout of the interaction OCP: the state vector, the parameter row, the scratch row.
+"""Memory layout of the interaction OCP: the state vector, the constant data, the grid rows,
+the scratch row.
 
-The solver hands every problem function one *parameter row* ``p`` (1-D float64) of the grid
-point it evaluates, and one *scratch row* ``w``. The interaction OCP packs into ``p`` everything
-its compiled functions read -- the chain, the gains, the equivalent stiffness, the contact
-model, the references, the weights and the box constraints -- and writes a header of offsets at
-its start, so the compiled functions never need a second copy of this layout: they read
-``int(p[HEADER + FIELD])``. The cost terms' weights follow the fields (:attr:`OcpLayout.
-data_start`); the generated cost functions hold their offsets as constants.
+The solver hands every problem function (:mod:`mpic.solver.problem`) the *grid row* ``p`` of
+the point it evaluates, the problem's *constant data* -- one float64 vector ``c`` and one int64
+vector ``ci``, the same arrays at every grid point and every call -- and a *scratch row* ``w``.
+
+* ``c`` (GRAMPC's ``userparam``, acados' ``p_global``) holds everything constant over the
+  horizon: the chain's transforms, the gains ``a = K_P/D``, ``b = 1/D``, the equivalent stiffness
+  K̄ (per MPC step: written once per step by :meth:`mpic.ocp.InteractionOCP.update`), the
+  contact plane, the velocity lag, the constraint rows' coefficients and bounds, then the cost
+  terms' weights (:attr:`OcpLayout.data_start`);
+* ``ci`` holds the integers: the number of constraint rows in use, the mode switches (geometric
+  contact, force-rate mode, lagged model) and each constraint row's first state index and
+  coefficient count;
+* ``p`` holds only what varies along the horizon: the references F_ref, p_ref, q_ref.
+
+No offset is stored in the data: the fields sit at the fixed offsets below (the first ones
+constant, the rest functions of the joint count ``n``). The compiled functions compute them
+from ``n`` (``u.shape[0]``), which the per-chain copy of the model (:mod:`mpic.ocp.chain_model`)
+has compiled in, so every offset there is a literal; the cost terms get theirs as literal
+arguments (:mod:`mpic.ocp.assemble`).
 
 State ``x = [q, q_d, F_ext, p]`` (eq. (19)):
 
@@ -30,37 +43,64 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
+from numba import njit
 
-# Header: p[0] = n, p[1] = the number of box rows with a finite bound (the first ones; the
-# other nh - p[1] rows are masked, see box_rows), then one offset per field (as float64).
-N_HEADER = 2
+_INLINE = {"inline": "always", "cache": True, "fastmath": False, "error_model": "numpy",
+           "_nrt": False}
 
-# Field indices into the offset table (numba treats these module globals as constants).
-F_JOINT_T = 0  # (n, 4, 4) chain constant joint transforms
-F_TOOL_T = 1  # (4, 4) last joint -> tool
-F_BASE_T = 2  # (4, 4) world -> base
-F_A = 3  # (n,) K_P / D [1/s]
-F_B = 4  # (n,) 1 / D [1/(N*m*s)]
-F_KBAR = 5  # (6, 6) equivalent stiffness, world frame, row-major [N/m, N*m/rad]
-F_CONTACT = 6  # (10,) geometric flag, plane point (3), outward normal (3), margin [m], band [m],
-#               force-rate mode (0: K̄ J u, the paper's (14); 1: K̄ J q̇, the lagged variant)
-F_Q_REF = 7  # (n,) [rad]
-F_P_REF = 8  # (6,) [m, rad]
-F_F_REF = 9  # (6,) [N, N*m]
-F_H_ROWS = 10  # (nh, ROW_SIZE) the constraint rows (mpic.ocp.constraints): per row its first
-#               state index s, its number of coefficients m (both as float), the bound c and
-#               the coefficients a (6): h = a . x[s : s + m] - c <= 0
-F_LAG = 11  # (1,) velocity lag tau_v [s] of the second-order robot model; 0: first order (7)
-N_FIELDS = 12
+# ---------------------------------------------------------------------------------------------
+# constant data c (float64): fixed-size fields first, then those of n, then the rows and terms
+# ---------------------------------------------------------------------------------------------
+C_KBAR = 0  # (6, 6) equivalent stiffness, world frame, row-major [N/m, N*m/rad]
+C_PLANE = 36  # (8,) contact plane: point (3) [m], outward normal (3), margin [m], band [m]
+N_PLANE = 8
+C_LAG = 44  # (1,) velocity lag tau_v [s] of the second-order robot model (0: first order (7))
+C_TOOL_T = 45  # (4, 4) last joint -> tool
+C_BASE_T = 61  # (4, 4) world -> base
+C_A = 77  # (n,) K_P / D [1/s]; then b, the joint transforms, the rows (functions of n below)
 
-ROW_SIZE = 9
+
+@njit(**_INLINE)
+def b_offset(n):
+    """Offset of b = 1 / D (n,) [1/(N*m*s)] in ``c``."""
+    return C_A + n
+
+
+@njit(**_INLINE)
+def joint_t_offset(n):
+    """Offset of the chain's constant joint transforms (n, 4, 4) in ``c``."""
+    return C_A + 2 * n
+
+
+@njit(**_INLINE)
+def rows_offset(n):
+    """Offset of the constraint rows (nh, ROW_SIZE) in ``c``: per row the bound c_k and the
+    coefficients a_k (6): h_k = a_k . x[s_k : s_k + m_k] - c_k <= 0 (s_k, m_k in ``ci``)."""
+    return C_A + 18 * n
+
+
+ROW_SIZE = 7
 #: Constraint rows beyond the box rows (half-spaces, task-frame bounds, ... of your own).
 N_EXTRA_ROWS = 8
-# After the fields: the cost terms' constant data (the weights, :mod:`mpic.ocp.terms`), at
-# offsets the generated cost functions hold as constants (OcpLayout.data_start).
 
-N_CONTACT = 10
+# ---------------------------------------------------------------------------------------------
+# integer constant data ci (int64)
+# ---------------------------------------------------------------------------------------------
+I_N_ACTIVE = 0  # constraint rows in use (the first ones; the others masked, see box_rows)
+I_GEOMETRIC = 1  # 1: the geometric contact model (17) (the plane in c), 0: threshold / free
+I_RATE = 2  # the force-rate mode: RATE_DESIRED (the paper's (14), K̄ J u) or RATE_ACTUAL (K̄ J q̇)
+I_LAGGED = 3  # 1: the lagged (second-order) robot model (tau_v = c[C_LAG] > 0), 0: first order
+I_ROWS = 4  # (nh, 2) per constraint row: its first state index s_k, its coefficient count m_k
+
+RATE_DESIRED = 0
+RATE_ACTUAL = 1
+
+# ---------------------------------------------------------------------------------------------
+# grid row p (float64): what varies along the horizon
+# ---------------------------------------------------------------------------------------------
+G_F_REF = 0  # (6,) [N, N*m]
+G_P_REF = 6  # (6,) [m, rad]
+G_Q_REF = 12  # (n,) [rad]
 
 # Scratch row (per grid point), filled by ``f`` at a grid state and read by the products, all
 # row-major and read by index (no reshape in the compiled functions):
@@ -82,28 +122,10 @@ def constraint_rows(n: int) -> int:
     return box_rows(n) + N_EXTRA_ROWS
 
 
-def field_sizes(n: int, nh: int) -> list[int]:
-    """Sizes of the parameter fields, in field-index order."""
-    sizes = [0] * N_FIELDS
-    sizes[F_JOINT_T] = 16 * n
-    sizes[F_TOOL_T] = 16
-    sizes[F_BASE_T] = 16
-    sizes[F_A] = n
-    sizes[F_B] = n
-    sizes[F_KBAR] = 36
-    sizes[F_CONTACT] = N_CONTACT
-    sizes[F_Q_REF] = n
-    sizes[F_P_REF] = 6
-    sizes[F_F_REF] = 6
-    sizes[F_H_ROWS] = nh * ROW_SIZE
-    sizes[F_LAG] = 1
-    return sizes
-
-
 @dataclass(frozen=True)
 class OcpLayout:
-    """Offsets of the state, parameter and scratch blocks for an n-joint chain with nh box
-    constraint rows (``n_active`` of them bounded, the rest masked); ``lag``: the state
+    """Offsets of the state, constant-data, grid-row and scratch blocks for an n-joint chain
+    with nh constraint rows (``n_active`` of them in use, the rest masked); ``lag``: the state
     carries the joint velocities (second-order model)."""
 
     n: int
@@ -111,7 +133,7 @@ class OcpLayout:
     lag: bool = False
     #: Box rows with a finite bound (the first ``n_active`` of ``nh``); None: all ``nh``.
     n_active: int | None = None
-    #: Length of the cost terms' constant data at the end of the row (:attr:`data_start`).
+    #: Length of the cost terms' constant data at the end of ``c`` (:attr:`data_start`).
     n_data: int = 0
 
     @property
@@ -145,26 +167,83 @@ class OcpLayout:
         """Joint-velocity block (empty without the lagged model)."""
         return slice(2 * self.n + 12, self.nx)
 
-    def offsets(self) -> np.ndarray:
-        """Start offset of each parameter field (N_FIELDS,)."""
-        sizes = field_sizes(self.n, self.nh)
-        starts = np.cumsum([0] + sizes[:-1]) + N_HEADER + N_FIELDS
-        return starts.astype(int)
-
-    def field(self, index: int) -> slice:
-        """Slice of parameter field ``index`` in a parameter row."""
-        start = int(self.offsets()[index])
-        return slice(start, start + field_sizes(self.n, self.nh)[index])
+    @property
+    def c_rows(self) -> slice:
+        """The constraint rows (nh * ROW_SIZE) in the constant data ``c``."""
+        start = rows_offset.py_func(self.n)
+        return slice(start, start + self.nh * ROW_SIZE)
 
     @property
     def data_start(self) -> int:
-        """Offset of the cost terms' constant data in a parameter row (after the fields)."""
-        return N_HEADER + N_FIELDS + sum(field_sizes(self.n, self.nh))
+        """Offset of the cost terms' constant data in ``c`` (after the rows)."""
+        return self.c_rows.stop
+
+    @property
+    def nc(self) -> int:
+        """Length of the constant data ``c``."""
+        return self.data_start + self.n_data
+
+    @property
+    def nci(self) -> int:
+        """Length of the integer constant data ``ci``."""
+        return I_ROWS + 2 * self.nh
 
     @property
     def np(self) -> int:
-        """Parameter row length."""
-        return self.data_start + self.n_data
+        """Grid row length: the references F_ref (6), p_ref (6), q_ref (n)."""
+        return G_Q_REF + self.n
+
+    # the fields of ``c`` and ``p`` as slices (for the Python side: packing and updates)
+    @property
+    def c_kbar(self) -> slice:
+        return slice(C_KBAR, C_KBAR + 36)
+
+    @property
+    def c_plane(self) -> slice:
+        return slice(C_PLANE, C_PLANE + N_PLANE)
+
+    @property
+    def c_lag(self) -> slice:
+        return slice(C_LAG, C_LAG + 1)
+
+    @property
+    def c_tool_t(self) -> slice:
+        return slice(C_TOOL_T, C_TOOL_T + 16)
+
+    @property
+    def c_base_t(self) -> slice:
+        return slice(C_BASE_T, C_BASE_T + 16)
+
+    @property
+    def c_a(self) -> slice:
+        return slice(C_A, C_A + self.n)
+
+    @property
+    def c_b(self) -> slice:
+        start = b_offset.py_func(self.n)
+        return slice(start, start + self.n)
+
+    @property
+    def c_joint_t(self) -> slice:
+        start = joint_t_offset.py_func(self.n)
+        return slice(start, start + 16 * self.n)
+
+    @property
+    def ci_rows(self) -> slice:
+        """The constraint rows' (first state index, coefficient count) pairs in ``ci``."""
+        return slice(I_ROWS, I_ROWS + 2 * self.nh)
+
+    @property
+    def g_f_ref(self) -> slice:
+        return slice(G_F_REF, G_F_REF + 6)
+
+    @property
+    def g_p_ref(self) -> slice:
+        return slice(G_P_REF, G_P_REF + 6)
+
+    @property
+    def g_q_ref(self) -> slice:
+        return slice(G_Q_REF, G_Q_REF + self.n)
 
     @property
     def w_s(self) -> int:
@@ -177,10 +256,3 @@ class OcpLayout:
         n = self.n
         return 16 + 6 * n + n + 4 + 6 + (5 * n + 12)
 
-    def header(self) -> np.ndarray:
-        """The header every parameter row starts with."""
-        h = np.empty(N_HEADER + N_FIELDS)
-        h[0] = self.n
-        h[1] = self.nh if self.n_active is None else self.n_active
-        h[N_HEADER:] = self.offsets()
-        return h

@@ -1,8 +1,12 @@
 r"""The interaction OCP's compiled functions: dynamics (19) and constraint rows (21)-(22); the
 cost (20) is a sum of terms (:mod:`mpic.ocp.terms`, assembled by :mod:`mpic.ocp.assemble`).
 
-All functions follow the solver's kernel signatures (output first; ``p`` the parameter row of the
-grid point, ``w`` its scratch row, see :mod:`mpic.ocp.layout`).
+All functions follow the solver's kernel signatures (output first; ``p`` the grid row -- only the
+references, which these functions do not read --, ``c`` and ``ci`` the constant data: chain,
+gains, K̄, plane, lag, constraint rows, and the mode switches; ``w`` the scratch row; see
+:mod:`mpic.ocp.layout`). Every offset is a layout constant or a function of the joint count
+``n = u.shape[0]`` (a literal in the per-chain copy, :mod:`mpic.ocp.chain_model`); the modes
+are integers in ``ci`` (the same compiled step serves every mode).
 
 Dynamics (19), with ``a = K_P/D``, ``b = 1/D`` (diagonal PD gains, eq. (7)):
 
@@ -48,7 +52,7 @@ row (``layout.OcpLayout.w_s``): the pose term's out-of-contact weight is scaled 
 Constraint rows (:mod:`mpic.ocp.constraints`): ``h_k = a_k · x[s_k : s_k + m_k] - c_k ≤ 0``.
 
 Implementation notes (speed; an MPC step calls f ~300 and dfdx_vec ~230 times): the functions
-read the parameter and scratch rows by index (numba's ``reshape`` of a slice costs a C call),
+read the constant data and scratch rows by index (numba's ``reshape`` of a slice costs a C call),
 call the flat kinematics kernels (:func:`~mpic.robot.kinematics.fk_jacobian_flat_kernel`, one
 ``sincos`` per joint; :func:`~mpic.robot.kinematics.grad_wjv2_flat_kernel`, both gradients of
 the q block in one sweep), which are inlined, and are compiled without numba's reference
@@ -91,19 +95,17 @@ def _w_s(n):
 
 
 @njit(**_NB)
-def f(out, t, x, u, p, w):
-    n = int(p[0])
-    H = L.N_HEADER
-    oa = int(p[H + L.F_A])
-    obb = int(p[H + L.F_B])
-    ok = int(p[H + L.F_KBAR])
-    oc = int(p[H + L.F_CONTACT])
+def f(out, t, x, u, p, c, ci, w):
+    n = u.shape[0]
+    oa = L.C_A
+    obb = L.b_offset(n)
+    ok = L.C_KBAR
+    oc = L.C_PLANE
     wj = L.W_J
     wq = _w_qdot(n)
     ws = _w_s(n)
     wr = ws + 4
-    fk_jacobian_flat_kernel(w, L.W_T, wj, p, int(p[H + L.F_JOINT_T]), int(p[H + L.F_TOOL_T]),
-                            int(p[H + L.F_BASE_T]), x, n)
+    fk_jacobian_flat_kernel(w, L.W_T, wj, c, L.joint_t_offset(n), L.C_TOOL_T, L.C_BASE_T, x, n)
     iF = 2 * n
     ip = 2 * n + 6
     # contact indicator
@@ -111,13 +113,13 @@ def f(out, t, x, u, p, w):
     dsx = 0.0
     dsy = 0.0
     dsz = 0.0
-    if p[oc] > 0.5:
-        nx_ = p[oc + 4]
-        ny_ = p[oc + 5]
-        nz_ = p[oc + 6]
-        depth = plane_depth(x[ip], x[ip + 1], x[ip + 2], p[oc + 1], p[oc + 2], p[oc + 3],
+    if ci[L.I_GEOMETRIC] != 0:
+        nx_ = c[oc + 3]
+        ny_ = c[oc + 4]
+        nz_ = c[oc + 5]
+        depth = plane_depth(x[ip], x[ip + 1], x[ip + 2], c[oc], c[oc + 1], c[oc + 2],
                             nx_, ny_, nz_)
-        s, ds = contact_indicator(depth, p[oc + 7], p[oc + 8])
+        s, ds = contact_indicator(depth, c[oc + 6], c[oc + 7])
         dsx = -ds * nx_
         dsy = -ds * ny_
         dsz = -ds * nz_
@@ -126,7 +128,8 @@ def f(out, t, x, u, p, w):
     w[ws + 2] = dsy
     w[ws + 3] = dsz
     # q dynamics (7) and q_d; with the lag (tau > 0) (7) sets the velocity the state v follows
-    tau = p[int(p[H + L.F_LAG])]
+    lagged = ci[L.I_LAGGED] != 0
+    tau = c[L.C_LAG]
     iv = 2 * n + 12
     F0 = x[iF]
     F1 = x[iF + 1]
@@ -142,15 +145,15 @@ def f(out, t, x, u, p, w):
         jtf += w[wj + 3 * n + i] * F3
         jtf += w[wj + 4 * n + i] * F4
         jtf += w[wj + 5 * n + i] * F5
-        qd_i = p[oa + i] * (x[n + i] - x[i]) - p[obb + i] * jtf
-        if tau > 0.0:
+        qd_i = c[oa + i] * (x[n + i] - x[i]) - c[obb + i] * jtf
+        if lagged:
             out[iv + i] = (qd_i - x[iv + i]) / tau
             qd_i = x[iv + i]
         w[wq + i] = qd_i
         out[i] = qd_i
         out[n + i] = u[i]
     # force (14) and pose (15); the force rate follows J u (mode 0) or J q̇ (mode 1)
-    actual = p[oc + 9] > 0.5
+    actual = ci[L.I_RATE] == L.RATE_ACTUAL
     # J q̇ (six independent sums in one pass, each in the order of i)
     a0 = 0.0
     a1 = 0.0
@@ -190,24 +193,22 @@ def f(out, t, x, u, p, w):
     for r in range(6):
         o = ok + 6 * r
         acc = 0.0
-        acc += p[o] * r0
-        acc += p[o + 1] * r1
-        acc += p[o + 2] * r2
-        acc += p[o + 3] * r3
-        acc += p[o + 4] * r4
-        acc += p[o + 5] * r5
+        acc += c[o] * r0
+        acc += c[o + 1] * r1
+        acc += c[o + 2] * r2
+        acc += c[o + 3] * r3
+        acc += c[o + 4] * r4
+        acc += c[o + 5] * r5
         out[iF + r] = s * acc
 
 
 @njit(**_NB)
-def dfdx_vec(out, t, x, u, p, w, vec):
-    n = int(p[0])
-    H = L.N_HEADER
-    oa = int(p[H + L.F_A])
-    obb = int(p[H + L.F_B])
-    ok = int(p[H + L.F_KBAR])
-    oc = int(p[H + L.F_CONTACT])
-    actual = p[oc + 9] > 0.5
+def dfdx_vec(out, t, x, u, p, c, ci, w, vec):
+    n = u.shape[0]
+    oa = L.C_A
+    obb = L.b_offset(n)
+    ok = L.C_KBAR
+    actual = ci[L.I_RATE] == L.RATE_ACTUAL
     wj = L.W_J
     wq = _w_qdot(n)
     ws = _w_s(n)
@@ -219,7 +220,7 @@ def dfdx_vec(out, t, x, u, p, w, vec):
     # kv, vpe (6 each)
     tmp = wr + 6
     vt = w[tmp : tmp + n]
-    c = w[tmp + n : tmp + 2 * n]
+    cb = w[tmp + n : tmp + 2 * n]
     ga = w[tmp + 2 * n : tmp + 3 * n]
     gb = w[tmp + 3 * n : tmp + 4 * n]
     gc = w[tmp + 4 * n : tmp + 5 * n]
@@ -236,18 +237,19 @@ def dfdx_vec(out, t, x, u, p, w, vec):
     ktv = 0.0
     for r in range(6):
         acc = 0.0
-        acc += p[ok + r] * v0
-        acc += p[ok + 6 + r] * v1
-        acc += p[ok + 12 + r] * v2
-        acc += p[ok + 18 + r] * v3
-        acc += p[ok + 24 + r] * v4
-        acc += p[ok + 30 + r] * v5
+        acc += c[ok + r] * v0
+        acc += c[ok + 6 + r] * v1
+        acc += c[ok + 12 + r] * v2
+        acc += c[ok + 18 + r] * v3
+        acc += c[ok + 24 + r] * v4
+        acc += c[ok + 30 + r] * v5
         kv[r] = acc
         ktv += acc * w[wr + r]
     # mode 1: f_F = s K̄ f_p, so v_F enters like an extra v_p = s kv
     for k in range(6):
         vpe[k] = vec[ip + k] + (s * kv[k] if actual else 0.0)
-    tau = p[int(p[H + L.F_LAG])]
+    lagged = ci[L.I_LAGGED] != 0
+    tau = c[L.C_LAG]
     iv = 2 * n + 12
     e0 = vpe[0]
     e1 = vpe[1]
@@ -256,7 +258,7 @@ def dfdx_vec(out, t, x, u, p, w, vec):
     e4 = vpe[4]
     e5 = vpe[5]
     for i in range(n):
-        if tau > 0.0:
+        if lagged:
             acc = vec[iv + i] / tau
         else:
             acc = vec[i]
@@ -267,9 +269,9 @@ def dfdx_vec(out, t, x, u, p, w, vec):
             acc += w[wj + 4 * n + i] * e4
             acc += w[wj + 5 * n + i] * e5
         vt[i] = acc
-        c[i] = p[obb + i] * acc
+        cb[i] = c[obb + i] * acc
     # v block (lagged model): v enters q' = v, v' = -v / tau and the rates J v
-    if tau > 0.0:
+    if lagged:
         for i in range(n):
             acc = vec[i] - vt[i]
             acc += w[wj + i] * e0
@@ -280,9 +282,9 @@ def dfdx_vec(out, t, x, u, p, w, vec):
             acc += w[wj + 5 * n + i] * e5
             out[iv + i] = acc
     # q block: -a∘ṽ - ∇(F^T J c) + ∇(v_pe^T J q̇) [+ s ∇((K̄^T v_F)^T J u)], one sweep over J
-    grad_wjv2_flat_kernel(ga, gb, w, wj, n, c, x[iF : iF + 6], qdot, vpe)
+    grad_wjv2_flat_kernel(ga, gb, w, wj, n, cb, x[iF : iF + 6], qdot, vpe)
     for i in range(n):
-        out[i] = -p[oa + i] * vt[i] - ga[i]
+        out[i] = -c[oa + i] * vt[i] - ga[i]
     for i in range(n):
         out[i] += gb[i]
     if not actual and s != 0.0:
@@ -291,7 +293,7 @@ def dfdx_vec(out, t, x, u, p, w, vec):
             out[i] += s * gc[i]
     # q_d block
     for i in range(n):
-        out[n + i] = p[oa + i] * vt[i]
+        out[n + i] = c[oa + i] * vt[i]
     # F block: -J c (six independent sums in one pass, each in the order of i)
     a0 = 0.0
     a1 = 0.0
@@ -300,13 +302,13 @@ def dfdx_vec(out, t, x, u, p, w, vec):
     a4 = 0.0
     a5 = 0.0
     for i in range(n):
-        ci = c[i]
-        a0 += w[wj + i] * ci
-        a1 += w[wj + n + i] * ci
-        a2 += w[wj + 2 * n + i] * ci
-        a3 += w[wj + 3 * n + i] * ci
-        a4 += w[wj + 4 * n + i] * ci
-        a5 += w[wj + 5 * n + i] * ci
+        cb_i = cb[i]
+        a0 += w[wj + i] * cb_i
+        a1 += w[wj + n + i] * cb_i
+        a2 += w[wj + 2 * n + i] * cb_i
+        a3 += w[wj + 3 * n + i] * cb_i
+        a4 += w[wj + 4 * n + i] * cb_i
+        a5 += w[wj + 5 * n + i] * cb_i
     out[iF] = -a0
     out[iF + 1] = -a1
     out[iF + 2] = -a2
@@ -323,19 +325,19 @@ def dfdx_vec(out, t, x, u, p, w, vec):
 
 
 @njit(**_NB)
-def dfdu_vec(out, t, x, u, p, w, vec):
-    n = int(p[0])
-    ok = int(p[L.N_HEADER + L.F_KBAR])
+def dfdu_vec(out, t, x, u, p, c, ci, w, vec):
+    n = u.shape[0]
+    ok = L.C_KBAR
     wj = L.W_J
     s = w[_w_s(n)]
     iF = 2 * n
     for i in range(n):
         out[i] = vec[n + i]
-    if s != 0.0 and p[int(p[L.N_HEADER + L.F_CONTACT]) + 9] <= 0.5:
+    if s != 0.0 and ci[L.I_RATE] != L.RATE_ACTUAL:
         for r in range(6):
             kv0 = 0.0
             for k in range(6):
-                kv0 += p[ok + 6 * k + r] * vec[iF + k]
+                kv0 += c[ok + 6 * k + r] * vec[iF + k]
             kv0 *= s
             row = wj + r * n
             for i in range(n):
@@ -345,44 +347,46 @@ def dfdu_vec(out, t, x, u, p, w, vec):
 # ---------------------------------------------------------------------------------------------
 # constraint rows (21a), (22a), (22b): h_k = a_k . x[s_k : s_k + m_k] - c_k <= 0
 # ---------------------------------------------------------------------------------------------
-# Only the first p[1] rows (nh_active) are written and read: the masked rows after them
-# (layout.constraint_rows) are never evaluated by the solver.
+# Only the first ci[I_N_ACTIVE] rows (nh_active) are written and read: the masked rows after
+# them (layout.constraint_rows) are never evaluated by the solver. Row k: bound c[r], the
+# coefficients c[r + 1 : r + 1 + m] (r = rows_offset + ROW_SIZE k); its first state index s and
+# coefficient count m in ci.
 @njit(**_NB)
-def h(out, t, x, u, p, w):
-    n_active = int(p[1])
-    o = int(p[L.N_HEADER + L.F_H_ROWS])
-    for k in range(n_active):
+def h(out, t, x, u, p, c, ci, w):
+    n = u.shape[0]
+    o = L.rows_offset(n)
+    for k in range(ci[L.I_N_ACTIVE]):
         r = o + L.ROW_SIZE * k
-        s = int(p[r])
-        m = int(p[r + 1])
+        s = ci[L.I_ROWS + 2 * k]
+        m = ci[L.I_ROWS + 2 * k + 1]
         if m == 1:  # a box row: one coefficient (the fast path)
-            out[k] = p[r + 3] * x[s] - p[r + 2]
+            out[k] = c[r + 1] * x[s] - c[r]
             continue
         acc = 0.0
         for j in range(m):
-            acc += p[r + 3 + j] * x[s + j]
-        out[k] = acc - p[r + 2]
+            acc += c[r + 1 + j] * x[s + j]
+        out[k] = acc - c[r]
 
 
 @njit(**_NB)
-def dhdx_vec(out, t, x, u, p, w, vec):
-    n_active = int(p[1])
-    o = int(p[L.N_HEADER + L.F_H_ROWS])
+def dhdx_vec(out, t, x, u, p, c, ci, w, vec):
+    n = u.shape[0]
+    o = L.rows_offset(n)
     for j in range(out.shape[0]):
         out[j] = 0.0
-    for k in range(n_active):
+    for k in range(ci[L.I_N_ACTIVE]):
         r = o + L.ROW_SIZE * k
-        s = int(p[r])
+        s = ci[L.I_ROWS + 2 * k]
         v = vec[k]
-        m = int(p[r + 1])
+        m = ci[L.I_ROWS + 2 * k + 1]
         if m == 1:
-            out[s] += p[r + 3] * v
+            out[s] += c[r + 1] * v
             continue
         for j in range(m):
-            out[s + j] += p[r + 3 + j] * v
+            out[s + j] += c[r + 1 + j] * v
 
 
 @njit(**_NB)
-def dhdu_vec(out, t, x, u, p, w, vec):
+def dhdu_vec(out, t, x, u, p, c, ci, w, vec):
     for j in range(out.shape[0]):
         out[j] = 0.0

@@ -1,9 +1,11 @@
-"""The interaction OCP (18)-(22) assembled for the solver: weights, constraints, the parameter
-grid, and the initial state of each MPC step.
+"""The interaction OCP (18)-(22) assembled for the solver: weights, constraints, the constant
+data, the parameter grid, and the initial state of each MPC step.
 
-:class:`InteractionOCP` owns the parameter array ``params`` (n_hor, np) the solver reads. Its
-constant parts (chain, gains, weights, bounds) are written once; :meth:`InteractionOCP.update`
-writes the per-step parts: the references on the horizon grid and the equivalent stiffness K̄.
+:class:`InteractionOCP` owns the data the solver reads (:mod:`mpic.ocp.layout`): the constant
+data ``constants`` (float64) and ``int_constants`` (int64) -- chain, gains, contact plane, lag,
+constraint rows, weights and mode switches, written once, and the equivalent stiffness K̄,
+written once per MPC step -- and the grid rows ``params`` (n_hor, np) with what varies along
+the horizon: the references, written per step by :meth:`InteractionOCP.update`.
 """
 
 from __future__ import annotations
@@ -359,8 +361,8 @@ class Constraints:
 
 
 class InteractionOCP:
-    """The paper's OCP for one chain: the solver :class:`~mpic.solver.Problem`, its parameter
-    grid, and the mapping from a measurement to the initial state.
+    """The paper's OCP for one chain: the solver :class:`~mpic.solver.Problem`, its constant
+    data and parameter grid, and the mapping from a measurement to the initial state.
 
     Parameters
     ----------
@@ -462,7 +464,7 @@ class InteractionOCP:
         rows = [r for c in self.constraint_terms for r in c.rows(lay)]
         #: The rows' labels, e.g. ``'q[3] <= -0.1198'`` (:meth:`constraint_labels`).
         self._row_labels = [r.label for r in rows]
-        H = row_data(rows, lay.nh)
+        row_floats, row_ints = row_data(rows, lay.nh)
         #: Number of constraint rows (the first ``n_active`` of ``layout.nh``).
         self.n_active = len(rows)
         lay = replace(lay, n_active=len(rows))
@@ -476,38 +478,49 @@ class InteractionOCP:
         self._term_args = [term.args(lay, int(o)) for term, o in zip(self.terms, starts,
                                                                      strict=True)]
         cost = cost_functions(self.terms, self._term_args)
-        P = np.zeros((n_hor, lay.np))
-        P[:, : L.N_HEADER + L.N_FIELDS] = lay.header()
-        P[:, lay.field(L.F_JOINT_T)] = chain.joint_transforms.reshape(-1)
-        P[:, lay.field(L.F_TOOL_T)] = chain.tool_transform.reshape(-1)
-        P[:, lay.field(L.F_BASE_T)] = chain.base_transform.reshape(-1)
-        P[:, lay.field(L.F_A)] = kp / kd
-        P[:, lay.field(L.F_B)] = 1.0 / kd
+        # the constant data (layout: mpic.ocp.layout), written once; K̄ once per step (update)
+        C = np.zeros(lay.nc)
+        C[lay.c_joint_t] = chain.joint_transforms.reshape(-1)
+        C[lay.c_tool_t] = chain.tool_transform.reshape(-1)
+        C[lay.c_base_t] = chain.base_transform.reshape(-1)
+        C[lay.c_a] = kp / kd
+        C[lay.c_b] = 1.0 / kd
         if contact is not None:
-            P[:, lay.field(L.F_CONTACT)] = np.concatenate(
-                [[1.0], contact.point, contact.normal, [contact.margin, contact.band, 0.0]])
-        P[:, lay.field(L.F_CONTACT).stop - 1] = 1.0 if force_rate is ForceRate.ACTUAL else 0.0
-        self.force_rate = force_rate
+            C[lay.c_plane] = np.concatenate([contact.point, contact.normal,
+                                             [contact.margin, contact.band]])
+        C[lay.c_lag] = lag_s
+        C[lay.c_rows] = row_floats
         for d, o in zip(data, starts, strict=True):
-            P[:, o : o + d.size] = d
-        P[:, lay.field(L.F_LAG)] = lag_s
-        P[:, lay.field(L.F_H_ROWS)] = H
-        self.params = P
+            C[o : o + d.size] = d
+        CI = np.zeros(lay.nci, dtype=np.int64)
+        CI[L.I_N_ACTIVE] = self.n_active
+        CI[L.I_GEOMETRIC] = contact is not None
+        CI[L.I_RATE] = L.RATE_ACTUAL if force_rate is ForceRate.ACTUAL else L.RATE_DESIRED
+        CI[L.I_LAGGED] = lag_s > 0
+        CI[lay.ci_rows] = row_ints
+        self.force_rate = force_rate
+        #: The constant data ``c`` (float64, :mod:`mpic.ocp.layout`); the problem holds this
+        #: array (write in place only).
+        self.constants = C
+        #: The integer constant data ``ci`` (int64).
+        self.int_constants = CI
+        #: The grid rows (n_hor, np): the references on the horizon (:meth:`update`).
+        self.params = np.zeros((n_hor, lay.np))
         self._pref = np.empty((n_hor, 6))
         self._e3 = np.empty(3)
         self._R_const = (None if references.pose is None or callable(references.pose.rotation)
                          else np.ascontiguousarray(references.pose.rotation, dtype=np.float64))
-        self._s_kbar = lay.field(L.F_KBAR)
-        self._s_qref = lay.field(L.F_Q_REF)
-        self._s_pref = lay.field(L.F_P_REF)
-        self._s_fref = lay.field(L.F_F_REF)
+        self._kbar = C[lay.c_kbar]  # a view: update writes K̄ through it
+        self._s_qref = lay.g_q_ref
+        self._s_pref = lay.g_p_ref
+        self._s_fref = lay.g_f_ref
         model = chain_model(chain)  # the OCP's functions with the chain's generated kinematics
         self.problem = Problem(
             nx=lay.nx, nu=lay.nu, np=lay.np, nw=lay.nw, nh=lay.nh,
             f=model.f, dfdx_vec=model.dfdx_vec, dfdu_vec=model.dfdu_vec,
             l=cost.l, dldx=cost.dldx, dldu=cost.dldu, V=cost.V, dVdx=cost.dVdx,
             h=model.h, dhdx_vec=model.dhdx_vec, dhdu_vec=model.dhdu_vec,
-            name="interaction_ocp", nh_active=self.n_active,
+            name="interaction_ocp", nh_active=self.n_active, constants=C, int_constants=CI,
         )
 
     # -----------------------------------------------------------------------------------------
@@ -529,12 +542,13 @@ class InteractionOCP:
 
     def update(self, t_k: float, K_bar: np.ndarray, R_anchor: np.ndarray,
                q_now: np.ndarray, F_now: np.ndarray, p_now: np.ndarray) -> np.ndarray:
-        """Write the per-step parameters: K̄ (6, 6) [N/m, N*m/rad] (world frame) and the
-        references on the grid ``t_k + tau``. Orientation references become rotation vectors
-        relative to ``R_anchor`` (the same anchor as the initial state's). Absent references
-        take the current value (q_now, F_now, p_now) so a stray weight pulls nowhere."""
+        """Write the per-step data: K̄ (6, 6) [N/m, N*m/rad] (world frame), once, into the
+        constant data, and the references on the grid ``t_k + tau`` into the grid rows, which
+        it returns. Orientation references become rotation vectors relative to ``R_anchor``
+        (the same anchor as the initial state's). Absent references take the current value
+        (q_now, F_now, p_now) so a stray weight pulls nowhere."""
         P = self.params
-        P[:, self._s_kbar] = np.asarray(K_bar, dtype=float).reshape(-1)
+        self._kbar[:] = np.asarray(K_bar, dtype=float).reshape(-1)
         t = t_k + self.tau
         refs = self.references
         P[:, self._s_qref] = q_now if refs.q is None else refs.q(t)
@@ -555,6 +569,21 @@ class InteractionOCP:
                 pref[:, 3:] = self._e3
             P[:, self._s_pref] = pref
         return P
+
+    def set_plane_point(self, point) -> None:
+        """Move the geometric contact model's plane to pass through ``point`` (3,) [m] (e.g. an
+        estimated surface), in the constant data; ValueError without a geometric contact."""
+        if self.contact is None:
+            raise ValueError("set_plane_point: the OCP has no geometric contact (contact=None)")
+        self.constants[L.C_PLANE : L.C_PLANE + 3] = finite_array("point", point, (3,), unit="m")
+
+    @property
+    def plane_point(self) -> np.ndarray:
+        """The geometric contact model's plane point (3,) [m] as the compiled functions read it
+        (a read-only copy)."""
+        out = self.constants[L.C_PLANE : L.C_PLANE + 3].copy()
+        out.setflags(write=False)
+        return out
 
     def anchor(self, t_k: float, R_now: np.ndarray) -> np.ndarray:
         """The orientation anchor at ``t_k``: the reference's rotation (or the current one)."""

@@ -5,16 +5,17 @@ term list is unrolled into one compiled module per list, :mod:`mpic.ocp.assemble
 an instance of a :class:`Term` subclass that supplies
 
 * its **stage** (:class:`Stage`: the running cost ``l`` or the terminal cost ``V``);
-* its **constant data** (:meth:`Term.data`: the weights, written once into the parameter row);
-* the **literal integer arguments** its kernels get (:meth:`Term.args`: state block, data and
-  reference offsets -- compile-time constants of the generated module, so the compiler can fold
-  them);
-* three numba kernels with fixed signatures (output first, then the solver's arguments, then
-  the literal integers)::
+* its **constant data** (:meth:`Term.data`: the weights, written once into the OCP's constant
+  data ``c``, :mod:`mpic.ocp.layout`);
+* the **literal integer arguments** its kernels get (:meth:`Term.args`: state block, data
+  offset in ``c`` and reference offset in the grid row ``p`` -- compile-time constants of the
+  generated module, so the compiler can fold them);
+* three numba kernels with fixed signatures (output first, then the solver's arguments but
+  ``ci``, then the literal integers)::
 
-      cost(t, x, u, p, w, *args) -> float          the term's value
-      grad_x(out, t, x, u, p, w, *args)            out += ∂cost/∂x   (nx,)
-      grad_u(out, t, x, u, p, w, *args)            out += ∂cost/∂u   (nu,); None: no u
+      cost(t, x, u, p, c, w, *args) -> float          the term's value
+      grad_x(out, t, x, u, p, c, w, *args)            out += ∂cost/∂x   (nx,)
+      grad_u(out, t, x, u, p, c, w, *args)            out += ∂cost/∂u   (nu,); None: no u
 
   A terminal term's kernels get ``u = x`` (they must not read it).
 
@@ -142,12 +143,12 @@ class Term:
     grad_u = None
 
     def data(self, lay: L.OcpLayout) -> np.ndarray:
-        """The term's constant data (1-D float64), written once into the parameter row."""
+        """The term's constant data (1-D float64), written once into the constant data ``c``."""
         raise NotImplementedError  # pragma: no cover - interface
 
     def args(self, lay: L.OcpLayout, offset: int) -> tuple[int, ...]:
         """The literal integer arguments of the kernels, ``offset`` the start of the term's
-        data in the parameter row."""
+        data in the constant data ``c``."""
         raise NotImplementedError  # pragma: no cover - interface
 
     def __repr__(self) -> str:
@@ -158,19 +159,19 @@ class Term:
 # kernels: a diagonal quadratic in a state block, a full 6x6 one, the pose's with W_free, u's
 # ---------------------------------------------------------------------------------------------
 @njit(**_INLINE)
-def _diag_cost(t, x, u, p, w, b, m, oref, ow):
+def _diag_cost(t, x, u, p, c, w, b, m, oref, ow):
     """½ Σ_i W_i (x[b+i] - ref_i)²."""
     acc = 0.0
     for i in range(m):
         e = x[b + i] - p[oref + i]
-        acc += p[ow + i] * e * e
+        acc += c[ow + i] * e * e
     return 0.5 * acc
 
 
 @njit(**_INLINE)
-def _diag_grad_x(out, t, x, u, p, w, b, m, oref, ow):
+def _diag_grad_x(out, t, x, u, p, c, w, b, m, oref, ow):
     for i in range(m):
-        out[b + i] += p[ow + i] * (x[b + i] - p[oref + i])
+        out[b + i] += c[ow + i] * (x[b + i] - p[oref + i])
 
 
 @njit(**_INLINE)
@@ -181,55 +182,55 @@ def _err6(x, p, b, oref):
 
 
 @njit(**_INLINE)
-def _row6(p, o, e0, e1, e2, e3, e4, e5):
-    """Row ``k`` of ``W e`` for a row-major 6x6 ``W`` whose row starts at ``p[o]``, summed in
+def _row6(c, o, e0, e1, e2, e3, e4, e5):
+    """Row ``k`` of ``W e`` for a row-major 6x6 ``W`` whose row starts at ``c[o]``, summed in
     column order (the order the cost's bit-identity rests on)."""
     r = 0.0
-    r += p[o] * e0
-    r += p[o + 1] * e1
-    r += p[o + 2] * e2
-    r += p[o + 3] * e3
-    r += p[o + 4] * e4
-    r += p[o + 5] * e5
+    r += c[o] * e0
+    r += c[o + 1] * e1
+    r += c[o + 2] * e2
+    r += c[o + 3] * e3
+    r += c[o + 4] * e4
+    r += c[o + 5] * e5
     return r
 
 
 @njit(**_INLINE)
-def _row6_free(p, o, of, free, e0, e1, e2, e3, e4, e5):
-    """Row of ``(W + free W_free) e``, rows at ``p[o]`` and ``p[of]`` (see :func:`_row6`)."""
+def _row6_free(c, o, of, free, e0, e1, e2, e3, e4, e5):
+    """Row of ``(W + free W_free) e``, rows at ``c[o]`` and ``c[of]`` (see :func:`_row6`)."""
     r = 0.0
-    r += (p[o] + free * p[of]) * e0
-    r += (p[o + 1] + free * p[of + 1]) * e1
-    r += (p[o + 2] + free * p[of + 2]) * e2
-    r += (p[o + 3] + free * p[of + 3]) * e3
-    r += (p[o + 4] + free * p[of + 4]) * e4
-    r += (p[o + 5] + free * p[of + 5]) * e5
+    r += (c[o] + free * c[of]) * e0
+    r += (c[o + 1] + free * c[of + 1]) * e1
+    r += (c[o + 2] + free * c[of + 2]) * e2
+    r += (c[o + 3] + free * c[of + 3]) * e3
+    r += (c[o + 4] + free * c[of + 4]) * e4
+    r += (c[o + 5] + free * c[of + 5]) * e5
     return r
 
 
 @njit(**_INLINE)
-def _full6_cost(t, x, u, p, w, b, oref, ow):
+def _full6_cost(t, x, u, p, c, w, b, oref, ow):
     """½ eᵀ W e with e = x[b:b+6] - ref and a full 6x6 W (row-major at ow)."""
     e0, e1, e2, e3, e4, e5 = _err6(x, p, b, oref)
     acc = 0.0
     for k in range(6):
         o = ow + 6 * k
-        r = _row6(p, o, e0, e1, e2, e3, e4, e5)
+        r = _row6(c, o, e0, e1, e2, e3, e4, e5)
         acc += r * (x[b + k] - p[oref + k])
     return 0.5 * acc
 
 
 @njit(**_INLINE)
-def _full6_grad_x(out, t, x, u, p, w, b, oref, ow):
+def _full6_grad_x(out, t, x, u, p, c, w, b, oref, ow):
     e0, e1, e2, e3, e4, e5 = _err6(x, p, b, oref)
     for k in range(6):
         o = ow + 6 * k
-        r = _row6(p, o, e0, e1, e2, e3, e4, e5)
+        r = _row6(c, o, e0, e1, e2, e3, e4, e5)
         out[b + k] += r
 
 
 @njit(**_INLINE)
-def _pose_cost(t, x, u, p, w, b, oref, ow, owf, ws):
+def _pose_cost(t, x, u, p, c, w, b, oref, ow, owf, ws):
     """½ eᵀ (W + (1 - s) W_free) e, s = w[ws] the contact indicator stored by f."""
     free = 1.0 - w[ws]
     e0, e1, e2, e3, e4, e5 = _err6(x, p, b, oref)
@@ -237,13 +238,13 @@ def _pose_cost(t, x, u, p, w, b, oref, ow, owf, ws):
     for k in range(6):
         o = ow + 6 * k
         of = owf + 6 * k
-        r = _row6_free(p, o, of, free, e0, e1, e2, e3, e4, e5)
+        r = _row6_free(c, o, of, free, e0, e1, e2, e3, e4, e5)
         acc += r * (x[b + k] - p[oref + k])
     return 0.5 * acc
 
 
 @njit(**_INLINE)
-def _pose_grad_x(out, t, x, u, p, w, b, oref, ow, owf, ws):
+def _pose_grad_x(out, t, x, u, p, c, w, b, oref, ow, owf, ws):
     """∂/∂x of :func:`_pose_cost`: (W + (1 - s) W_free) e, and -ds/dp ½ eᵀ W_free e on the
     position (ds/dp stored by f after s)."""
     free = 1.0 - w[ws]
@@ -252,9 +253,9 @@ def _pose_grad_x(out, t, x, u, p, w, b, oref, ow, owf, ws):
     for k in range(6):
         o = ow + 6 * k
         of = owf + 6 * k
-        r = _row6_free(p, o, of, free, e0, e1, e2, e3, e4, e5)
+        r = _row6_free(c, o, of, free, e0, e1, e2, e3, e4, e5)
         out[b + k] += r
-        rf = _row6(p, of, e0, e1, e2, e3, e4, e5)
+        rf = _row6(c, of, e0, e1, e2, e3, e4, e5)
         half += 0.5 * rf * (x[b + k] - p[oref + k])
     # d(1 - s)/dp_t = -ds/dp_t
     for k in range(3):
@@ -262,46 +263,46 @@ def _pose_grad_x(out, t, x, u, p, w, b, oref, ow, owf, ws):
 
 
 @njit(**_INLINE)
-def _diag_free_cost(t, x, u, p, w, b, oref, ow, owf, ws):
+def _diag_free_cost(t, x, u, p, c, w, b, oref, ow, owf, ws):
     """½ Σ_k (W_k + (1 - s) W_free,k) e_k², the diagonal case of :func:`_pose_cost`."""
     free = 1.0 - w[ws]
     acc = 0.0
     for k in range(6):
         e = x[b + k] - p[oref + k]
-        acc += (p[ow + k] + free * p[owf + k]) * e * e
+        acc += (c[ow + k] + free * c[owf + k]) * e * e
     return 0.5 * acc
 
 
 @njit(**_INLINE)
-def _diag_free_grad_x(out, t, x, u, p, w, b, oref, ow, owf, ws):
+def _diag_free_grad_x(out, t, x, u, p, c, w, b, oref, ow, owf, ws):
     free = 1.0 - w[ws]
     half = 0.0
     for k in range(6):
         e = x[b + k] - p[oref + k]
-        out[b + k] += (p[ow + k] + free * p[owf + k]) * e
-        half += 0.5 * p[owf + k] * e * e
+        out[b + k] += (c[ow + k] + free * c[owf + k]) * e
+        half += 0.5 * c[owf + k] * e * e
     for k in range(3):
         out[b + k] -= w[ws + 1 + k] * half
 
 
 @njit(**_INLINE)
-def _input_cost(t, x, u, p, w, m, ow):
+def _input_cost(t, x, u, p, c, w, m, ow):
     """½ Σ_i W_i u_i²."""
     acc = 0.0
     for i in range(m):
-        acc += p[ow + i] * u[i] * u[i]
+        acc += c[ow + i] * u[i] * u[i]
     return 0.5 * acc
 
 
 @njit(**_INLINE)
-def _input_grad_x(out, t, x, u, p, w, m, ow):
+def _input_grad_x(out, t, x, u, p, c, w, m, ow):
     return
 
 
 @njit(**_INLINE)
-def _input_grad_u(out, t, x, u, p, w, m, ow):
+def _input_grad_u(out, t, x, u, p, c, w, m, ow):
     for i in range(m):
-        out[i] += p[ow + i] * u[i]
+        out[i] += c[ow + i] * u[i]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -330,7 +331,7 @@ class JointTracking(Term):
         return _diagonal(f"{self.name}.weight", self.weight, lay.n)
 
     def args(self, lay, offset):
-        return (lay.q.start, lay.n, lay.field(L.F_Q_REF).start, offset)
+        return (lay.q.start, lay.n, L.G_Q_REF, offset)
 
 
 def _is_diagonal(*W: np.ndarray) -> bool:
@@ -365,7 +366,7 @@ class WrenchTracking(Term):
         return np.diag(self._W).copy() if self._diag else self._W.reshape(-1)
 
     def args(self, lay, offset):
-        ref = lay.field(L.F_F_REF).start
+        ref = L.G_F_REF
         return (lay.F.start, 6, ref, offset) if self._diag else (lay.F.start, ref, offset)
 
 
@@ -416,7 +417,7 @@ class PoseTracking(Term):
         return np.concatenate(parts)
 
     def args(self, lay, offset):
-        b, ref = lay.p.start, lay.field(L.F_P_REF).start
+        b, ref = lay.p.start, L.G_P_REF
         if self._plain:
             return (b, 6, ref, offset) if self._diag else (b, ref, offset)
         return (b, ref, offset, offset + (6 if self._diag else 36), lay.w_s)

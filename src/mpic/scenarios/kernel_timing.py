@@ -27,43 +27,39 @@ __all__ = ["kernel_breakdown"]
 
 
 @njit
-def _loop_vec(fn, inner, out, x, u, P, w, vecs):
+def _loop_vec(fn, inner, out, x, u, P, C, CI, w, vecs):
     N = x.shape[0]
     for k in range(inner):
         i = k % N
-        fn(out, 0.0, x[i], u[i], P[i], w[i], vecs[i])
+        fn(out, 0.0, x[i], u[i], P[i], C, CI, w[i], vecs[i])
     return out[0]
 
 
 @njit
-def _loop_out(fn, inner, out, x, u, P, w):
+def _loop_out(fn, inner, out, x, u, P, C, CI, w):
     N = x.shape[0]
     for k in range(inner):
         i = k % N
-        fn(out, 0.0, x[i], u[i], P[i], w[i])
+        fn(out, 0.0, x[i], u[i], P[i], C, CI, w[i])
     return out[0]
 
 
 @njit
-def _loop_scalar(fn, inner, x, u, P, w):
+def _loop_scalar(fn, inner, x, u, P, C, CI, w):
     N = x.shape[0]
     acc = 0.0
     for k in range(inner):
         i = k % N
-        acc += fn(0.0, x[i], u[i], P[i], w[i])
+        acc += fn(0.0, x[i], u[i], P[i], C, CI, w[i])
     return acc
 
 
 @njit
-def _loop_fk(fk, inner, x, P, w):
+def _loop_fk(fk, inner, x, C, n, w):
     N = x.shape[0]
-    n = int(P[0, 0])
-    H = OL.N_HEADER
     for k in range(inner):
         i = k % N
-        p = P[i]
-        fk(w[i], OL.W_T, OL.W_J, p, int(p[H + OL.F_JOINT_T]), int(p[H + OL.F_TOOL_T]),
-           int(p[H + OL.F_BASE_T]), x[i], n)
+        fk(w[i], OL.W_T, OL.W_J, C, OL.joint_t_offset(n), OL.C_TOOL_T, OL.C_BASE_T, x[i], n)
     return w[0, OL.W_J]
 
 
@@ -111,6 +107,8 @@ def kernel_breakdown(mpc, inner: int = 300, repeats: int = 200) -> dict[str, dic
     prob = solver.problem
     ws = solver.workspace
     P = mpc.ocp.params
+    C, CI = prob.constants, prob.int_constants
+    n = prob.nu
     opt = mpc.options
     N = opt.n_hor
     S = ws.y_st.shape[1]
@@ -122,20 +120,21 @@ def kernel_breakdown(mpc, inner: int = 300, repeats: int = 200) -> dict[str, dic
     n_f = n_fwd * (N + (S - 1) * (N - 1))
     n_adj = G * M * S * (N - 1)
     fk = chain_kernels(mpc.chain).fk_jacobian
+    args = (x, u, P, C, CI, w)
     rows = [
-        ("f", lambda k: _loop_out(prob.f, k, out_x, x, u, P, w), n_f),
-        ("f.fk_jacobian", lambda k: _loop_fk(fk, k, x, P, w.copy()), n_f),
-        ("f.fk_jacobian_generic", lambda k: _loop_fk(kin.fk_jacobian_flat_kernel, k, x, P,
+        ("f", lambda k: _loop_out(prob.f, k, out_x, *args), n_f),
+        ("f.fk_jacobian", lambda k: _loop_fk(fk, k, x, C, n, w.copy()), n_f),
+        ("f.fk_jacobian_generic", lambda k: _loop_fk(kin.fk_jacobian_flat_kernel, k, x, C, n,
                                                      w.copy()), n_f),
-        ("dfdx_vec", lambda k: _loop_vec(prob.dfdx_vec, k, out_x, x, u, P, w, lam), n_adj),
+        ("dfdx_vec", lambda k: _loop_vec(prob.dfdx_vec, k, out_x, *args, lam), n_adj),
         ("dfdx_vec.grad_wjv2", lambda k: _loop_grad2(k, x, u, w, lam), n_adj),
-        ("dfdu_vec", lambda k: _loop_vec(prob.dfdu_vec, k, out_u, x, u, P, w, lam), n_adj),
-        ("l", lambda k: _loop_scalar(prob.l, k, x, u, P, w), n_fwd * N),
-        ("dldx", lambda k: _loop_out(prob.dldx, k, out_x, x, u, P, w), G * M * (N - 1)),
-        ("dldu", lambda k: _loop_out(prob.dldu, k, out_u, x, u, P, w), G * M * N),
-        ("h", lambda k: _loop_out(prob.h, k, out_h, x, u, P, w), n_fwd * N),
-        ("dhdx_vec", lambda k: _loop_vec(prob.dhdx_vec, k, out_x, x, u, P, w, cvec), G * M * N),
-        ("dhdu_vec", lambda k: _loop_vec(prob.dhdu_vec, k, out_u, x, u, P, w, cvec), G * M * N),
+        ("dfdu_vec", lambda k: _loop_vec(prob.dfdu_vec, k, out_u, *args, lam), n_adj),
+        ("l", lambda k: _loop_scalar(prob.l, k, *args), n_fwd * N),
+        ("dldx", lambda k: _loop_out(prob.dldx, k, out_x, *args), G * M * (N - 1)),
+        ("dldu", lambda k: _loop_out(prob.dldu, k, out_u, *args), G * M * N),
+        ("h", lambda k: _loop_out(prob.h, k, out_h, *args), n_fwd * N),
+        ("dhdx_vec", lambda k: _loop_vec(prob.dhdx_vec, k, out_x, *args, cvec), G * M * N),
+        ("dhdu_vec", lambda k: _loop_vec(prob.dhdu_vec, k, out_u, *args, cvec), G * M * N),
     ]
     result: dict = {}
     total = 0.0

@@ -185,7 +185,7 @@ def _ineq_bar(hv, mu, c):
 
 
 @nb.njit(**_HOT)
-def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
+def _forward(x, u, P, C, CI, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
              mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, trial, nha):
     """Integrate x over the grid with input u; return (cost, augmented cost).
 
@@ -201,16 +201,16 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
     for i in range(N):
         t = t0 + i * h
         ii = 0 if trial else i
-        _f(k_st[0], t, x[i], u[i], P[i], wg[ii])
+        _f(k_st[0], t, x[i], u[i], P[i], C, CI, wg[ii])
         wt = 0.5 * h if (i == 0 or i == N - 1) else h
-        J += wt * _l(t, x[i], u[i], P[i], wg[ii])
+        J += wt * _l(t, x[i], u[i], P[i], C, CI, wg[ii])
         if NG > 0:
-            _g(gv[ii], t, x[i], u[i], P[i], wg[ii])
+            _g(gv[ii], t, x[i], u[i], P[i], C, CI, wg[ii])
             for c in range(NG):
                 s = gv[ii, c]
                 Ja += wt * s * (mu_g[i, c] + 0.5 * c_g[i, c] * s)
         if NH > 0:
-            _h(hv[ii], t, x[i], u[i], P[i], wg[ii])
+            _h(hv[ii], t, x[i], u[i], P[i], C, CI, wg[ii])
             for c in range(nha):
                 s = _ineq_bar(hv[ii, c], mu_h[i, c], c_h[i, c])
                 Ja += wt * s * (mu_h[i, c] + 0.5 * c_h[i, c] * s)
@@ -225,7 +225,7 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
             cs = RK_C[s]
             for j in range(NU):
                 u_tmp[j] = (1.0 - cs) * u[i, j] + cs * u[i + 1, j]
-            _f(k_st[s], t + cs * h, yst[ii, s], u_tmp, P[i + RK_PROW[s]], wst[ii, s])
+            _f(k_st[s], t + cs * h, yst[ii, s], u_tmp, P[i + RK_PROW[s]], C, CI, wst[ii, s])
         for j in range(nx):
             acc = x[i, j]
             for s in range(S):
@@ -233,14 +233,14 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
             x[i + 1, j] = acc
     tN = t0 + (N - 1) * h
     iN = 0 if trial else N - 1
-    J += _V(tN, x[N - 1], P[N - 1], wg[iN])
+    J += _V(tN, x[N - 1], P[N - 1], C, CI, wg[iN])
     if NGT > 0:
-        _gT(gTv, tN, x[N - 1], P[N - 1], wg[iN])
+        _gT(gTv, tN, x[N - 1], P[N - 1], C, CI, wg[iN])
         for c in range(NGT):
             s = gTv[c]
             Ja += s * (mu_gT[c] + 0.5 * c_gT[c] * s)
     if NHT > 0:
-        _hT(hTv, tN, x[N - 1], P[N - 1], wg[iN])
+        _hT(hTv, tN, x[N - 1], P[N - 1], C, CI, wg[iN])
         for c in range(NHT):
             s = _ineq_bar(hTv[c], mu_hT[c], c_hT[c])
             Ja += s * (mu_hT[c] + 0.5 * c_hT[c] * s)
@@ -248,26 +248,26 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
 
 
 @nb.njit(inline="always", **_HOT)
-def _local(i, t, xi, ui, p, wi, wt, lam_i, d_i, do_x, v_nx, v_nu, c_vec,
+def _local(i, t, xi, ui, p, C, CI, wi, wt, lam_i, d_i, do_x, v_nx, v_nu, c_vec,
            gv, hv, mu_g, c_g, mu_h, c_h, nha):
     """Add the running-cost and path-constraint terms of grid point i (weight wt)."""
     nx = lam_i.shape[0]
-    _dldu(v_nu, t, xi, ui, p, wi)
+    _dldu(v_nu, t, xi, ui, p, C, CI, wi)
     for j in range(NU):
         d_i[j] += wt * v_nu[j]
     if do_x:
-        _dldx(v_nx, t, xi, ui, p, wi)
+        _dldx(v_nx, t, xi, ui, p, C, CI, wi)
         for j in range(nx):
             lam_i[j] += wt * v_nx[j]
     if NG > 0:
         for c in range(NG):
             c_vec[c] = mu_g[i, c] + c_g[i, c] * gv[i, c]
         cv = c_vec[:NG]
-        _dgdu_vec(v_nu, t, xi, ui, p, wi, cv)
+        _dgdu_vec(v_nu, t, xi, ui, p, C, CI, wi, cv)
         for j in range(NU):
             d_i[j] += wt * v_nu[j]
         if do_x:
-            _dgdx_vec(v_nx, t, xi, ui, p, wi, cv)
+            _dgdx_vec(v_nx, t, xi, ui, p, C, CI, wi, cv)
             for j in range(nx):
                 lam_i[j] += wt * v_nx[j]
     active = False
@@ -278,17 +278,17 @@ def _local(i, t, xi, ui, p, wi, wt, lam_i, d_i, do_x, v_nx, v_nu, c_vec,
                 active = True
     if active:  # (∂h/∂·)ᵀ·0 = 0: inactive inequalities need no products
         cv = c_vec[:nha]
-        _dhdu_vec(v_nu, t, xi, ui, p, wi, cv)
+        _dhdu_vec(v_nu, t, xi, ui, p, C, CI, wi, cv)
         for j in range(NU):
             d_i[j] += wt * v_nu[j]
         if do_x:
-            _dhdx_vec(v_nx, t, xi, ui, p, wi, cv)
+            _dhdx_vec(v_nx, t, xi, ui, p, C, CI, wi, cv)
             for j in range(nx):
                 lam_i[j] += wt * v_nx[j]
 
 
 @nb.njit(inline="always", **_HOT)
-def _stage_adjoint(i, s, h, t, xs, us, p, ws, lam, d, kap, nu_st, v_nu):
+def _stage_adjoint(i, s, h, t, xs, us, p, C, CI, ws, lam, d, kap, nu_st, v_nu):
     """Adjoint of stage s of interval i: κ_s, ν_s = (∂f/∂y)ᵀκ_s, and the input terms."""
     nx = lam.shape[1]
     for j in range(nx):
@@ -296,10 +296,10 @@ def _stage_adjoint(i, s, h, t, xs, us, p, ws, lam, d, kap, nu_st, v_nu):
         for r in range(s + 1, S):
             acc += h * RK_A[r, s] * nu_st[r, j]
         kap[s, j] = acc
-    _dfdx_vec(nu_st[s], t, xs, us, p, ws, kap[s])
+    _dfdx_vec(nu_st[s], t, xs, us, p, C, CI, ws, kap[s])
     for j in range(nx):
         lam[i, j] += nu_st[s, j]
-    _dfdu_vec(v_nu, t, xs, us, p, ws, kap[s])
+    _dfdu_vec(v_nu, t, xs, us, p, C, CI, ws, kap[s])
     cs = RK_C[s]
     for j in range(NU):
         d[i, j] += (1.0 - cs) * v_nu[j]
@@ -307,29 +307,29 @@ def _stage_adjoint(i, s, h, t, xs, us, p, ws, lam, d, kap, nu_st, v_nu):
 
 
 @nb.njit(**_HOT)
-def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
+def _backward(x, u, P, C, CI, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
               gv, hv, gTv, hTv, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, nha):
     """Exact discrete adjoint of the forward pass; d becomes ∂J_aug/∂u_i / (w_i Δτ)."""
     N = x.shape[0]
     nx = x.shape[1]
     iN = N - 1
     tN = t0 + iN * h
-    _dVdx(lam[iN], tN, x[iN], P[iN], w[iN])
+    _dVdx(lam[iN], tN, x[iN], P[iN], C, CI, w[iN])
     if NGT > 0:
         for c in range(NGT):
             c_vec[c] = mu_gT[c] + c_gT[c] * gTv[c]
-        _dgTdx_vec(v_nx, tN, x[iN], P[iN], w[iN], c_vec[:NGT])
+        _dgTdx_vec(v_nx, tN, x[iN], P[iN], C, CI, w[iN], c_vec[:NGT])
         for j in range(nx):
             lam[iN, j] += v_nx[j]
     if NHT > 0:
         for c in range(NHT):
             c_vec[c] = mu_hT[c] + c_hT[c] * _ineq_bar(hTv[c], mu_hT[c], c_hT[c])
-        _dhTdx_vec(v_nx, tN, x[iN], P[iN], w[iN], c_vec[:NHT])
+        _dhTdx_vec(v_nx, tN, x[iN], P[iN], C, CI, w[iN], c_vec[:NHT])
         for j in range(nx):
             lam[iN, j] += v_nx[j]
     for j in range(NU):
         d[iN, j] = 0.0
-    _local(iN, tN, x[iN], u[iN], P[iN], w[iN], 0.5 * h, lam[iN], d[iN], True, v_nx, v_nu,
+    _local(iN, tN, x[iN], u[iN], P[iN], C, CI, w[iN], 0.5 * h, lam[iN], d[iN], True, v_nx, v_nu,
            c_vec, gv, hv, mu_g, c_g, mu_h, c_h, nha)
     for i in range(N - 2, -1, -1):
         t = t0 + i * h
@@ -338,15 +338,15 @@ def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec
             lam[i, j] = lam[i + 1, j]
         for j in range(NU):
             d[i, j] = 0.0
-        _local(i, t, x[i], u[i], P[i], w[i], wt, lam[i], d[i], i > 0, v_nx, v_nu, c_vec,
+        _local(i, t, x[i], u[i], P[i], C, CI, w[i], wt, lam[i], d[i], i > 0, v_nx, v_nu, c_vec,
                gv, hv, mu_g, c_g, mu_h, c_h, nha)
         for s in range(S - 1, 0, -1):
             cs = RK_C[s]
             for j in range(NU):
                 u_tmp[j] = (1.0 - cs) * u[i, j] + cs * u[i + 1, j]
-            _stage_adjoint(i, s, h, t + cs * h, yst[i, s], u_tmp, P[i + RK_PROW[s]], wst[i, s],
-                           lam, d, kap, nu_st, v_nu)
-        _stage_adjoint(i, 0, h, t, x[i], u[i], P[i], w[i], lam, d, kap, nu_st, v_nu)
+            _stage_adjoint(i, s, h, t + cs * h, yst[i, s], u_tmp, P[i + RK_PROW[s]], C, CI,
+                           wst[i, s], lam, d, kap, nu_st, v_nu)
+        _stage_adjoint(i, 0, h, t, x[i], u[i], P[i], C, CI, w[i], lam, d, kap, nu_st, v_nu)
     for i in range(N):
         inv = 2.0 / h if (i == 0 or i == N - 1) else 1.0 / h
         for j in range(NU):
@@ -444,7 +444,7 @@ def _alpha_explicit(u, u_prev, d, d_prev, umin, umax, has_prev, ls_type, opt, sc
 
 
 @nb.njit(**_HOT)
-def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0, h,
+def _alpha_adaptive(u, d, u_trial, x_trial, P, C, CI, w_tmp, y_tmp, k_st, u_tmp, xk, t0, h,
                     g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT,
                     mu_hT, c_hT, umin, umax, ls, ls_J, opt, nha, scaled, us):
     """GRAMPC's adaptive line search: quadratic fit through three trial steps (with ``scaled``
@@ -460,7 +460,7 @@ def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0
             _project_scaled(u_trial, u, ls[k], d, umin, umax, us)
         else:
             _project(u_trial, u, ls[k], d, umin, umax)
-        _, Ja = _forward(x_trial, u_trial, P, wg, wst, y_tmp, k_st, u_tmp, xk, t0, h,
+        _, Ja = _forward(x_trial, u_trial, P, C, CI, wg, wst, y_tmp, k_st, u_tmp, xk, t0, h,
                          g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h,
                          mu_gT, c_gT, mu_hT, c_hT, True, nha)
         ls_J[k] = Ja
@@ -600,7 +600,7 @@ def reset(ws, offs, ist, opt, N):
 
 
 @nb.njit(**_JIT)
-def step(ws, offs, ist, opt, iopt, xk, P, t0):
+def step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
     """One MPC step in place on the workspace (see :meth:`mpic.solver.Solver.step`)."""
     N = P.shape[0]
     nx = xk.shape[0]
@@ -680,16 +680,16 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
     for _m in range(iopt[IO_MULT]):
         grad_conv = False
         for _j in range(iopt[IO_GRAD]):
-            _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
+            _forward(x, u, P, C, CI, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
                      hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha)
-            _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0,
+            _backward(x, u, P, C, CI, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0,
                       h, g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT,
                       mu_hT, c_hT, nha)
             if ls_type != LS_ADAPTIVE:
                 alpha = _alpha_explicit(u, u_prev, d, d_prev, umin, umax, ist[I_HAS_PREV] != 0,
                                         ls_type, opt, scaled, us)
             else:
-                alpha = _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp,
+                alpha = _alpha_adaptive(u, d, u_trial, x_trial, P, C, CI, w_tmp, y_tmp, k_st, u_tmp,
                                         xk, t0, h, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g,
                                         mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, umin, umax, ls,
                                         ls_J, opt, nha, scaled, us)
@@ -723,7 +723,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
             if iopt[IO_CONV] != 0 and eta < opt[O_CONV_TOL]:
                 grad_conv = True
                 break
-        J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
+        J, Ja = _forward(x, u, P, C, CI, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
                          hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha)
         viol = _violation(g_val, h_val, gT_val, hT_val, nha)
         cons_conv = viol <= opt[O_EPS]
@@ -780,7 +780,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
 
 
 @nb.njit(**_JIT)
-def evaluate(ws, offs, opt, iopt, xk, P, t0, with_gradient):
+def evaluate(ws, offs, opt, iopt, xk, P, C, CI, t0, with_gradient):
     """Forward pass (and adjoint) at the workspace's u with its current multipliers.
 
     Leaves x, the constraint values and (if ``with_gradient``) d in the workspace; writes
@@ -810,10 +810,11 @@ def evaluate(ws, offs, opt, iopt, xk, P, t0, with_gradient):
     hT_val = _v1(ws, offs, F_HTVAL)
     out = _v1(ws, offs, F_OUT)
     nha = iopt[IO_NHA]
-    J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
+    J, Ja = _forward(x, u, P, C, CI, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
                      hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha)
     if with_gradient:
-        _backward(x, u, P, w, yst, wst, _v2(ws, offs, F_LAM, N, nx), _v2(ws, offs, F_D, N, NU),
+        _backward(x, u, P, C, CI, w, yst, wst, _v2(ws, offs, F_LAM, N, nx),
+                  _v2(ws, offs, F_D, N, NU),
                   _v2(ws, offs, F_KAP, S, nx), _v2(ws, offs, F_NUST, S, nx), u_tmp,
                   _v1(ws, offs, F_VNX), _v1(ws, offs, F_VNU), _v1(ws, offs, F_CVEC), t0, h,
                   g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,

@@ -62,7 +62,7 @@ def check_derivatives(problem: Problem, x, u, p=None, t: float = 0.0, step: floa
     ----------
     problem : Problem
     x : (nx,) array, u : (nu,) array, p : (np,) array or None
-        The point to check at.
+        The point to check at (the constant data is the problem's own).
     t : float
         Time [s].
     step : float
@@ -80,6 +80,7 @@ def check_derivatives(problem: Problem, x, u, p=None, t: float = 0.0, step: floa
     x = _vec(x, pb.nx, "x")
     u = _vec(u, pb.nu, "u")
     p = np.zeros(pb.np) if p is None else _vec(p, pb.np, "p", allow_inf=True)  # +-inf: no bound
+    c, ci = pb.constants, pb.int_constants  # the problem's constant data, as the solver passes it
     if not (isinstance(n_directions, int) and n_directions >= 1):
         raise ValueError(f"n_directions: expected an int >= 1, got {n_directions!r}")
     if not step > 0:
@@ -89,17 +90,17 @@ def check_derivatives(problem: Problem, x, u, p=None, t: float = 0.0, step: floa
 
     def scratch(xx, uu):
         w = np.zeros(pb.nw)
-        pb.f(np.zeros(pb.nx), t, xx, uu, p, w)
+        pb.f(np.zeros(pb.nx), t, xx, uu, p, c, ci, w)
         return w
 
     def path_val(fn, n, xx, uu):
         out = np.zeros(n)
-        fn(out, t, xx, uu, p, scratch(xx, uu))
+        fn(out, t, xx, uu, p, c, ci, scratch(xx, uu))
         return out
 
     def term_val(fn, n, xx):
         out = np.zeros(n)
-        fn(out, t, xx, p, scratch(xx, u))
+        fn(out, t, xx, p, c, ci, scratch(xx, u))
         return out
 
     def fd(fun, z):
@@ -125,8 +126,8 @@ def check_derivatives(problem: Problem, x, u, p=None, t: float = 0.0, step: floa
         for _ in range(n_directions):
             v = rng.standard_normal(n)
             ox, ou = np.zeros(pb.nx), np.zeros(pb.nu)
-            prod_x(ox, t, x, u, p, w0, v)
-            prod_u(ou, t, x, u, p, w0, v)
+            prod_x(ox, t, x, u, p, c, ci, w0, v)
+            prod_u(ou, t, x, u, p, c, ci, w0, v)
             ex = max(ex, rel(ox, Jx.T @ v))
             eu = max(eu, rel(ou, Ju.T @ v))
         return ex, eu
@@ -140,15 +141,15 @@ def check_derivatives(problem: Problem, x, u, p=None, t: float = 0.0, step: floa
         errors["dhdx_vec"], errors["dhdu_vec"] = check_path(pb.h, nh, pb.dhdx_vec,
                                                             pb.dhdu_vec)
     # running cost
-    lx = fd(lambda xx: np.array([pb.l(t, xx, u, p, scratch(xx, u))]), x)[0]
-    lu = fd(lambda uu: np.array([pb.l(t, x, uu, p, scratch(x, uu))]), u)[0]
+    lx = fd(lambda xx: np.array([pb.l(t, xx, u, p, c, ci, scratch(xx, u))]), x)[0]
+    lu = fd(lambda uu: np.array([pb.l(t, x, uu, p, c, ci, scratch(x, uu))]), u)[0]
     ox, ou = np.zeros(pb.nx), np.zeros(pb.nu)
-    pb.dldx(ox, t, x, u, p, w0)
-    pb.dldu(ou, t, x, u, p, w0)
+    pb.dldx(ox, t, x, u, p, c, ci, w0)
+    pb.dldu(ou, t, x, u, p, c, ci, w0)
     errors["dldx"], errors["dldu"] = rel(ox, lx), rel(ou, lu)
     # terminal
-    Vx = fd(lambda xx: np.array([pb.V(t, xx, p, scratch(xx, u))]), x)[0]
-    pb.dVdx(ox, t, x, p, w0)
+    Vx = fd(lambda xx: np.array([pb.V(t, xx, p, c, ci, scratch(xx, u))]), x)[0]
+    pb.dVdx(ox, t, x, p, c, ci, w0)
     errors["dVdx"] = rel(ox, Vx)
     for name, fn, prod, n in (("dgTdx_vec", pb.gT, pb.dgTdx_vec, pb.ngT),
                               ("dhTdx_vec", pb.hT, pb.dhTdx_vec, pb.nhT)):
@@ -158,7 +159,7 @@ def check_derivatives(problem: Problem, x, u, p=None, t: float = 0.0, step: floa
         e = 0.0
         for _ in range(n_directions):
             v = rng.standard_normal(n)
-            prod(ox, t, x, p, w0, v)
+            prod(ox, t, x, p, c, ci, w0, v)
             e = max(e, rel(ox, Jx.T @ v))
         errors[name] = e
     return DerivativeReport(errors=errors, step=step)

@@ -1,24 +1,33 @@
 """The optimal control problem as a set of numba-compiled kernels with fixed signatures.
 
 Every kernel writes its output first; ``t`` is the time [s], ``x`` (nx,) the state, ``u`` (nu,)
-the input, ``p`` (np,) the parameter row of the current grid point, ``w`` (nw,) a scratch row
-owned by the solver, ``vec`` the vector multiplied by a transposed Jacobian::
+the input, ``p`` (np,) the parameter row of the current grid point (what varies along the
+horizon, e.g. references), ``c`` (nc,) float64 and ``ci`` (nci,) int64 the problem's constant
+data (the same at every grid point: :attr:`Problem.constants`, :attr:`Problem.int_constants`),
+``w`` (nw,) a scratch row owned by the solver, ``vec`` the vector multiplied by a transposed
+Jacobian::
 
-    f(out, t, x, u, p, w)                 out (nx,) = f(x, u, t)
-    dfdx_vec(out, t, x, u, p, w, vec)     out (nx,) = (∂f/∂x)ᵀ vec,  vec (nx,)
-    dfdu_vec(out, t, x, u, p, w, vec)     out (nu,) = (∂f/∂u)ᵀ vec,  vec (nx,)
-    l(t, x, u, p, w) -> float             integral cost
-    dldx(out, t, x, u, p, w)              out (nx,)
-    dldu(out, t, x, u, p, w)              out (nu,)
-    V(t, x, p, w) -> float                terminal cost
-    dVdx(out, t, x, p, w)                 out (nx,)
-    g(out, t, x, u, p, w)                 out (ng,)  equality path constraints g = 0
-    dgdx_vec(out, t, x, u, p, w, vec)     out (nx,) = (∂g/∂x)ᵀ vec,  vec (ng,)
-    dgdu_vec(out, t, x, u, p, w, vec)     out (nu,) = (∂g/∂u)ᵀ vec
-    h, dhdx_vec, dhdu_vec                 as g, for inequalities h <= 0 (nh)
-    gT(out, t, x, p, w)                   out (ngT,) terminal equalities
-    dgTdx_vec(out, t, x, p, w, vec)       out (nx,) = (∂gT/∂x)ᵀ vec
-    hT, dhTdx_vec                         as gT, for terminal inequalities (nhT)
+    f(out, t, x, u, p, c, ci, w)                 out (nx,) = f(x, u, t)
+    dfdx_vec(out, t, x, u, p, c, ci, w, vec)     out (nx,) = (∂f/∂x)ᵀ vec,  vec (nx,)
+    dfdu_vec(out, t, x, u, p, c, ci, w, vec)     out (nu,) = (∂f/∂u)ᵀ vec,  vec (nx,)
+    l(t, x, u, p, c, ci, w) -> float             integral cost
+    dldx(out, t, x, u, p, c, ci, w)              out (nx,)
+    dldu(out, t, x, u, p, c, ci, w)              out (nu,)
+    V(t, x, p, c, ci, w) -> float                terminal cost
+    dVdx(out, t, x, p, c, ci, w)                 out (nx,)
+    g(out, t, x, u, p, c, ci, w)                 out (ng,)  equality path constraints g = 0
+    dgdx_vec(out, t, x, u, p, c, ci, w, vec)     out (nx,) = (∂g/∂x)ᵀ vec,  vec (ng,)
+    dgdu_vec(out, t, x, u, p, c, ci, w, vec)     out (nu,) = (∂g/∂u)ᵀ vec
+    h, dhdx_vec, dhdu_vec                        as g, for inequalities h <= 0 (nh)
+    gT(out, t, x, p, c, ci, w)                   out (ngT,) terminal equalities
+    dgTdx_vec(out, t, x, p, c, ci, w, vec)       out (nx,) = (∂gT/∂x)ᵀ vec
+    hT, dhTdx_vec                                as gT, for terminal inequalities (nhT)
+
+Constant data (GRAMPC's ``userparam``, acados' ``p_global``) is given once, with the problem
+(:class:`Problem` ``constants``, ``int_constants``), and held by reference: the solver passes
+those very arrays to every call, so a caller that changes a constant between MPC steps (the
+interaction OCP's equivalent stiffness) writes it in place, once, instead of into every grid
+row.
 
 Scratch contract
 ----------------
@@ -40,11 +49,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numba as nb
+import numpy as np
 
 __all__ = ["Problem", "FUNCTION_NAMES", "SIGNATURES"]
 
-_PATH = ("out", "t", "x", "u", "p", "w")
-_TERMINAL = ("out", "t", "x", "p", "w")
+_PATH = ("out", "t", "x", "u", "p", "c", "ci", "w")
+_TERMINAL = ("out", "t", "x", "p", "c", "ci", "w")
 
 #: The positional arguments the solver passes to each function (the table above), in order.
 SIGNATURES: dict[str, tuple[str, ...]] = {
@@ -61,31 +71,31 @@ FUNCTION_NAMES: tuple[str, ...] = tuple(SIGNATURES)
 
 
 @nb.njit(cache=True)
-def zero_path(out, t, x, u, p, w):
+def zero_path(out, t, x, u, p, c, ci, w):
     """No-op path function (absent constraint): out = 0."""
     out[:] = 0.0
 
 
 @nb.njit(cache=True)
-def zero_path_vec(out, t, x, u, p, w, vec):
+def zero_path_vec(out, t, x, u, p, c, ci, w, vec):
     """No-op path product: out = 0."""
     out[:] = 0.0
 
 
 @nb.njit(cache=True)
-def zero_terminal(out, t, x, p, w):
+def zero_terminal(out, t, x, p, c, ci, w):
     """No-op terminal function: out = 0."""
     out[:] = 0.0
 
 
 @nb.njit(cache=True)
-def zero_terminal_vec(out, t, x, p, w, vec):
+def zero_terminal_vec(out, t, x, p, c, ci, w, vec):
     """No-op terminal product: out = 0."""
     out[:] = 0.0
 
 
 @nb.njit(cache=True)
-def zero_terminal_cost(t, x, p, w):
+def zero_terminal_cost(t, x, p, c, ci, w):
     """No terminal cost: V = 0."""
     return 0.0
 
@@ -124,7 +134,13 @@ class Problem:
         Dynamics and integral cost with their derivative products (required).
     np : int
         Length of a parameter row (>= 0); the solver passes row i of the (N, np) parameter
-        array at grid point i. Constant parameters are packed into every row.
+        array at grid point i: what varies along the horizon (references).
+    constants : 1-D float64 array or None
+        The constant data ``c`` every function gets (None: none). Held by reference, not
+        copied (it must be C-contiguous float64): write changes in place between MPC steps.
+        Not part of the compiled step's cache key (its values and length are run-time data).
+    int_constants : 1-D int64 array or None
+        Integer constant data ``ci`` (counts, indices, mode switches), likewise.
     nw : int
         Length of a scratch row (>= 1).
     ng, nh, ngT, nhT : int
@@ -174,6 +190,8 @@ class Problem:
     dhTdx_vec: Any = zero_terminal_vec
     name: str = field(default="problem")
     nh_active: int | None = None
+    constants: Any = field(default=None, compare=False, hash=False, repr=False)
+    int_constants: Any = field(default=None, compare=False, hash=False, repr=False)
 
     def __post_init__(self) -> None:
         for dim, lo in (("nx", 1), ("nu", 1), ("np", 0), ("nw", 1), ("ng", 0), ("nh", 0),
@@ -186,6 +204,17 @@ class Problem:
                                or not 0 <= na <= self.nh):
             raise ValueError(f"nh_active: expected None or an int in [0, nh = {self.nh}], "
                              f"got {na!r}")
+        for name, dtype in (("constants", np.float64), ("int_constants", np.int64)):
+            v = getattr(self, name)
+            if v is None:
+                object.__setattr__(self, name, np.zeros(0, dtype=dtype))
+            elif not (isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype == dtype
+                      and v.flags.c_contiguous):
+                raise ValueError(
+                    f"{name}: expected None or a 1-D C-contiguous {np.dtype(dtype).name} array "
+                    f"(held by reference, written in place), got "
+                    f"{type(v).__name__}{getattr(v, 'shape', '')} "
+                    f"{getattr(v, 'dtype', '')}".rstrip())
         for fn in FUNCTION_NAMES:
             if not _is_dispatcher(getattr(self, fn)):
                 raise ValueError(f"{fn}: expected a numba.njit dispatcher, got "

@@ -134,6 +134,8 @@ class Solver:
         self.workspace.u_max[:] = umax
         self.workspace.u_scale[:] = 1.0 if scale is None else np.asarray(scale)
         self._zero_params = np.zeros((N, problem.np))
+        # the problem's constant data, by reference (written in place between steps)
+        self._c, self._ci = problem.constants, problem.int_constants
         self._shape_u = (N, nu)
         self._shape_p = (N, problem.np)
         self.set_u(np.zeros(nu) if u_init is None else u_init)
@@ -167,6 +169,8 @@ class Solver:
             Measured state (finite).
         params : (n_hor, np) float64 array, optional
             Parameter rows on the grid (row i at t0 + i·Δτ); may be omitted if np == 0.
+            The constant data is the problem's (``Problem.constants``, ``int_constants``),
+            read in place.
         t0 : float
             Time of grid point 0 [s], passed to the kernels as t_i = t0 + i·Δτ.
 
@@ -204,7 +208,7 @@ class Solver:
                 raise ValueError(f"params: expected shape {self._shape_p}, got {params.shape}")
         t_start = time.perf_counter()
         self._kern.step(self._ws, self._offs, self._ist, self._opt, self._iopt, x_k, params,
-                        float(t0))
+                        self._c, self._ci, float(t0))
         solve_time = time.perf_counter() - t_start
         return self._result(solve_time)
 
@@ -214,7 +218,8 @@ class Solver:
         For callers that validated their inputs (C-contiguous float64 of the right shapes)
         and read ``workspace.unext`` / ``workspace.u`` directly.
         """
-        self._kern.step(self._ws, self._offs, self._ist, self._opt, self._iopt, x_k, params, t0)
+        self._kern.step(self._ws, self._offs, self._ist, self._opt, self._iopt, x_k, params,
+                        self._c, self._ci, t0)
         return int(self._ist[L.I_STATUS])
 
     @property
@@ -264,7 +269,7 @@ class Solver:
                 raise ValueError(f"u: expected shape {self._shape_u}, got {u.shape}")
             ws.u[:] = u
         self._kern.evaluate(self._ws, self._offs, self._opt, self._iopt, x_k, params,
-                            float(t0), gradient)
+                            self._c, self._ci, float(t0), gradient)
         grad = None
         if gradient:
             h = self.options.grid_step
