@@ -92,11 +92,11 @@ def main() -> None:
     # f alone (the model's share)
     out, w = np.zeros(26), np.zeros(syn.NW)
     u = np.zeros(7)
-    syn.f(out, 0.0, x0, u, P[0], w)
+    syn.f(out, 0.0, x0, u, P[0], pb.constants, pb.int_constants, w)
     n = 20000
     t = time.perf_counter()
     for _ in range(n):
-        syn.f(out, 0.0, x0, u, P[0], w)
+        syn.f(out, 0.0, x0, u, P[0], pb.constants, pb.int_constants, w)
     per_call = (time.perf_counter() - t) / n * 1e6
     print(f"one f call from Python (incl. dispatch): {per_call:.2f} us")
 

@@ -41,8 +41,8 @@ def test_prediction_matches_the_plant_in_quasi_static_contact(lag):
     w, k1, k2 = np.zeros(lay.nw), np.zeros(lay.nx), np.zeros(lay.nx)
     pred = []
     for i in range(300):  # Heun, 1 ms
-        model.f(k1, 0.0, x, u, P[0], w)
-        model.f(k2, 0.0, x + 1e-3 * k1, u, P[0], w)
+        model.f(k1, 0.0, x, u, P[0], ocp.constants, ocp.int_constants, w)
+        model.f(k2, 0.0, x + 1e-3 * k1, u, P[0], ocp.constants, ocp.int_constants, w)
         x = x + 0.5e-3 * (k1 + k2)
         if (i + 1) % 10 == 0:
             pred.append((x[lay.F][2], x[lay.p][2]))

@@ -3,7 +3,7 @@ the prediction's smooth contact indicator (:mod:`mpic.interaction.plane` describ
 :class:`~mpic.interaction.plane.Plane` holds their parameters).
 
 Both are inlined into the OCP's dynamics (:mod:`mpic.ocp.model`) and compiled without numba's
-reference counting; they take scalars so that the caller reads its parameter row by index.
+reference counting; they take scalars so that the caller reads its constant data by index.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The OCP's compiled functions specialised to one chain: :mod:`mpic.ocp.model` with the chain's
 generated FK/Jacobian kernel (:func:`mpic.robot.codegen.chain_kernels`) in place of the generic
-one that reads the chain from the parameter row.
+one that reads the chain from the constant data.
 
 :mod:`mpic.ocp.model` calls its kinematics through the module global ``fk_jacobian_flat_kernel``
 (only ``f`` evaluates kinematics; the products read ``f``'s Jacobian from the scratch row). A
