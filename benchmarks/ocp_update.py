@@ -1,9 +1,10 @@
 """Cost of :meth:`mpic.ocp.InteractionOCP.update`, the per-step write of K̄ and the references.
 
-The OCP of the chalk scenario (Table I: N_hor = 30, the Lissajous pose reference, the 5 N force
-reference) as the controller builds it; ``update`` is called at the controller's arguments of a
-step in contact (K̄ of the board, the anchor, the measured q, F, p) for ``--calls`` steps of
-10 ms, after a warm-up. Prints one JSON line: median, p99 and max per call [µs] over
+The OCP of a scenario (``--scenario``, default chalk: Table I, N_hor = 30, the Lissajous pose
+reference and the 5 N force reference, evaluated by Python functions; force-foam: constant
+references) as the controller builds it; ``update`` is called at the controller's arguments of
+a step in contact (a K̄, the anchor, the measured q, F, p) for ``--calls`` steps of 10 ms,
+after a warm-up. Prints one JSON line: median, min, p99 and max per call [µs] over
 ``--repeats`` blocks, plus the grid-row and constant-data sizes.
 
 Compare two trees in one session, alternating (this machine is noisy)::
@@ -24,7 +25,7 @@ import numpy as np
 
 from mpic.robot.kinematics import forward_kinematics
 from mpic.robot.panda import Q_READY
-from mpic.scenarios.registry import chalk
+from mpic.scenarios.registry import SCENARIOS
 from mpic.scenarios.runner import build
 
 
@@ -32,10 +33,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=200, help="update calls per block")
     ap.add_argument("--repeats", type=int, default=50, help="timed blocks")
+    ap.add_argument("--scenario", default="chalk", help="a Panda scenario (default chalk)")
     args = ap.parse_args()
-    mpc = build(chalk()).mpc
+    mpc = build(SCENARIOS[args.scenario]()).mpc
     ocp = mpc.ocp
-    q = Q_READY  # the chalk scenario's arm is the Panda
+    q = Q_READY  # the scenario's arm is the Panda
     pose = forward_kinematics(ocp.chain, q)
     K = np.zeros((6, 6))
     K[2, 2] = 500.0
@@ -52,7 +54,9 @@ def main() -> None:
         per_call[r] = (time.perf_counter() - t0) / args.calls * 1e6
     constants = getattr(ocp, "constants", None)
     print(json.dumps({
+        "scenario": args.scenario,
         "update_us_median": round(float(np.median(per_call)), 3),
+        "update_us_min": round(float(per_call.min()), 3),
         "update_us_p99": round(float(np.percentile(per_call, 99)), 3),
         "update_us_max": round(float(per_call.max()), 3),
         "grid_row_floats": int(ocp.params.shape[1]),
