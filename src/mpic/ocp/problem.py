@@ -601,9 +601,9 @@ class InteractionOCP:
                     t: float = 0.0) -> np.ndarray:
         """Advance the wrench of the initial state ``x`` (in place) by ``lag_s`` [s] along the
         model's own force rate: ``F += lag_s Ḟ(x, u)``, the wrench block of the dynamics (19)
-        with grid row 0 of :attr:`params` and the constant data (call it after :meth:`update`: K̄
-        and the contact indicator of the step). ``u`` (n,) float64 [rad/s] is the input at ``t`` (the force rate of
-        ``ForceRate.ACTUAL`` does not depend on it). Returns ``x``.
+        with grid row 0 of :attr:`params` and the constant data (call it after :meth:`update`:
+        K̄ and the contact indicator of the step). ``u`` (n,) float64 [rad/s] is the input at
+        ``t`` (the force rate of ``ForceRate.ACTUAL`` does not depend on it). Returns ``x``.
 
         For a force measurement that follows the true wrench with a first-order lag of time
         constant ``lag_s`` (the momentum observer's ``1/K_O``): ``F_meas' = (F - F_meas) /
