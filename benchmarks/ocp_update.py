@@ -5,7 +5,7 @@ reference and the 5 N force reference, evaluated by Python functions; force-foam
 references) as the controller builds it; ``update`` is called at the controller's arguments of
 a step in contact (a K̄, the anchor, the measured q, F, p) for ``--calls`` steps of 10 ms,
 after a warm-up. Prints one JSON line: median, min, p99 and max per call [µs] over
-``--repeats`` blocks, plus the grid-row and constant-data sizes.
+``--repeats`` blocks, plus the grid-row and constant-data sizes (what the solver reads).
 
 Compare two trees in one session, alternating (this machine is noisy)::
 
@@ -60,7 +60,7 @@ def main() -> None:
         "update_us_p99": round(float(np.percentile(per_call, 99)), 3),
         "update_us_max": round(float(per_call.max()), 3),
         "grid_row_floats": int(ocp.params.shape[1]),
-        "grid_floats_written": int(ocp.params.size),
+        "grid_bytes": int(ocp.params.nbytes),
         "constant_floats": None if constants is None else int(constants.size),
     }))
 
