@@ -341,3 +341,33 @@ def test_lead_wrench_advances_the_wrench_along_the_models_force_rate(force_rate,
     # no lag, no change
     y = x0.copy()
     np.testing.assert_array_equal(ocp.lead_wrench(y, u, 0.0), x0)
+
+
+@pytest.mark.parametrize("force_rate", ["desired", "actual"])
+def test_dynamics_and_constraints_read_only_the_constant_data(force_rate):
+    """The grid row holds only the references: f, its products and the constraint rows give
+    the same bits with a NaN-filled row (all their data is in c and ci)."""
+    ocp = _ocp(force_rate)
+    lay = ocp.layout
+    rng = np.random.default_rng(11)
+    K = rng.normal(size=(6, 6))
+    ocp.update(0.0, 300 * K @ K.T, TOOL_DOWN, Q_READY, np.zeros(6), np.zeros(6))
+    x = 0.3 * rng.normal(size=lay.nx)
+    x[lay.q] = Q_READY
+    x[lay.p.start : lay.p.start + 3] = [0.5, 0.0, 0.305]  # inside the indicator's band
+    u, vec, vh = rng.normal(size=7), rng.normal(size=lay.nx), rng.normal(size=lay.nh)
+    c, ci = ocp.constants, ocp.int_constants
+    res = []
+    for p in (ocp.params[0], np.full(lay.np, np.nan)):
+        w = np.zeros(lay.nw)
+        fx, gx, gu = np.empty(lay.nx), np.empty(lay.nx), np.empty(7)
+        hx, ghx = np.empty(lay.nh), np.empty(lay.nx)
+        ocp.problem.f(fx, 0.0, x, u, p, c, ci, w)
+        ocp.problem.dfdx_vec(gx, 0.0, x, u, p, c, ci, w, vec)
+        ocp.problem.dfdu_vec(gu, 0.0, x, u, p, c, ci, w, vec)
+        ocp.problem.h(hx, 0.0, x, u, p, c, ci, w)
+        ocp.problem.dhdx_vec(ghx, 0.0, x, u, p, c, ci, w, vh)
+        res.append([fx, gx, gu, hx[: ocp.n_active], ghx, w])
+    for got, ref in zip(*res, strict=True):
+        assert np.all(np.isfinite(ref))
+        np.testing.assert_array_equal(got, ref)
