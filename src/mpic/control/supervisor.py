@@ -40,8 +40,10 @@ __all__ = ["ContactSupervisor"]
 
 # The supervisor's state (one float64 array; NaN = none): measured contact (0/1), the last
 # contact pose's depth, touched (0/1), the previous sample's depth, the first contact's depth,
-# the depth at the last accepted sample [m].
-_S_CONTACT, _S_D_REF, _S_TOUCHED, _S_D_PREV, _S_D_FIRST, _S_DEPTH_LAST, _N_STATE = range(7)
+# the depth at the last accepted sample [m], the stiffest secant pressing / penetration of the
+# last contact [N/m] (the force-depth limit's stiffness out of contact).
+(_S_CONTACT, _S_D_REF, _S_TOUCHED, _S_D_PREV, _S_D_FIRST, _S_DEPTH_LAST, _S_K_CONTACT,
+ _N_STATE) = range(8)
 # Its constants (one float64 array): contact force [N], travel [m], loss speed [m/s],
 # uncertainty [m], has a normal, has a point (0/1), the normal (3), the point (3), scratch (3).
 _C_FORCE, _C_TRAVEL, _C_LOSS, _C_UNC, _C_HAS_N, _C_HAS_P, _C_N, _C_P, _C_TMP = (
@@ -66,7 +68,10 @@ def _depth(c, p) -> float:
 @njit(cache=True)
 def observe_kernel(s, c, p, pressing) -> None:
     """:meth:`ContactSupervisor.observe` on the state ``s`` and constants ``c``."""
+    was = s[_S_CONTACT]
     s[_S_CONTACT] = 1.0 if pressing >= c[_C_FORCE] else 0.0
+    if s[_S_CONTACT] != 0.0 and was == 0.0:  # a new contact: the last one's stiffness forgotten
+        s[_S_K_CONTACT] = math.nan
     if c[_C_HAS_N] != 0.0:
         s[_S_DEPTH_LAST] = _depth(c, p)
         if s[_S_CONTACT] != 0.0:
@@ -106,8 +111,11 @@ def lost_kernel(s, c, p, dt):
 @njit(cache=True)
 def depth_limit_kernel(s, c, p, pressing, compliance, k_model, force_N, surface) -> float:
     """:meth:`ContactSupervisor.force_depth_limit`'s largest command depth [m] (NaN: none);
-    ``surface`` NaN when there is no identified one."""
-    if s[_S_CONTACT] == 0.0 or c[_C_HAS_N] == 0.0:
+    ``surface`` NaN when there is no identified one. Keeps ``s[_S_K_CONTACT]``: reset at the
+    first sample of a contact (:func:`observe_kernel`), then the stiffest secant of that
+    contact."""
+    in_contact = s[_S_CONTACT] != 0.0
+    if c[_C_HAS_N] == 0.0 or not (in_contact or s[_S_TOUCHED] != 0.0):
         return math.nan
     d0 = s[_S_D_FIRST]
     if not math.isnan(surface):
@@ -117,11 +125,20 @@ def depth_limit_kernel(s, c, p, pressing, compliance, k_model, force_N, surface)
         d0 = 0.0
     if math.isnan(d0):
         return math.nan
-    pen = _depth(c, p) - d0
-    k = math.inf
-    if pen > 1e-7:  # max(k_model, pressing / pen)
-        k = pressing / pen
-        if not k > k_model:
+    if in_contact:
+        pen = _depth(c, p) - d0
+        k = math.inf
+        if pen > 1e-7:  # max(k_model, pressing / pen)
+            k = pressing / pen
+            if not k > k_model:
+                k = k_model
+        if not k <= s[_S_K_CONTACT]:  # (NaN: none yet)
+            s[_S_K_CONTACT] = k
+    else:
+        # bounced off, not (yet) lost: the surface is where it was, as stiff as last felt;
+        # a command beyond the limit's depth would press harder than the limit on the way back
+        k = s[_S_K_CONTACT]
+        if math.isnan(k) or not k > k_model:
             k = k_model
     d_max = d0 + force_N * ((1.0 / k if k > 0 else math.inf) + compliance)
     return d_max if math.isfinite(d_max) else math.nan
