@@ -93,8 +93,29 @@ def test_force_depth_limit_is_the_series_spring_equilibrium():
     assert hs.violation(at(d_max)) == pytest.approx(0.0, abs=1e-12)
     stiff = s.force_depth_limit(at(0.004), 2.0, 1 / 4000, 5000.0, 4.5)
     assert stiff.violation(at(4.5 * (1 / 5000 + 1 / 4000))) == pytest.approx(0.0, abs=1e-12)
-    s.observe(at(0.004), 0.0)  # out of contact: no cap
-    assert s.force_depth_limit(at(0.004), 0.0, 1 / 4000, 500.0, 4.5) is None
+    assert sup().force_depth_limit(at(0.004), 0.0, 1 / 4000, 500.0, 4.5) is None  # untouched
+
+
+def test_force_depth_limit_holds_after_a_bounce():
+    """Off the surface after a touch (not lost), the cap stays: the surface as stiff as the
+    stiffest secant of the last contact (500 N/m, not the model's softer 50 N/m), so a command
+    cannot run deep while the tool is briefly off it. A new contact forgets the old stiffness."""
+    s = sup()
+    s.observe(at(0.002), 1.0)
+    s.force_depth_limit(at(0.002), 1.0, 1 / 4000, 50.0, 4.5)  # secant 500 N/m
+    s.observe(at(0.004), 1.2)
+    s.force_depth_limit(at(0.004), 1.2, 1 / 4000, 50.0, 4.5)  # secant 300 N/m
+    s.observe(at(-0.001), 0.0)  # bounced off
+    hs = s.force_depth_limit(at(-0.001), 0.0, 1 / 4000, 50.0, 4.5)
+    assert hs is not None and _cap(hs) == pytest.approx(4.5 * (1 / 500 + 1 / 4000), abs=1e-9)
+    s.observe(at(0.004), 1.2)  # a new contact: its own secant only
+    hs = s.force_depth_limit(at(0.004), 1.2, 1 / 4000, 50.0, 4.5)
+    assert _cap(hs) == pytest.approx(4.5 * (1 / 300 + 1 / 4000), abs=1e-9)
+    s.observe(at(-0.001), 0.0)
+    hs = s.force_depth_limit(at(-0.001), 0.0, 1 / 4000, 50.0, 4.5)
+    assert _cap(hs) == pytest.approx(4.5 * (1 / 300 + 1 / 4000), abs=1e-9)
+    s.reset()  # forgotten with the contact history
+    assert s.force_depth_limit(at(-0.001), 0.0, 1 / 4000, 50.0, 4.5) is None
 
 
 def test_approaching_zone():

@@ -621,7 +621,7 @@ class InteractionMPC:
             # observe, lost and the force-depth limit in one compiled call
             lost, force_cap = sup.step(kin.tool_pos, pressing,
                                        t - t_prev if t_prev is not None else 0.0,
-                                       *self._force_depth_args())
+                                       *self._force_depth_args(pressing))
             if self._q_hold is not None and sup.in_contact:
                 log.warning("t = %.3f s: contact returned (%.2f N): resuming", t, pressing)
                 self._q_hold = None
@@ -720,18 +720,38 @@ class InteractionMPC:
             self._below_since = None
         return self._backing_off
 
-    def _force_depth_args(self) -> tuple[float, float, float, float | None]:
+    def _force_depth_args(self, pressing: float) -> tuple:
         """The supervisor's force-depth limit's arguments beyond the sample
-        (:meth:`ContactSupervisor.force_depth_limit`): the PD loop's compliance along the
-        normal at the measured q [m/N], the model's normal stiffness [N/m], ``trip_ratio`` of
-        the force limit [N] and an identified surface's depth [m] (or None)."""
+        (:meth:`ContactSupervisor.step`): the PD loop's compliance along the normal at the
+        measured q [m/N], the model's normal stiffness [N/m], ``trip_ratio`` of the force limit
+        [N], an identified surface's depth [m] (or None), and -- when there will be a limit
+        (touched, or ``pressing`` [N] a contact) -- the depth of the command held now [m],
+        the deceleration along the normal the command stream has [m/s²]
+        (:meth:`_brake_along_normal`) and the period [s] (:func:`braking_depth`)."""
         if self._normal is None:
             return 0.0, 0.0, 0.0, None
         compliance = self._along_normal(self.ocp.kp)  # the PD loop's [m/N]
         k_model = float(self.contact.stiffness[2])
         est = self.estimate  # [estimation] an identified surface replaces the modelled one
         surface = est.d0 if est is not None and est.identified else None
-        return compliance, k_model, self.safety.trip_ratio * self.force_limit_N, surface
+        args = (compliance, k_model, self.safety.trip_ratio * self.force_limit_N, surface)
+        sup = self.supervisor
+        if self.chain.ddq_max is None or not (sup.touched or pressing >= sup.contact_force_N):
+            return args
+        kin = self._kin_cmd
+        kin.q[:] = self.q_d
+        kin.recompute()
+        return args + (sup.depth(kin.tool_pos), self._brake_along_normal(), self.dt)
+
+    def _brake_along_normal(self) -> float:
+        """The largest deceleration along the contact normal [m/s²] that joint accelerations
+        within ``chain.ddq_max`` give at the measured q, the orientation kept:
+        ``min_i ddq_max_i / |(J⁺ n)_i|`` (J⁺ the damped right pseudo-inverse)."""
+        J = self._kin.J
+        n6 = np.concatenate([self._normal, np.zeros(3)])
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), n6)
+        with np.errstate(divide="ignore"):
+            return float(np.min(self.chain.ddq_max / np.abs(dq)))
 
     def _along_normal(self, gains: np.ndarray) -> float:
         """``n^T J diag(1/gains) J^T n`` at the measured q: with K_P the PD loop's compliance

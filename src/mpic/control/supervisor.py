@@ -36,7 +36,7 @@ from numba import njit
 
 from mpic.control.workspace import HalfSpaces
 
-__all__ = ["ContactSupervisor"]
+__all__ = ["ContactSupervisor", "braking_depth"]
 
 # The supervisor's state (one float64 array; NaN = none): measured contact (0/1), the last
 # contact pose's depth, touched (0/1), the previous sample's depth, the first contact's depth,
@@ -152,6 +152,23 @@ def supervise_kernel(s, c, p, pressing, dt, compliance, k_model, force_N, surfac
     code, beyond, speed = lost_kernel(s, c, p, dt)
     d_max = depth_limit_kernel(s, c, p, pressing, compliance, k_model, force_N, surface)
     return code, beyond, speed, d_max
+
+
+def braking_depth(d_max: float, d_from: float, brake_m_s2: float, period_s: float) -> float:
+    """The deepest next command [m] from a command ``d_from`` [m] deep towards a depth limit
+    ``d_max`` [m], such that the command stream can still stop at the limit.
+
+    A jerk-limited stream (:class:`~mpic.control.stream.CommandStream`) lags its targets and
+    then catches up: a target at the limit reached at speed is overshot by the stream's
+    stopping distance (on a foam ten times stiffer than modelled: 40 mm past a 16 mm limit,
+    11 N against 5 N). So the command advances by at most ``period_s * sqrt(a * gap)``,
+    ``gap = d_max - d_from``, ``a = brake_m_s2`` the deceleration along the normal the stream
+    has [m/s²]: from the speed of that advance over one period it stops within half the gap
+    (the other half for its lag and jerk limit). At or beyond the limit: the limit itself."""
+    gap = d_max - d_from
+    if not (gap > 0.0 and math.isfinite(brake_m_s2) and period_s > 0.0):
+        return d_max
+    return min(d_max, d_from + period_s * math.sqrt(brake_m_s2 * gap))
 
 
 def _state_flag(index: int, doc: str):
@@ -270,16 +287,24 @@ class ContactSupervisor:
         return self._why(*lost_kernel(self._s, self._c, _vec3(p_tool), float(dt)))
 
     def step(self, p_tool: np.ndarray, pressing: float, dt: float, compliance_m_per_N: float,
-             k_model_N_per_m: float, force_N: float,
-             surface_m: float | None = None) -> tuple[str | None, HalfSpaces | None]:
+             k_model_N_per_m: float, force_N: float, surface_m: float | None = None,
+             from_m: float | None = None, brake_m_s2: float = math.inf,
+             period_s: float = 0.0) -> tuple[str | None, HalfSpaces | None]:
         """An accepted sample in one compiled call: :meth:`observe`, then :meth:`lost` and
-        :meth:`force_depth_limit` (same arguments); returns ``(lost, depth_limit)``."""
+        :meth:`force_depth_limit` (same arguments); returns ``(lost, depth_limit)``. With
+        ``from_m`` (the depth [m] of the command the robot holds now) the depth limit is also
+        :func:`braking_depth`'s (``brake_m_s2``, ``period_s``): the command approaches it no
+        faster than the robot's command stream can stop at it."""
         code, beyond, speed, d_max = supervise_kernel(
             self._s, self._c, p_tool, float(pressing), float(dt), float(compliance_m_per_N),
             float(k_model_N_per_m), float(force_N),
             math.nan if surface_m is None else float(surface_m))
         why = None if code == _KEPT else self._why(code, beyond, speed)
-        return why, None if math.isnan(d_max) else self.no_deeper_than(d_max)
+        if math.isnan(d_max):
+            return why, None
+        if from_m is not None:
+            d_max = braking_depth(d_max, float(from_m), float(brake_m_s2), float(period_s))
+        return why, self.no_deeper_than(d_max)
 
     def _why(self, code: int, beyond: float, speed: float) -> str | None:
         """The sentence of :func:`lost_kernel`'s ``code``."""
@@ -314,8 +339,9 @@ class ContactSupervisor:
     def force_depth_limit(self, p_tool: np.ndarray, pressing: float, compliance_m_per_N: float,
                           k_model_N_per_m: float, force_N: float,
                           surface_m: float | None = None) -> HalfSpaces | None:
-        """In measured contact: the half-space of command tool points whose equilibrium
-        pressing force stays within ``force_N`` [N] (None out of contact or without a normal).
+        """In measured contact, and off the surface after a touch: the half-space of command
+        tool points whose equilibrium pressing force stays within ``force_N`` [N] (None before
+        any touch or without a normal).
 
         At equilibrium the environment (stiffness k from the surface at d0) and the PD loop
         (compliance c along the normal, the joint stiffness seen at the tool) form a series
@@ -326,7 +352,12 @@ class ContactSupervisor:
         the modelled surface (0) -- unless, with a guarded approach (``uncertainty_m`` > 0),
         the first contact came more than ``contact_travel_m`` away from it (the surface is not
         where modelled; the touch is where it is) -- or, without a modelled surface, the depth
-        of the first contact."""
+        of the first contact.
+
+        Off the surface after a touch (a bounce; a loss is :meth:`lost`'s) the surface is where
+        it was and k the stiffest secant of the last contact (the model's if stiffer): a
+        command that ran deep while the tool is off would press harder than the limit when it
+        comes back."""
         d_max = depth_limit_kernel(self._s, self._c, _vec3(p_tool), float(pressing),
                                    float(compliance_m_per_N), float(k_model_N_per_m),
                                    float(force_N),
