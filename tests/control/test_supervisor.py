@@ -1,9 +1,11 @@
 """Contact supervision: measured contact, the last contact pose, and when contact counts as lost."""
 
+import math
+
 import numpy as np
 import pytest
 
-from mpic.control.supervisor import ContactSupervisor
+from mpic.control.supervisor import ContactSupervisor, braking_depth
 
 N = np.array([0.0, 0.0, 1.0])  # outward normal of a table top at z = 0.2
 C = np.array([0.5, 0.0, 0.2])
@@ -116,6 +118,30 @@ def test_force_depth_limit_holds_after_a_bounce():
     assert _cap(hs) == pytest.approx(4.5 * (1 / 300 + 1 / 4000), abs=1e-9)
     s.reset()  # forgotten with the contact history
     assert s.force_depth_limit(at(-0.001), 0.0, 1 / 4000, 50.0, 4.5) is None
+
+
+def test_braking_depth_is_the_stoppable_advance():
+    """From 6 mm towards a 16 mm cap with 2 m/s² of braking over 10 ms: at most
+    0.01 * sqrt(2 * 0.01) m further (then the stream stops within half the 10 mm gap); never
+    beyond the cap; at or past the cap, the cap; without braking data, the cap."""
+    d = braking_depth(0.016, 0.006, 2.0, 0.01)
+    assert d == pytest.approx(0.006 + 0.01 * math.sqrt(2.0 * 0.010), rel=1e-12)
+    v = (d - 0.006) / 0.01
+    assert v**2 / (2 * 2.0) == pytest.approx(0.5 * 0.010)  # stops within half the gap
+    assert braking_depth(0.016, 0.0159, 1e6, 0.01) == 0.016  # fast braking: the cap binds
+    assert braking_depth(0.016, 0.020, 2.0, 0.01) == 0.016  # past it: pulled back to it
+    assert braking_depth(0.016, 0.006, math.inf, 0.01) == 0.016
+    assert braking_depth(0.016, 0.006, 2.0, 0.0) == 0.016
+
+
+def test_step_applies_the_braking_depth():
+    s = sup()
+    _, hs = s.step(at(0.002), 1.0, 0.01, 1 / 4000, 50.0, 4.5, from_m=0.003,
+                   brake_m_s2=2.0, period_s=0.01)
+    cap = 4.5 * (1 / 500 + 1 / 4000)
+    assert _cap(hs) == pytest.approx(braking_depth(cap, 0.003, 2.0, 0.01), abs=1e-9)
+    _, hs = sup().step(at(0.002), 1.0, 0.01, 1 / 4000, 50.0, 4.5)
+    assert _cap(hs) == pytest.approx(cap, abs=1e-9)
 
 
 def test_approaching_zone():

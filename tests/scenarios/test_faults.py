@@ -226,6 +226,23 @@ def test_fault_runs_are_deterministic():
         np.testing.assert_array_equal(a.log[key], b.log[key])
 
 
+@pytest.mark.slow
+def test_force_limit_holds_on_a_foam_stiffer_than_modelled():
+    """Foam 10x stiffer than modelled (500 vs 50 N/m), force limit 5 N: the tool bounces off
+    at 1.6 s and comes back. Once the command dropped its depth limit off the surface and ran
+    up to the cap at speed, the command stream overshot it by its stopping distance (40 mm):
+    11.0 N at 1.95 s. The limit holds at every 1 kHz sample, and the run is at most a few
+    mm deeper than the fault-free one (the series spring at 0.9 x the limit: 16 mm)."""
+    case = next(c for c in F.default_cases() if c.id == "force-foam/stiffness-x10")
+    run = F._simulate(F._config(case, duration_s=2.1), case.faults)
+    normal = F._normal(run.cfg)
+    c = F.criterion_F(run.log, run.record["force_limit_N"], normal)
+    assert run.record["force_limit_N"] == pytest.approx(5.0)
+    assert c.passed, c.detail
+    depth = F._depth(run.log, run.cfg.environment.point, normal)
+    assert 0.004 < depth.max() < 0.016  # pressed in, never past the cap's 16 mm (main: 22.5)
+
+
 # ------------------------------------------------------------------------------------------
 # Criteria on synthetic logs
 # ------------------------------------------------------------------------------------------
