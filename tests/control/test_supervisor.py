@@ -122,12 +122,12 @@ def test_force_depth_limit_holds_after_a_bounce():
 
 def test_braking_depth_is_the_stoppable_advance():
     """From 6 mm towards a 16 mm cap with 2 m/s² of braking over 10 ms: at most
-    0.01 * sqrt(2 * 0.01) m further (then the stream stops within half the 10 mm gap); never
-    beyond the cap; at or past the cap, the cap; without braking data, the cap."""
+    2 * 0.01 * sqrt(2 * 0.01) m further (a speed that stops within twice the 10 mm gap at
+    2 m/s²); never beyond the cap; at or past the cap, the cap; without braking data, the cap."""
     d = braking_depth(0.016, 0.006, 2.0, 0.01)
-    assert d == pytest.approx(0.006 + 0.01 * math.sqrt(2.0 * 0.010), rel=1e-12)
+    assert d == pytest.approx(0.006 + 2 * 0.01 * math.sqrt(2.0 * 0.010), rel=1e-12)
     v = (d - 0.006) / 0.01
-    assert v**2 / (2 * 2.0) == pytest.approx(0.5 * 0.010)  # stops within half the gap
+    assert v**2 / (2 * 2.0) == pytest.approx(2 * 0.010)
     assert braking_depth(0.016, 0.0159, 1e6, 0.01) == 0.016  # fast braking: the cap binds
     assert braking_depth(0.016, 0.020, 2.0, 0.01) == 0.016  # past it: pulled back to it
     assert braking_depth(0.016, 0.006, math.inf, 0.01) == 0.016

@@ -161,14 +161,18 @@ def braking_depth(d_max: float, d_from: float, brake_m_s2: float, period_s: floa
     A jerk-limited stream (:class:`~mpic.control.stream.CommandStream`) lags its targets and
     then catches up: a target at the limit reached at speed is overshot by the stream's
     stopping distance (on a foam ten times stiffer than modelled: 40 mm past a 16 mm limit,
-    11 N against 5 N). So the command advances by at most ``period_s * sqrt(a * gap)``,
-    ``gap = d_max - d_from``, ``a = brake_m_s2`` the deceleration along the normal the stream
-    has [m/s²]: from the speed of that advance over one period it stops within half the gap
-    (the other half for its lag and jerk limit). At or beyond the limit: the limit itself."""
+    11 N against 5 N). So the command advances by at most ``2 * period_s * sqrt(a * gap)``,
+    ``gap = d_max - d_from``, ``a = brake_m_s2`` the deceleration along the normal that the
+    stream's weakest joint allows [m/s²]: the speed of that advance over one period has a
+    stopping distance of twice the gap at ``a``. The factor is measured, not derived: the
+    stream brakes harder along the normal than its weakest joint's bound (with ``a`` itself,
+    half the gap, the 10x foam stays at 2.8 N, but a yielding lid is followed 16 mm deep
+    instead of stopped within 4 mm; with 2 ``sqrt``: 3.0 N and 3.4 mm). At or beyond the
+    limit: the limit itself."""
     gap = d_max - d_from
     if not (gap > 0.0 and math.isfinite(brake_m_s2) and period_s > 0.0):
         return d_max
-    return min(d_max, d_from + period_s * math.sqrt(brake_m_s2 * gap))
+    return min(d_max, d_from + 2.0 * period_s * math.sqrt(brake_m_s2 * gap))
 
 
 def _state_flag(index: int, doc: str):
