@@ -524,6 +524,10 @@ class MPCConfig(_Section):
     line_search_type, line_search_init, line_search_max
         The solver's step-size rule and bounds (GRAMPC's LineSearchType, LineSearchInit,
         LineSearchMax; defaults GRAMPC's); 1e-10 (LineSearchMin) <= init <= max.
+    step_method : {"gradient", "gauss_newton"}
+        The solver's iteration (:class:`mpic.solver.StepMethod`): GRAMPC's projected gradient
+        step, or the Gauss-Newton step by a Riccati recursion (``max_grad_iter`` then counts
+        its iterations).
     penalty_min : float
         The augmented Lagrangian's initial and smallest penalty (GRAMPC's PenaltyMin, 1),
         <= 1e6 (PenaltyMax).
@@ -567,6 +571,8 @@ class MPCConfig(_Section):
     dt: float = _fld(0.01, "float", "s", "MPC sampling time", lo=0.0, lo_open=True)
     line_search_type: str = _fld("explicit2", "str", doc="solver step-size rule (GRAMPC)",
                                  choices=("explicit1", "explicit2", "adaptive"))
+    step_method: str = _fld("gradient", "str", doc="solver iteration",
+                            choices=("gradient", "gauss_newton"))
     line_search_init: float = _fld(1e-4, "float", "", "initial / fallback step size",
                                    lo=_LINE_SEARCH_MIN)
     line_search_max: float = _fld(0.75, "float", "", "largest step size", lo=0.0, lo_open=True)

@@ -45,7 +45,7 @@ from mpic.scenarios.report import write_outputs
 from mpic.sim.environments import FoamBlock, RigidSurface
 from mpic.sim.plant import ObserverConfig, Plant, PlantConfig
 from mpic.solver._build import build_key
-from mpic.solver.options import Integrator, LineSearchType, SolverOptions
+from mpic.solver.options import Integrator, LineSearchType, SolverOptions, StepMethod
 
 
 def build_chain(cfg: ScenarioConfig) -> SerialChain:
@@ -268,7 +268,8 @@ def build_solver_options(cfg: ScenarioConfig, chain: SerialChain,
                          u_min=tuple(-bounds["u_max"]), u_max=tuple(bounds["u_max"]),
                          line_search_type=LineSearchType[m.line_search_type.upper()],
                          line_search_init=m.line_search_init,
-                         line_search_max=m.line_search_max, penalty_min=m.penalty_min)
+                         line_search_max=m.line_search_max, penalty_min=m.penalty_min,
+                         step_method=StepMethod[m.step_method.upper()])
 
 
 def solver_key(cfg: ScenarioConfig) -> str:

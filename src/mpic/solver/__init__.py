@@ -34,7 +34,7 @@ diagonal Gauss-Newton preconditioner speeds it up there.
 """
 
 from mpic.solver.derivatives import DerivativeReport, check_derivatives
-from mpic.solver.options import Integrator, LineSearchType, SolverOptions, Status
+from mpic.solver.options import Integrator, LineSearchType, SolverOptions, Status, StepMethod
 from mpic.solver.problem import FUNCTION_NAMES, Problem
 from mpic.solver.solver import Solver, SolverResult, Workspace
 
@@ -48,6 +48,7 @@ __all__ = [
     "SolverOptions",
     "SolverResult",
     "Status",
+    "StepMethod",
     "Workspace",
     "check_derivatives",
 ]

@@ -102,6 +102,27 @@ F_XNEXT = L.F["xnext"]
 F_LS = L.F["ls"]
 F_LSJ = L.F["ls_J"]
 F_OUT = L.F["out"]
+F_GNJAC = L.F["gn_jac"]
+F_GNHESS = L.F["gn_hess"]
+F_GNCHOL = L.F["gn_chol"]
+F_GNQVZ = L.F["gn_qvz"]
+F_GNK = L.F["gn_k"]
+F_GNFREE = L.F["gn_free"]
+F_GNDU = L.F["gn_du"]
+F_GNDX = L.F["gn_dx"]
+F_GNP = L.F["gn_P"]
+F_GNPV = L.F["gn_p"]
+F_GNT = L.F["gn_T"]
+F_GNR = L.F["gn_R"]
+F_GNY = L.F["gn_Y"]
+F_GNG0 = L.F["gn_g0"]
+F_GNG1 = L.F["gn_g1"]
+F_GNX0 = L.F["gn_x0"]
+F_GNX1 = L.F["gn_x1"]
+F_GNXP = L.F["gn_xp"]
+F_GNU0 = L.F["gn_u0"]
+F_GNU1 = L.F["gn_u1"]
+F_GNV = L.F["gn_v"]
 
 I_STATUS = L.I_STATUS
 I_GRAD_ITER = L.I_GRAD_ITER
@@ -152,6 +173,13 @@ ST_NONFINITE = 128
 LS_EXPLICIT1 = 0
 LS_EXPLICIT2 = 1
 LS_ADAPTIVE = 2
+
+SM_GRADIENT = 0
+SM_GAUSS_NEWTON = 1
+IO_STEP = L.IO["step_method"]
+IO_RELIN = L.IO["newton_relinearize"]
+IO_BACKTRACK = L.IO["newton_max_backtrack"]
+O_FD = L.O["newton_fd_step"]
 
 _JIT = {"cache": True, "error_model": "numpy",
         "fastmath": {"reassoc", "contract", "arcp", "nsz"}}  # never nnan/ninf
@@ -248,9 +276,10 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
 
 
 @nb.njit(inline="always", **_HOT)
-def _local(i, t, xi, ui, p, wi, wt, lam_i, d_i, do_x, v_nx, v_nu, c_vec,
+def _local(i, gi, t, xi, ui, p, wi, wt, lam_i, d_i, do_x, v_nx, v_nu, c_vec,
            gv, hv, mu_g, c_g, mu_h, c_h, nha):
-    """Add the running-cost and path-constraint terms of grid point i (weight wt)."""
+    """Add the running-cost and path-constraint terms of grid point i (weight wt); the
+    constraint values are row ``gi`` of gv, hv (i, or 0 for a one-row scratch)."""
     nx = lam_i.shape[0]
     _dldu(v_nu, t, xi, ui, p, wi)
     for j in range(NU):
@@ -261,7 +290,7 @@ def _local(i, t, xi, ui, p, wi, wt, lam_i, d_i, do_x, v_nx, v_nu, c_vec,
             lam_i[j] += wt * v_nx[j]
     if NG > 0:
         for c in range(NG):
-            c_vec[c] = mu_g[i, c] + c_g[i, c] * gv[i, c]
+            c_vec[c] = mu_g[i, c] + c_g[i, c] * gv[gi, c]
         cv = c_vec[:NG]
         _dgdu_vec(v_nu, t, xi, ui, p, wi, cv)
         for j in range(NU):
@@ -273,7 +302,7 @@ def _local(i, t, xi, ui, p, wi, wt, lam_i, d_i, do_x, v_nx, v_nu, c_vec,
     active = False
     if NH > 0:
         for c in range(nha):
-            c_vec[c] = mu_h[i, c] + c_h[i, c] * _ineq_bar(hv[i, c], mu_h[i, c], c_h[i, c])
+            c_vec[c] = mu_h[i, c] + c_h[i, c] * _ineq_bar(hv[gi, c], mu_h[i, c], c_h[i, c])
             if c_vec[c] != 0.0:
                 active = True
     if active:  # (∂h/∂·)ᵀ·0 = 0: inactive inequalities need no products
@@ -329,7 +358,7 @@ def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec
             lam[iN, j] += v_nx[j]
     for j in range(NU):
         d[iN, j] = 0.0
-    _local(iN, tN, x[iN], u[iN], P[iN], w[iN], 0.5 * h, lam[iN], d[iN], True, v_nx, v_nu,
+    _local(iN, iN, tN, x[iN], u[iN], P[iN], w[iN], 0.5 * h, lam[iN], d[iN], True, v_nx, v_nu,
            c_vec, gv, hv, mu_g, c_g, mu_h, c_h, nha)
     for i in range(N - 2, -1, -1):
         t = t0 + i * h
@@ -338,7 +367,7 @@ def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec
             lam[i, j] = lam[i + 1, j]
         for j in range(NU):
             d[i, j] = 0.0
-        _local(i, t, x[i], u[i], P[i], w[i], wt, lam[i], d[i], i > 0, v_nx, v_nu, c_vec,
+        _local(i, i, t, x[i], u[i], P[i], w[i], wt, lam[i], d[i], i > 0, v_nx, v_nu, c_vec,
                gv, hv, mu_g, c_g, mu_h, c_h, nha)
         for s in range(S - 1, 0, -1):
             cs = RK_C[s]
@@ -487,6 +516,374 @@ def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0
     return alpha
 
 
+# ---------------------------------------------------------------------------------------------
+# Gauss-Newton step (StepMethod.GAUSS_NEWTON): linearisation by forward differences, Riccati
+# factorisation over the horizon, and the step for a given gradient.
+#
+# Decision variables u_0..u_{N-1}; interval i maps x_{i+1} = Φ_i(x_i, u_i, u_{i+1}) (the
+# piecewise-linear input), so the recursion runs on z_i = (δx_i, δu_i) with the control
+# v_i = δu_{i+1}: z_{i+1} = [M_i; 0] z_i + [B_i; I] v_i, M_i = [Φ_x | Φ_{u_i}], B_i = Φ_{u_{i+1}}.
+# The stage cost's quadratic model is ½ zᵀ H_i z (H_i: the Hessian of w_i·(l + augmented
+# terms), plus V's at T) and the linear term the exact gradient r_i = ∂J_aug/∂u_i on the
+# δu_i; δx_0 = 0.
+
+@nb.njit(**_HOT)
+def _rk_step(out, xi, ui, ui1, t, h, i, P, wrow, yt, k_st, u_tmp):
+    """x_{i+1} = Φ_i(x_i, u_i, u_{i+1}): one step of the integrator as in :func:`_forward`
+    (one scratch row ``wrow`` for all stages, stage states in ``yt`` (S, nx))."""
+    nx = xi.shape[0]
+    _f(k_st[0], t, xi, ui, P[i], wrow)
+    for s in range(1, S):
+        for j in range(nx):
+            acc = xi[j]
+            for r in range(s):
+                acc += h * RK_A[s, r] * k_st[r, j]
+            yt[s, j] = acc
+        cs = RK_C[s]
+        for j in range(NU):
+            u_tmp[j] = (1.0 - cs) * ui[j] + cs * ui1[j]
+        _f(k_st[s], t + cs * h, yt[s], u_tmp, P[i + RK_PROW[s]], wrow)
+    for j in range(nx):
+        acc = xi[j]
+        for s in range(S):
+            acc += h * RK_B[s] * k_st[s, j]
+        out[j] = acc
+
+
+@nb.njit(**_HOT)
+def _fd_bump(v, eps):
+    """The forward-difference step at value v, exactly representable (v + e - v == e)."""
+    e = eps * (1.0 + abs(v))
+    return (v + e) - v
+
+
+@nb.njit(**_HOT)
+def _step_jacobian(jac, xi, ui, ui1, t, h, i, P, wrow, yt, k_st, u_tmp, x0, x1, xp, u0, u1,
+                   eps):
+    """jac (nx, nx + 2 nu) = [∂Φ_i/∂x_i | ∂Φ_i/∂u_i | ∂Φ_i/∂u_{i+1}] by forward differences."""
+    nx = xi.shape[0]
+    _rk_step(x0, xi, ui, ui1, t, h, i, P, wrow, yt, k_st, u_tmp)
+    for j in range(nx):
+        xp[j] = xi[j]
+    for j in range(NU):
+        u0[j] = ui[j]
+        u1[j] = ui1[j]
+    for c in range(nx + 2 * NU):
+        if c < nx:
+            v = xp[c]
+            e = _fd_bump(v, eps)
+            xp[c] = v + e
+        elif c < nx + NU:
+            v = u0[c - nx]
+            e = _fd_bump(v, eps)
+            u0[c - nx] = v + e
+        else:
+            v = u1[c - nx - NU]
+            e = _fd_bump(v, eps)
+            u1[c - nx - NU] = v + e
+        _rk_step(x1, xp, u0, u1, t, h, i, P, wrow, yt, k_st, u_tmp)
+        for r in range(nx):
+            jac[r, c] = (x1[r] - x0[r]) / e
+        if c < nx:
+            xp[c] = v
+        elif c < nx + NU:
+            u0[c - nx] = v
+        else:
+            u1[c - nx - NU] = v
+
+
+@nb.njit(**_HOT)
+def _stage_grad(out, i, t, xi, ui, p, wrow, wt, terminal, k_tmp, g_tmp, h_tmp, gT_tmp, hT_tmp,
+                mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha):
+    """out (nx + nu) = ∂/∂(x_i, u_i) of w_i·(l + augmented path terms) (+ V and the terminal
+    terms if ``terminal``), with the multipliers of grid point i, at (xi, ui); f refreshes the
+    scratch row ``wrow`` first (the cost may read it)."""
+    nx = xi.shape[0]
+    _f(k_tmp, t, xi, ui, p, wrow)
+    if NG > 0:
+        _g(g_tmp[0], t, xi, ui, p, wrow)
+    if NH > 0:
+        _h(h_tmp[0], t, xi, ui, p, wrow)
+    for j in range(nx + NU):
+        out[j] = 0.0
+    _local(i, 0, t, xi, ui, p, wrow, wt, out[:nx], out[nx:], True, v_nx, v_nu, c_vec,
+           g_tmp, h_tmp, mu_g, c_g, mu_h, c_h, nha)
+    if terminal:
+        _dVdx(v_nx, t, xi, p, wrow)
+        for j in range(nx):
+            out[j] += v_nx[j]
+        if NGT > 0:
+            _gT(gT_tmp, t, xi, p, wrow)
+            for c in range(NGT):
+                c_vec[c] = mu_gT[c] + c_gT[c] * gT_tmp[c]
+            _dgTdx_vec(v_nx, t, xi, p, wrow, c_vec[:NGT])
+            for j in range(nx):
+                out[j] += v_nx[j]
+        if NHT > 0:
+            _hT(hT_tmp, t, xi, p, wrow)
+            for c in range(NHT):
+                c_vec[c] = mu_hT[c] + c_hT[c] * _ineq_bar(hT_tmp[c], mu_hT[c], c_hT[c])
+            _dhTdx_vec(v_nx, t, xi, p, wrow, c_vec[:NHT])
+            for j in range(nx):
+                out[j] += v_nx[j]
+
+
+@nb.njit(**_HOT)
+def _gn_linearize(x, u, d, P, t0, h, jac, H, free, umin, umax, wrow, yt, k_st, u_tmp,
+                  x0, x1, xp, u0, u1, g0, g1, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h,
+                  c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps):
+    """Step Jacobians, stage Hessians (symmetrised) and the held inputs (at a bound with the
+    gradient d pointing outwards) at the iterate (x, u)."""
+    N = x.shape[0]
+    nx = x.shape[1]
+    nz = nx + NU
+    for i in range(N):
+        t = t0 + i * h
+        for j in range(NU):
+            held = (u[i, j] <= umin[j] and d[i, j] > 0.0) or (u[i, j] >= umax[j]
+                                                               and d[i, j] < 0.0)
+            free[i, j] = 0.0 if held else 1.0
+        if i < N - 1:
+            _step_jacobian(jac[i], x[i], u[i], u[i + 1], t, h, i, P, wrow, yt, k_st, u_tmp,
+                           x0, x1, xp, u0, u1, eps)
+        wt = 0.5 * h if (i == 0 or i == N - 1) else h
+        term = i == N - 1
+        _stage_grad(g0, i, t, x[i], u[i], P[i], wrow, wt, term, k_st[0], g_tmp, h_tmp, gT_tmp,
+                    hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec,
+                    nha)
+        for j in range(nx):
+            xp[j] = x[i, j]
+        for j in range(NU):
+            u0[j] = u[i, j]
+        Hi = H[i]
+        for c in range(nz):
+            if c < nx:
+                v = xp[c]
+                e = _fd_bump(v, eps)
+                xp[c] = v + e
+            else:
+                v = u0[c - nx]
+                e = _fd_bump(v, eps)
+                u0[c - nx] = v + e
+            _stage_grad(g1, i, t, xp, u0, P[i], wrow, wt, term, k_st[0], g_tmp, h_tmp, gT_tmp,
+                        hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu,
+                        c_vec, nha)
+            for r in range(nz):
+                Hi[r, c] = (g1[r] - g0[r]) / e
+            if c < nx:
+                xp[c] = v
+            else:
+                u0[c - nx] = v
+        for a in range(nz):
+            for b in range(a + 1, nz):
+                m = 0.5 * (Hi[a, b] + Hi[b, a])
+                Hi[a, b] = m
+                Hi[b, a] = m
+
+
+@nb.njit(**_HOT)
+def _chol(C, dg):
+    """Cholesky factor of the symmetric (nu, nu) C into its lower triangle (the upper one
+    keeps C), with the smallest shift σ (0, else doubled from 1e-10·max|diag|) that makes
+    C + σI positive definite; returns σ."""
+    dmax = 0.0
+    for a in range(NU):
+        dg[a] = C[a, a]
+        dmax = max(dmax, abs(dg[a]))
+    if not dmax > 0.0:
+        dmax = 1.0
+    shift = 0.0
+    for _attempt in range(200):
+        ok = True
+        for j in range(NU):
+            sj = dg[j] + shift
+            for k in range(j):
+                sj -= C[j, k] * C[j, k]
+            if not sj > 1e-14 * dmax:
+                ok = False
+                break
+            C[j, j] = math.sqrt(sj)
+            for r in range(j + 1, NU):
+                acc = C[j, r]
+                for k in range(j):
+                    acc -= C[r, k] * C[j, k]
+                C[r, j] = acc / C[j, j]
+        if ok:
+            return shift
+        shift = 1e-10 * dmax if shift == 0.0 else 2.0 * shift
+    return shift
+
+
+@nb.njit(**_HOT)
+def _chol_solve(C, b, out):
+    """out = (L Lᵀ)⁻¹ b with L the lower triangle of C (out must not alias b)."""
+    for j in range(NU):
+        acc = b[j]
+        for k in range(j):
+            acc -= C[j, k] * out[k]
+        out[j] = acc / C[j, j]
+    for j in range(NU - 1, -1, -1):
+        acc = out[j]
+        for k in range(j + 1, NU):
+            acc -= C[k, j] * out[k]
+        out[j] = acc / C[j, j]
+
+
+@nb.njit(**_HOT)
+def _hold(C, free_row):
+    """Fix the held inputs of a (nu, nu) block: their rows and columns become the identity's."""
+    for a in range(NU):
+        if free_row[a] == 0.0:
+            for b in range(NU):
+                C[a, b] = 0.0
+                C[b, a] = 0.0
+            C[a, a] = 1.0
+
+
+@nb.njit(**_HOT)
+def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg):
+    """Riccati factorisation of the quadratic model: per interval the Cholesky factor of Q_vv
+    (chol[i]) and Q_vz (qvz[i]); chol[N-1] holds the factor of the first input's block of
+    the value function at grid point 0. Returns the largest regularising shift used."""
+    N = H.shape[0]
+    nx = jac.shape[1]
+    nz = nx + NU
+    big = 0.0
+    Pc = Pb[(N - 1) % 2]
+    for a in range(nz):
+        for b in range(nz):
+            Pc[a, b] = H[N - 1, a, b]
+    for i in range(N - 2, -1, -1):
+        Pn = Pb[(i + 1) % 2]
+        Pc = Pb[i % 2]
+        J = jac[i]
+        for a in range(nx):  # T = Pxx M
+            for b in range(nz):
+                acc = 0.0
+                for k in range(nx):
+                    acc += Pn[a, k] * J[k, b]
+                T[a, b] = acc
+        for a in range(NU):  # R = Bᵀ Pxx + Pux
+            for b in range(nx):
+                acc = Pn[nx + a, b]
+                for k in range(nx):
+                    acc += J[k, nz + a] * Pn[k, b]
+                R[a, b] = acc
+        for a in range(nz):  # Q_zz = H + Mᵀ Pxx M
+            for b in range(a, nz):
+                acc = H[i, a, b]
+                for k in range(nx):
+                    acc += J[k, a] * T[k, b]
+                Pc[a, b] = acc
+                Pc[b, a] = acc
+        Q = qvz[i]
+        for a in range(NU):  # Q_vz = R M
+            for b in range(nz):
+                acc = 0.0
+                for k in range(nx):
+                    acc += R[a, k] * J[k, b]
+                Q[a, b] = acc
+        C = chol[i]
+        for a in range(NU):  # Q_vv = R B + Bᵀ Pxu + Puu
+            for b in range(a, NU):
+                acc = Pn[nx + a, nx + b]
+                for k in range(nx):
+                    acc += R[a, k] * J[k, nz + b] + J[k, nz + a] * Pn[k, nx + b]
+                C[a, b] = acc
+            for b in range(a):
+                C[a, b] = C[b, a]
+        for a in range(NU):
+            if free[i + 1, a] == 0.0:
+                for b in range(nz):
+                    Q[a, b] = 0.0
+        _hold(C, free[i + 1])
+        big = max(big, _chol(C, dg))
+        for b in range(nz):  # Y = Q_vv⁻¹ Q_vz (column by column)
+            for a in range(NU):
+                dg[a] = Q[a, b]
+            _chol_solve(C, dg, Y[:, b])
+        for a in range(nz):  # P = Q_zz - Q_vzᵀ Q_vv⁻¹ Q_vz
+            for b in range(a, nz):
+                acc = Pc[a, b]
+                for k in range(NU):
+                    acc -= Q[k, a] * Y[k, b]
+                Pc[a, b] = acc
+                Pc[b, a] = acc
+    C = chol[N - 1]
+    for a in range(NU):
+        for b in range(NU):
+            C[a, b] = Pb[0, nx + a, nx + b]
+    _hold(C, free[0])
+    big = max(big, _chol(C, dg))
+    return big
+
+
+@nb.njit(**_HOT)
+def _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, qv, sol):
+    """The model's minimiser δu (N, nu) for the gradient r (N, nu) = ∂J_aug/∂u_i, with the
+    factors of :func:`_gn_factor` (held inputs: δu = 0); δx (N, nx) its linear state response.
+    Returns the directional derivative rᵀδu."""
+    N = r.shape[0]
+    nx = jac.shape[1]
+    nz = nx + NU
+    pc = pb[(N - 1) % 2]
+    for a in range(nx):
+        pc[a] = 0.0
+    for a in range(NU):
+        pc[nx + a] = r[N - 1, a]
+    for i in range(N - 2, -1, -1):
+        pn = pb[(i + 1) % 2]
+        pc = pb[i % 2]
+        J = jac[i]
+        for a in range(NU):  # q_v = Bᵀ p_x + p_u
+            acc = pn[nx + a]
+            for k in range(nx):
+                acc += J[k, nz + a] * pn[k]
+            qv[a] = acc if free[i + 1, a] != 0.0 else 0.0
+        _chol_solve(chol[i], qv, sol)
+        for a in range(NU):
+            gk[i, a] = -sol[a]
+        for b in range(nz):  # p = g + Mᵀ p_x + Q_vzᵀ k, g = (0, r_i)
+            acc = r[i, b - nx] if b >= nx else 0.0
+            for k in range(nx):
+                acc += J[k, b] * pn[k]
+            for k in range(NU):
+                acc += qvz[i, k, b] * gk[i, k]
+            pc[b] = acc
+    pc = pb[0]
+    for a in range(NU):
+        qv[a] = pc[nx + a] if free[0, a] != 0.0 else 0.0
+    _chol_solve(chol[N - 1], qv, sol)
+    for a in range(NU):
+        du[0, a] = -sol[a]
+    for j in range(nx):
+        dx[0, j] = 0.0
+    for i in range(N - 1):
+        J = jac[i]
+        for a in range(NU):  # v = K z + k, K z = -Q_vv⁻¹ Q_vz z
+            acc = 0.0
+            for b in range(nx):
+                acc += qvz[i, a, b] * dx[i, b]
+            for b in range(NU):
+                acc += qvz[i, a, nx + b] * du[i, b]
+            qv[a] = acc
+        _chol_solve(chol[i], qv, sol)
+        for a in range(NU):
+            du[i + 1, a] = gk[i, a] - sol[a]
+        for k in range(nx):
+            acc = 0.0
+            for b in range(nx):
+                acc += J[k, b] * dx[i, b]
+            for b in range(NU):
+                acc += J[k, nx + b] * du[i, b] + J[k, nz + b] * du[i + 1, b]
+            dx[i + 1, k] = acc
+    slope = 0.0
+    for i in range(N):
+        for a in range(NU):
+            slope += r[i, a] * du[i, a]
+    return slope
+
+
 @nb.njit(**_HOT)
 def _shift_rows(A, sh, m):
     """A[i, :m] <- A(t_i + sh·Δτ)[:m] by linear interpolation on the grid; the tail repeats
@@ -600,6 +997,146 @@ def reset(ws, offs, ist, opt, N):
 
 
 @nb.njit(**_JIT)
+def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h):
+    """``max_grad_iter`` Gauss-Newton iterations at the current multipliers (StepMethod
+    docstring); ends with the forward pass at the returned u. Returns (J, J_aug, iterations,
+    η, last step fraction, status flags)."""
+    N = P.shape[0]
+    nx = xk.shape[0]
+    nz = nx + NU
+    u = _v2(ws, offs, F_U, N, NU)
+    x = _v2(ws, offs, F_X, N, nx)
+    lam = _v2(ws, offs, F_LAM, N, nx)
+    d = _v2(ws, offs, F_D, N, NU)
+    u_prev = _v2(ws, offs, F_UPREV, N, NU)
+    d_prev = _v2(ws, offs, F_DPREV, N, NU)
+    r = _v2(ws, offs, F_UTRIAL, N, NU)
+    w = _v2(ws, offs, F_W, N, NW)
+    yst = _v3(ws, offs, F_YST, N, S, nx)
+    wst = _v3(ws, offs, F_WST, N, S, NW)
+    k_st = _v2(ws, offs, F_KST, S, nx)
+    kap = _v2(ws, offs, F_KAP, S, nx)
+    nu_st = _v2(ws, offs, F_NUST, S, nx)
+    w_tmp = _v1(ws, offs, F_WTMP)
+    y2 = _v2(ws, offs, F_YTMP, S, nx)
+    u_tmp = _v1(ws, offs, F_UTMP)
+    v_nx = _v1(ws, offs, F_VNX)
+    v_nu = _v1(ws, offs, F_VNU)
+    c_vec = _v1(ws, offs, F_CVEC)
+    mu_g = _v2(ws, offs, F_MUG, N, NG)
+    c_g = _v2(ws, offs, F_CG, N, NG)
+    g_val = _v2(ws, offs, F_GVAL, N, NG)
+    mu_h = _v2(ws, offs, F_MUH, N, NH)
+    c_h = _v2(ws, offs, F_CH, N, NH)
+    h_val = _v2(ws, offs, F_HVAL, N, NH)
+    mu_gT = _v1(ws, offs, F_MUGT)
+    c_gT = _v1(ws, offs, F_CGT)
+    gT_val = _v1(ws, offs, F_GTVAL)
+    mu_hT = _v1(ws, offs, F_MUHT)
+    c_hT = _v1(ws, offs, F_CHT)
+    hT_val = _v1(ws, offs, F_HTVAL)
+    g_tmp = _v2(ws, offs, F_GTMP, 1, NG)
+    h_tmp = _v2(ws, offs, F_HTMP, 1, NH)
+    gT_tmp = _v1(ws, offs, F_GTTMP)
+    hT_tmp = _v1(ws, offs, F_HTTMP)
+    umin = _v1(ws, offs, F_UMIN)
+    umax = _v1(ws, offs, F_UMAX)
+    jac = _v3(ws, offs, F_GNJAC, N, nx, nx + 2 * NU)
+    H = _v3(ws, offs, F_GNHESS, N, nz, nz)
+    chol = _v3(ws, offs, F_GNCHOL, N, NU, NU)
+    qvz = _v3(ws, offs, F_GNQVZ, N, NU, nz)
+    gk = _v2(ws, offs, F_GNK, N, NU)
+    free = _v2(ws, offs, F_GNFREE, N, NU)
+    du = _v2(ws, offs, F_GNDU, N, NU)
+    dx = _v2(ws, offs, F_GNDX, N, nx)
+    Pb = _v3(ws, offs, F_GNP, 2, nz, nz)
+    pb = _v2(ws, offs, F_GNPV, 2, nz)
+    T = _v2(ws, offs, F_GNT, nx, nz)
+    R = _v2(ws, offs, F_GNR, NU, nx)
+    Y = _v2(ws, offs, F_GNY, NU, nz)
+    g0 = _v1(ws, offs, F_GNG0)
+    g1 = _v1(ws, offs, F_GNG1)
+    x0 = _v1(ws, offs, F_GNX0)
+    x1 = _v1(ws, offs, F_GNX1)
+    xp = _v1(ws, offs, F_GNXP)
+    u0 = _v1(ws, offs, F_GNU0)
+    u1 = _v1(ws, offs, F_GNU1)
+    gv = _v1(ws, offs, F_GNV)
+    nha = iopt[IO_NHA]
+    eps = opt[O_FD]
+    flags = 0
+    eta = np.inf
+    alpha = 0.0
+    n_it = 0
+    J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
+                     hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha)
+    for _j in range(iopt[IO_GRAD]):
+        _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
+                  g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT,
+                  c_hT, nha)
+        if _j == 0 or iopt[IO_RELIN] != 0:
+            _gn_linearize(x, u, d, P, t0, h, jac, H, free, umin, umax, w_tmp, y2, k_st, u_tmp,
+                          x0, x1, xp, u0, u1, g0, g1, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g,
+                          mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps)
+            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv)
+        for i in range(N):
+            wt = 0.5 * h if (i == 0 or i == N - 1) else h
+            for j in range(NU):
+                r[i, j] = wt * d[i, j]
+                u_prev[i, j] = u[i, j]
+                d_prev[i, j] = d[i, j]
+        _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, u0, u1)
+        alpha = 1.0
+        accepted = False
+        for _b in range(iopt[IO_BACKTRACK] + 1):
+            for i in range(N):
+                for j in range(NU):
+                    v = u_prev[i, j] + alpha * du[i, j]
+                    if v < umin[j]:
+                        v = umin[j]
+                    elif v > umax[j]:
+                        v = umax[j]
+                    u[i, j] = v
+            Jn, Jan = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val,
+                               gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,
+                               False, nha)
+            if Jan <= Ja + 1e-12 * abs(Ja):
+                accepted = True
+                J = Jn
+                Ja = Jan
+                break
+            alpha *= 0.5
+        if not accepted:  # no decrease along the step: keep u
+            alpha = 0.0
+            flags |= ST_LS_MIN
+            for i in range(N):
+                for j in range(NU):
+                    u[i, j] = u_prev[i, j]
+            J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val,
+                             gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,
+                             False, nha)
+        dn = 0.0
+        un = 0.0
+        for i in range(N):
+            a = 0.0
+            b = 0.0
+            for j in range(NU):
+                a += (u[i, j] - u_prev[i, j]) ** 2
+                b += u[i, j] ** 2
+            dn = max(dn, a)
+            un = max(un, b)
+        eta = math.sqrt(dn) / max(math.sqrt(un), 1e-12)
+        ist[I_HAS_PREV] = 1
+        n_it += 1
+        if iopt[IO_CONV] != 0 and eta < opt[O_CONV_TOL]:
+            flags |= ST_GRAD_CONV
+            break
+    if eta < opt[O_CONV_TOL]:
+        flags |= ST_GRAD_CONV
+    return J, Ja, n_it, eta, alpha, flags
+
+
+@nb.njit(**_JIT)
 def step(ws, offs, ist, opt, iopt, xk, P, t0):
     """One MPC step in place on the workspace (see :meth:`mpic.solver.Solver.step`)."""
     N = P.shape[0]
@@ -677,9 +1214,16 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
     alpha = 0.0
     grad_conv = False
     cons_conv = False
+    newton = iopt[IO_STEP] == SM_GAUSS_NEWTON
     for _m in range(iopt[IO_MULT]):
         grad_conv = False
-        for _j in range(iopt[IO_GRAD]):
+        if newton:
+            J, Ja, n_it, eta, alpha, flags = _newton_iterations(
+                ws, offs, ist, opt, iopt, xk, P, t0, h)
+            n_grad += n_it
+            status |= flags
+            grad_conv = (flags & ST_GRAD_CONV) != 0
+        for _j in range(0 if newton else iopt[IO_GRAD]):
             _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
                      hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha)
             _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0,
@@ -723,8 +1267,10 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
             if iopt[IO_CONV] != 0 and eta < opt[O_CONV_TOL]:
                 grad_conv = True
                 break
-        J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
-                         hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha)
+        if not newton:  # (the Newton iterations end with the forward pass at u)
+            J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val,
+                             gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,
+                             False, nha)
         viol = _violation(g_val, h_val, gT_val, hT_val, nha)
         cons_conv = viol <= opt[O_EPS]
         flags = 0
@@ -745,6 +1291,8 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
             break
     if eta < opt[O_CONV_TOL]:
         status |= ST_GRAD_CONV
+    else:
+        status &= ~ST_GRAD_CONV
     viol = _violation(g_val, h_val, gT_val, hT_val, nha)
     if viol <= opt[O_EPS]:
         status |= ST_CONS_CONV

@@ -6,7 +6,8 @@ offsets inside the kernel), so one MPC step passes a handful of arguments to com
 
 from __future__ import annotations
 
-# Float fields: name -> shape as a function of the dims (N, S, nx, nu, nw, ng, nh, ngT, nhT).
+# Float fields: name -> shape as a function of the dims (N, S, nx, nu, nw, ng, nh, ngT, nhT;
+# nz = nx + nu and nj = nx + 2 nu for the Gauss-Newton step's linearisation).
 FIELDS: tuple[tuple[str, str], ...] = (
     ("u", "N,nu"), ("x", "N,nx"), ("lam", "N,nx"), ("d", "N,nu"),
     ("u_prev", "N,nu"), ("d_prev", "N,nu"), ("u_init", "N,nu"), ("u_trial", "N,nu"),
@@ -20,6 +21,15 @@ FIELDS: tuple[tuple[str, str], ...] = (
     ("mu_hT", "nhT"), ("c_hT", "nhT"), ("hT_val", "nhT"), ("hT_prev", "nhT"),
     ("u_min", "nu"), ("u_max", "nu"), ("u_scale", "nu"), ("unext", "nu"), ("xnext", "nx"),
     ("ls", "3"), ("ls_J", "3"), ("out", "4"),
+    # Gauss-Newton step (StepMethod.GAUSS_NEWTON): per interval the step's Jacobian
+    # [∂x_{i+1}/∂x_i | ∂/∂u_i | ∂/∂u_{i+1}], per grid point the stage Hessian in (x_i, u_i),
+    # the Riccati factors (Cholesky factor of Q_vv, Q_vz, the affine term k) and the step
+    ("gn_jac", "N,nx,nj"), ("gn_hess", "N,nz,nz"), ("gn_chol", "N,nu,nu"),
+    ("gn_qvz", "N,nu,nz"), ("gn_k", "N,nu"), ("gn_free", "N,nu"), ("gn_du", "N,nu"),
+    ("gn_dx", "N,nx"), ("gn_P", "2,nz,nz"), ("gn_p", "2,nz"), ("gn_T", "nx,nz"),
+    ("gn_R", "nu,nx"), ("gn_Y", "nu,nz"), ("gn_g0", "nz"), ("gn_g1", "nz"), ("gn_z", "nz"),
+    ("gn_x0", "nx"), ("gn_x1", "nx"), ("gn_xp", "nx"), ("gn_u0", "nu"), ("gn_u1", "nu"),
+    ("gn_v", "nu"),
 )
 F = {name: i for i, (name, _) in enumerate(FIELDS)}
 
@@ -37,12 +47,13 @@ OPT_FLOATS: tuple[str, ...] = (
     "line_search_interval_factor", "constraints_abs_tol", "penalty_min", "penalty_max",
     "penalty_increase_factor", "penalty_decrease_factor", "penalty_increase_threshold",
     "multiplier_max", "multiplier_damping_factor", "aug_lag_update_gradient_rel_tol",
-    "convergence_gradient_rel_tol",
+    "convergence_gradient_rel_tol", "newton_fd_step",
 )
 O = {name: i for i, name in enumerate(OPT_FLOATS)}
 # Integer options (int64 array), in this order.
 OPT_INTS: tuple[str, ...] = (
     "max_grad_iter", "max_mult_iter", "shift_control", "line_search_type", "convergence_check",
+    "step_method", "newton_relinearize", "newton_max_backtrack",
 )
 IO = {name: i for i, name in enumerate(OPT_INTS)}
 # After the options: the path inequalities in use (Problem.nh_active), whether the inputs are

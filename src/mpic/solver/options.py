@@ -10,7 +10,7 @@ import enum
 import math
 from dataclasses import dataclass
 
-__all__ = ["Integrator", "LineSearchType", "SolverOptions", "Status"]
+__all__ = ["Integrator", "LineSearchType", "SolverOptions", "Status", "StepMethod"]
 
 
 class Integrator(enum.IntEnum):
@@ -30,6 +30,31 @@ class LineSearchType(enum.IntEnum):
     EXPLICIT1 = 0
     EXPLICIT2 = 1
     ADAPTIVE = 2
+
+
+class StepMethod(enum.IntEnum):
+    """How one iteration improves the input trajectory.
+
+    GRADIENT
+        GRAMPC's projected gradient step u <- clip(u - α d) with the step-size rule of
+        ``line_search_type`` (and ``input_scale``).
+    GAUSS_NEWTON
+        A Newton-type step: the quadratic model of the augmented cost in the grid inputs is
+        built from the stage Hessians of l (+ the augmented-Lagrangian terms, + V at T) in
+        (x_i, u_i) and the integrator step's Jacobians (both by forward differences of the
+        problem's own functions, steps ``newton_fd_step`` · (1 + |value|)), without the
+        dynamics' second derivatives (Gauss-Newton in that sense; exact for linear dynamics);
+        its minimiser is found by a Riccati recursion over the horizon (state augmented by the
+        grid input, since the piecewise-linear input couples u_i and u_{i+1} in one interval),
+        so the temporal coupling costs O(N) and no conditioning; the linear term is the exact
+        adjoint gradient. Inputs at a bound whose gradient points outwards are held; the
+        step is projected on the box and halved until the augmented cost does not increase
+        (at most ``newton_max_backtrack`` halvings, else u is kept). The linearisation is
+        made once per multiplier iteration (``newton_relinearize``: at every iteration).
+    """
+
+    GRADIENT = 0
+    GAUSS_NEWTON = 1
 
 
 class Status(enum.IntFlag):
@@ -128,6 +153,18 @@ class SolverOptions:
         max_i ‖u_i‖ (Euclidean norms over the inputs at each grid point).
     u_min, u_max : sequence of float or None
         Input box [input units]; entries may be +-inf.
+    step_method : StepMethod
+        The iteration (default GRAMPC's gradient step; see :class:`StepMethod`).
+        ``GAUSS_NEWTON`` ignores the step-size rule and ``input_scale``; with it
+        ``max_grad_iter`` counts Newton iterations (one forward and one adjoint pass each,
+        as a gradient iteration, plus the linearisation).
+    newton_relinearize : bool
+        Gauss-Newton: rebuild the linearisation and Riccati factors at every iteration (else
+        once per multiplier iteration, then only the gradient changes).
+    newton_max_backtrack : int
+        Gauss-Newton: halvings of a step that increases the augmented cost, >= 0.
+    newton_fd_step : float
+        Gauss-Newton: relative forward-difference step of the linearisation, in (0, 1e-2].
     input_scale : sequence of float or None
         GRAMPC's input scaling (``ScaleProblem`` with ``uScale``): the gradient iteration runs
         in the scaled inputs ũ_j = u_j / s_j [input units / s_j], i.e. every step is
@@ -170,12 +207,16 @@ class SolverOptions:
     u_min: tuple[float, ...] | None = None
     u_max: tuple[float, ...] | None = None
     input_scale: tuple[float, ...] | None = None
+    step_method: StepMethod = StepMethod.GRADIENT
+    newton_relinearize: bool = False
+    newton_max_backtrack: int = 4
+    newton_fd_step: float = 1e-7
 
     def __post_init__(self) -> None:
         def bad(name: str, expected: str) -> None:
             raise ValueError(f"{name}: expected {expected}, got {getattr(self, name)!r}")
 
-        for name in ("n_hor", "max_grad_iter", "max_mult_iter"):
+        for name in ("n_hor", "max_grad_iter", "max_mult_iter", "newton_max_backtrack"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int):
                 bad(name, "an int")
@@ -185,16 +226,21 @@ class SolverOptions:
             bad("max_grad_iter", ">= 1")
         if self.max_mult_iter < 1:
             bad("max_mult_iter", ">= 1")
-        for name in ("shift_control", "convergence_check"):
+        if self.newton_max_backtrack < 0:
+            bad("newton_max_backtrack", ">= 0")
+        for name in ("shift_control", "convergence_check", "newton_relinearize"):
             if not isinstance(getattr(self, name), bool):
                 bad(name, "a bool")
         if not isinstance(self.integrator, Integrator):
             bad("integrator", "an Integrator member")
         if not isinstance(self.line_search_type, LineSearchType):
             bad("line_search_type", "a LineSearchType member")
+        if not isinstance(self.step_method, StepMethod):
+            bad("step_method", "a StepMethod member")
         floats = [f for f in self.__dataclass_fields__ if f not in (
             "n_hor", "max_grad_iter", "max_mult_iter", "shift_control", "convergence_check",
-            "integrator", "line_search_type", "u_min", "u_max", "input_scale")]
+            "integrator", "line_search_type", "u_min", "u_max", "input_scale", "step_method",
+            "newton_relinearize", "newton_max_backtrack")]
         for name in floats:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
@@ -210,6 +256,8 @@ class SolverOptions:
                      "penalty_increase_threshold"):
             if getattr(self, name) < 0:
                 bad(name, ">= 0")
+        if not 0 < self.newton_fd_step <= 1e-2:
+            bad("newton_fd_step", "in (0, 1e-2]")
         if self.constraints_abs_tol == 0:
             bad("constraints_abs_tol", "> 0")
         if not self.line_search_adapt_factor > 1:

@@ -113,7 +113,8 @@ class Solver:
         self._kern = load_kernels(problem, options.integrator)
         S = TABLEAUS[options.integrator][1].shape[0]
         dims = dict(problem.dims, N=N, S=S, nc=max(problem.ng, problem.nh, problem.ngT,
-                                                   problem.nhT, 1))
+                                                   problem.nhT, 1),
+                    nz=problem.nx + nu, nj=problem.nx + 2 * nu)
         shapes = {name: L.shape_of(spec, dims) for name, spec in L.FIELDS}
         sizes = [int(np.prod(shapes[name])) for name, _ in L.FIELDS]
         offs = np.zeros(len(sizes) + 1, dtype=np.int64)
