@@ -1,9 +1,10 @@
 """Convergence of the MPC solver per iteration on the interaction OCP (chalk and foam problems).
 
 GRAMPC's default iteration (explicit2 Barzilai-Borwein gradient step) against the alternatives
-the solver offers -- explicit1, the adaptive line search, and the input scaling
-(``SolverOptions.input_scale``, GRAMPC's uScale) set from a diagonal Gauss-Newton estimate --
-on solver calls captured from the default closed loop. Everything runs the compiled step.
+the solver offers -- explicit1, the adaptive line search, the input scaling
+(``SolverOptions.input_scale``, GRAMPC's uScale) set from a diagonal Gauss-Newton estimate, and
+the Gauss-Newton step by a Riccati recursion (``StepMethod.GAUSS_NEWTON``) -- on solver calls
+captured from the default closed loop. Everything runs the compiled step.
 
 1. Per iteration (open loop): from each captured call's warm start, the augmented cost minus
    the best cost found (``--ref-iter`` iterations of every method) and the gradient norm after
@@ -13,7 +14,7 @@ on solver calls captured from the default closed loop. Everything runs the compi
    Jacobi (the diagonal Gauss-Newton / input scaling), exact nu x nu blocks per grid point,
    exact N x N blocks per input.
 3. Closed loop: chalk path rms, lost contact and peak force against the gradient iterations per
-   step (1, 2, 4, 8, 20), for GRAMPC's default and the scaled iteration.
+   step (1, 2, 4, 8, 20), for GRAMPC's default, the scaled iteration and Gauss-Newton.
 4. Sensitivity: the chalk run with the measured wrench perturbed by 1e-9 N in a random direction
    (``--seeds`` seeds): the spread of position_rms_mm.
 
@@ -36,7 +37,7 @@ import numpy as np
 
 from mpic.scenarios import registry, runner
 from mpic.scenarios.metrics import compute_metrics
-from mpic.solver import LineSearchType
+from mpic.solver import LineSearchType, StepMethod
 from mpic.solver import _layout as L
 from mpic.solver import solver as solver_module
 
@@ -47,10 +48,12 @@ SCENARIOS = {"chalk": registry.chalk, "force-foam": registry.force_foam,
 CAPTURE = {"chalk": (300, 800, 1500), "force-foam": (60, 150)}
 
 
-def config(name: str, iters: int | None = None):
+def config(name: str, iters: int | None = None, step_method: str = "gradient"):
     cfg = SCENARIOS[name]()
     if iters is not None:
         cfg = dataclasses.replace(cfg, mpc=dataclasses.replace(cfg.mpc, max_grad_iter=iters))
+    if step_method != cfg.mpc.step_method:
+        cfg = dataclasses.replace(cfg, mpc=dataclasses.replace(cfg.mpc, step_method=step_method))
     return cfg
 
 
@@ -177,9 +180,11 @@ def jacobi_scale(H: np.ndarray, N: int, nu: int) -> tuple[float, ...]:
     return tuple(float(v) for v in s / s.max())
 
 
-def closed_loop(name: str, iters: int, input_scale=None, perturb=None) -> dict:
+def closed_loop(name: str, iters: int, input_scale=None, perturb=None,
+                step_method: str = "gradient") -> dict:
     """One closed-loop run (the scaled options through the runner's option builder);
-    ``perturb`` (rng) adds a 1e-9 N random wrench to every measurement."""
+    ``perturb`` (rng) adds a 1e-9 N random wrench to every measurement; ``step_method``:
+    ``mpc.step_method``."""
     orig_opts, orig_build = runner.build_solver_options, runner.build
 
     def opts(*a, **kw):
@@ -200,7 +205,7 @@ def closed_loop(name: str, iters: int, input_scale=None, perturb=None) -> dict:
 
     runner.build_solver_options, runner.build = opts, build
     try:
-        cfg = config(name, iters)
+        cfg = config(name, iters, step_method)
         log = runner.simulate(cfg)
         m = compute_metrics(log, cfg)
     finally:
@@ -236,6 +241,7 @@ def main() -> None:
             "explicit1": with_options(base, line_search_type=LineSearchType.EXPLICIT1),
             "adaptive": with_options(base, line_search_type=LineSearchType.ADAPTIVE),
             "explicit2 + input_scale (diag. GN)": with_options(base, input_scale=scales[name]),
+            "Gauss-Newton (Riccati)": with_options(base, step_method=StepMethod.GAUSS_NEWTON),
         }
         for r in rec:
             H = H0 if r is rec[0] else hessian(base, r)
@@ -247,16 +253,17 @@ def main() -> None:
                 "best_cost": best,
                 **{m: {"cost_minus_best": (v[:, 0] - best).tolist(), "grad_norm": v[:, 1].tolist()}
                    for m, v in tr.items()}}
-    for label, scaled in (("explicit2 (GRAMPC default)", False),
-                          ("explicit2 + input_scale (diag. GN)", True)):
+    for label, scaled, method in (("explicit2 (GRAMPC default)", False, "gradient"),
+                                  ("explicit2 + input_scale (diag. GN)", True, "gradient"),
+                                  ("Gauss-Newton (Riccati)", False, "gauss_newton")):
         sc = scales["chalk"] if scaled else None
-        results["closed_loop"][label] = {it: closed_loop("chalk", it, sc) for it in
-                                         (1, 2, 4, 8, 20)}
+        results["closed_loop"][label] = {it: closed_loop("chalk", it, sc, step_method=method)
+                                         for it in (1, 2, 4, 8, 20)}
         # the force tasks share the foam problem's start pose and robot: its scale
         sc = scales["force-foam"] if scaled else None
         for name in ("force-foam", "force-rigid"):
-            results["closed_loop"][f"{label} {name}"] = {it: closed_loop(name, it, sc)
-                                                         for it in (4, 20)}
+            results["closed_loop"][f"{label} {name}"] = {
+                it: closed_loop(name, it, sc, step_method=method) for it in (4, 20)}
     seeds = 3 if args.quick else args.seeds
     rms = [closed_loop("chalk", 4, None, np.random.default_rng(s))["position_rms_mm"]
            for s in range(seeds)]

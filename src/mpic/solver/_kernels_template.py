@@ -123,6 +123,7 @@ F_GNXP = L.F["gn_xp"]
 F_GNU0 = L.F["gn_u0"]
 F_GNU1 = L.F["gn_u1"]
 F_GNV = L.F["gn_v"]
+F_GNLM = L.F["gn_lm"]
 
 I_STATUS = L.I_STATUS
 I_GRAD_ITER = L.I_GRAD_ITER
@@ -176,6 +177,7 @@ LS_ADAPTIVE = 2
 
 SM_GRADIENT = 0
 SM_GAUSS_NEWTON = 1
+LM_MIN = 1e-3  # the smallest non-zero Levenberg-Marquardt damping of the Gauss-Newton step
 IO_STEP = L.IO["step_method"]
 IO_RELIN = L.IO["newton_relinearize"]
 IO_BACKTRACK = L.IO["newton_max_backtrack"]
@@ -741,10 +743,11 @@ def _hold(C, free_row):
 
 
 @nb.njit(**_HOT)
-def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg):
+def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm):
     """Riccati factorisation of the quadratic model: per interval the Cholesky factor of Q_vv
     (chol[i]) and Q_vz (qvz[i]); chol[N-1] holds the factor of the first input's block of
-    the value function at grid point 0. Returns the largest regularising shift used."""
+    the value function at grid point 0. ``lm``: Levenberg-Marquardt damping, the stage
+    Hessians' input diagonals scaled by 1 + lm. Returns the largest regularising shift used."""
     N = H.shape[0]
     nx = jac.shape[1]
     nz = nx + NU
@@ -753,6 +756,8 @@ def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg):
     for a in range(nz):
         for b in range(nz):
             Pc[a, b] = H[N - 1, a, b]
+    for a in range(nx, nz):
+        Pc[a, a] += lm * H[N - 1, a, a]
     for i in range(N - 2, -1, -1):
         Pn = Pb[(i + 1) % 2]
         Pc = Pb[i % 2]
@@ -772,6 +777,8 @@ def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg):
         for a in range(nz):  # Q_zz = H + Mᵀ Pxx M
             for b in range(a, nz):
                 acc = H[i, a, b]
+                if a == b and a >= nx:
+                    acc += lm * H[i, a, a]
                 for k in range(nx):
                     acc += J[k, a] * T[k, b]
                 Pc[a, b] = acc
@@ -992,6 +999,7 @@ def reset(ws, offs, ist, opt, N):
     ls[0] = opt[O_LSINIT]
     ls[1] = opt[O_LSINIT]
     ls[2] = opt[O_LSINIT]
+    _v1(ws, offs, F_GNLM)[0] = 0.0
     ist[I_HAS_PREV] = 0
     ist[I_SOLVED] = 0
 
@@ -1062,6 +1070,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h):
     u0 = _v1(ws, offs, F_GNU0)
     u1 = _v1(ws, offs, F_GNU1)
     gv = _v1(ws, offs, F_GNV)
+    lmv = _v1(ws, offs, F_GNLM)
     nha = iopt[IO_NHA]
     eps = opt[O_FD]
     flags = 0
@@ -1070,28 +1079,53 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h):
     n_it = 0
     J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
                      hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha)
+    relin = True
+    refactor = False
     for _j in range(iopt[IO_GRAD]):
         _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
                   g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT,
                   c_hT, nha)
-        if _j == 0 or iopt[IO_RELIN] != 0:
+        fresh = relin or iopt[IO_RELIN] != 0
+        if fresh:
             _gn_linearize(x, u, d, P, t0, h, jac, H, free, umin, umax, w_tmp, y2, k_st, u_tmp,
                           x0, x1, xp, u0, u1, g0, g1, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g,
                           mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps)
-            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv)
+        if fresh or refactor:
+            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0])
+        refactor = False
         for i in range(N):
             wt = 0.5 * h if (i == 0 or i == N - 1) else h
             for j in range(NU):
                 r[i, j] = wt * d[i, j]
                 u_prev[i, j] = u[i, j]
                 d_prev[i, j] = d[i, j]
-        _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, u0, u1)
-        alpha = 1.0
-        accepted = False
-        for _b in range(iopt[IO_BACKTRACK] + 1):
+        slope = _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, u0, u1)
+        for _k in range(3):  # hold the inputs at a bound that the step pushes outwards too
+            more = False
             for i in range(N):
                 for j in range(NU):
-                    v = u_prev[i, j] + alpha * du[i, j]
+                    if free[i, j] != 0.0 and ((u[i, j] <= umin[j] and du[i, j] < 0.0)
+                                              or (u[i, j] >= umax[j] and du[i, j] > 0.0)):
+                        free[i, j] = 0.0
+                        more = True
+            if not more:
+                break
+            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0])
+            slope = _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, u0, u1)
+        alpha = 1.0
+        accepted = False
+        relin = False
+        # A model from an earlier iterate gets one trial (then the next iteration rebuilds it
+        # at the same u). A fresh one is retried with more Levenberg-Marquardt damping (x10,
+        # refactorised) until the augmented cost does not increase.
+        for _b in range((iopt[IO_BACKTRACK] if fresh else 0) + 1):
+            if _b > 0:
+                lmv[0] = max(10.0 * lmv[0], LM_MIN)
+                _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0])
+                slope = _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, u0, u1)
+            for i in range(N):
+                for j in range(NU):
+                    v = u_prev[i, j] + du[i, j]
                     if v < umin[j]:
                         v = umin[j]
                     elif v > umax[j]:
@@ -1102,19 +1136,27 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h):
                                False, nha)
             if Jan <= Ja + 1e-12 * abs(Ja):
                 accepted = True
+                # less than half the model's predicted decrease (-½ rᵀδu): the model is off,
+                # rebuild it at the new iterate; else relax the damping
+                if not Ja - Jan >= -0.25 * slope:
+                    relin = True
+                elif _b == 0 and lmv[0] > 0.0:
+                    lmv[0] = 0.0 if lmv[0] <= LM_MIN else 0.1 * lmv[0]
+                    refactor = True
                 J = Jn
                 Ja = Jan
                 break
-            alpha *= 0.5
-        if not accepted:  # no decrease along the step: keep u
-            alpha = 0.0
-            flags |= ST_LS_MIN
-            for i in range(N):
-                for j in range(NU):
-                    u[i, j] = u_prev[i, j]
+        if not accepted:  # no decrease: GRAMPC's fallback gradient step from u
+            relin = True
+            if fresh:
+                flags |= ST_LS_MIN
+            alpha = _alpha_fallback(d, umin, umax, opt, False, umin)
+            _project(u, u_prev, alpha, d, umin, umax)
             J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val,
                              gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,
                              False, nha)
+        else:
+            alpha = 1.0 / (1.0 + lmv[0])  # (reported: the damping's step fraction)
         dn = 0.0
         un = 0.0
         for i in range(N):

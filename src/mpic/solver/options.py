@@ -50,7 +50,10 @@ class StepMethod(enum.IntEnum):
         adjoint gradient. Inputs at a bound whose gradient points outwards are held; the
         step is projected on the box and halved until the augmented cost does not increase
         (at most ``newton_max_backtrack`` halvings, else u is kept). The linearisation is
-        made once per multiplier iteration (``newton_relinearize``: at every iteration).
+        rebuilt at the first iteration of every multiplier iteration and whenever the last
+        step achieved less than half the model's predicted decrease, needed halving or was
+        rejected (a model kept from an earlier iterate gets a single trial; then the next
+        iteration rebuilds it at the same u); ``newton_relinearize``: at every iteration.
     """
 
     GRADIENT = 0
@@ -160,7 +163,8 @@ class SolverOptions:
         as a gradient iteration, plus the linearisation).
     newton_relinearize : bool
         Gauss-Newton: rebuild the linearisation and Riccati factors at every iteration (else
-        once per multiplier iteration, then only the gradient changes).
+        only when the model predicted the last step badly, see :class:`StepMethod`; in
+        between only the gradient changes).
     newton_max_backtrack : int
         Gauss-Newton: halvings of a step that increases the augmented cost, >= 0.
     newton_fd_step : float
