@@ -2,6 +2,8 @@
 the finite-difference linearisation), its linearisation against central differences of NumPy
 twins, the input box, and the constrained optimum against SLSQP."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import solver_problems as sp
@@ -193,3 +195,39 @@ def test_receding_horizon_steps_stay_finite_and_decrease_cost():
 def test_newton_options_are_checked(kw, match):
     with pytest.raises(ValueError, match=match):
         SolverOptions(horizon=1.0, dt=0.1, **kw)
+
+
+def test_lq_with_input_rate_optimum_in_one_iteration():
+    """The input-rate cost (mpic.solver.input_rate) in the model: its diagonal in the stage
+    Hessians, its coupling of u_i and u_{i+1} in the recursion; with and without the step from
+    the last applied input, one iteration reaches the dense optimum."""
+    A, B, q, r, pT, x0 = CASES["random_4x2"]
+    N, T, dt = 21, 2.0, 0.05
+    h = T / (N - 1)
+    W = np.array([0.3, 0.05])
+    _, P = dense_lq_optimum(A, B, q, r, pT, x0, N, h, "HEUN")
+    base = Solver(sp.lq_problem(4, 2), SolverOptions(horizon=T, dt=dt, n_hor=N))
+    _, _, g0 = base.evaluate(x0, P, np.zeros((N, 2)))
+    Hq = np.zeros((N * 2, N * 2))
+    for k in range(N * 2):
+        E = np.zeros(N * 2)
+        E[k] = 1.0
+        Hq[:, k] = (base.evaluate(x0, P, E.reshape(N, 2))[2] - g0).ravel()
+    D = np.diff(np.eye(N), axis=0)
+    Hq += np.kron(D.T @ D / h, np.diag(W))
+    u_first = np.linalg.solve(Hq, -g0.ravel()).reshape(N, 2)
+    solver = Solver(dataclasses.replace(sp.lq_problem(4, 2), input_rate=tuple(W)),
+                    SolverOptions(horizon=T, dt=dt, n_hor=N, max_grad_iter=1, step_method=GN))
+    res = solver.step(x0, P)
+    scale = np.max(np.abs(u_first))
+    assert np.max(np.abs(res.u - u_first)) / scale < 1e-6
+    # second step: the shifted warm start and the step from the last input u(dt)
+    res2 = solver.step(x0, P)
+    last = solver.workspace.u_last.copy()
+    Hl = Hq.copy()
+    Hl[:2, :2] += np.diag(W / dt)
+    rhs = -g0.ravel()
+    rhs[:2] += W / dt * last
+    u_second = np.linalg.solve(Hl, rhs).reshape(N, 2)
+    assert np.max(np.abs(u_second - u_first)) > 1e-3 * scale  # the last input matters
+    assert np.max(np.abs(res2.u - u_second)) / scale < 1e-6

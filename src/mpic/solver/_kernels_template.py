@@ -13,6 +13,7 @@ import numba as nb
 import numpy as np
 
 from mpic.solver import _layout as L
+from mpic.solver import input_rate as _rate
 from mpic.solver._build import current_build
 
 _P, _TAB = current_build()
@@ -124,12 +125,16 @@ F_GNU0 = L.F["gn_u0"]
 F_GNU1 = L.F["gn_u1"]
 F_GNV = L.F["gn_v"]
 F_GNLM = L.F["gn_lm"]
+F_WDU = L.F["w_du"]
+F_ULAST = L.F["u_last"]
 
 I_STATUS = L.I_STATUS
 I_GRAD_ITER = L.I_GRAD_ITER
 I_MULT_ITER = L.I_MULT_ITER
 I_HAS_PREV = L.I_HAS_PREV
 I_SOLVED = L.I_SOLVED
+I_HAS_LAST = L.I_HAS_LAST
+I_LAST_GIVEN = L.I_LAST_GIVEN
 OUT_COST = L.OUT_COST
 OUT_COST_AUG = L.OUT_COST_AUG
 OUT_VIOL = L.OUT_VIOL
@@ -161,6 +166,7 @@ IO_LS = L.IO["line_search_type"]
 IO_CONV = L.IO["convergence_check"]
 IO_NHA = L.IO_NH_ACTIVE
 IO_SCALED = L.IO_SCALED
+IO_RATE = L.IO_RATE
 
 ST_GRAD_CONV = 1
 ST_CONS_CONV = 2
@@ -216,11 +222,12 @@ def _ineq_bar(hv, mu, c):
 
 @nb.njit(**_HOT)
 def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
-             mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, trial, nha):
+             mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, trial, nha, rate):
     """Integrate x over the grid with input u; return (cost, augmented cost).
 
     ``trial``: all scratch/stage/constraint rows have a leading dimension 1 and are reused.
     ``nha``: the path inequalities in use, the first ``nha`` of NH (the rest are ignored).
+    ``rate``: the input-rate cost's ``(on, W, u_last, dt, has_last)`` (:func:`_rate_args`).
     """
     N = x.shape[0]
     nx = x.shape[1]
@@ -264,6 +271,8 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
     tN = t0 + (N - 1) * h
     iN = 0 if trial else N - 1
     J += _V(tN, x[N - 1], P[N - 1], wg[iN])
+    if rate[0]:
+        J += _rate.cost(u, rate[1], rate[2], h, rate[3], rate[4])
     if NGT > 0:
         _gT(gTv, tN, x[N - 1], P[N - 1], wg[iN])
         for c in range(NGT):
@@ -339,8 +348,9 @@ def _stage_adjoint(i, s, h, t, xs, us, p, ws, lam, d, kap, nu_st, v_nu):
 
 @nb.njit(**_HOT)
 def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
-              gv, hv, gTv, hTv, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, nha):
-    """Exact discrete adjoint of the forward pass; d becomes ∂J_aug/∂u_i / (w_i Δτ)."""
+              gv, hv, gTv, hTv, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, nha, rate):
+    """Exact discrete adjoint of the forward pass; d becomes ∂J_aug/∂u_i / (w_i Δτ), the
+    input-rate cost's share included (``rate`` as in :func:`_forward`)."""
     N = x.shape[0]
     nx = x.shape[1]
     iN = N - 1
@@ -382,6 +392,8 @@ def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec
         inv = 2.0 / h if (i == 0 or i == N - 1) else 1.0 / h
         for j in range(NU):
             d[i, j] *= inv
+    if rate[0]:
+        _rate.add_gradient(d, u, rate[1], rate[2], h, rate[3], rate[4])
 
 
 @nb.njit(**_HOT)
@@ -477,7 +489,7 @@ def _alpha_explicit(u, u_prev, d, d_prev, umin, umax, has_prev, ls_type, opt, sc
 @nb.njit(**_HOT)
 def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0, h,
                     g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT,
-                    mu_hT, c_hT, umin, umax, ls, ls_J, opt, nha, scaled, us):
+                    mu_hT, c_hT, umin, umax, ls, ls_J, opt, nha, scaled, us, rate):
     """GRAMPC's adaptive line search: quadratic fit through three trial steps (with ``scaled``
     along the scaled inputs' gradient, u - α s² d)."""
     mid = ls[1]
@@ -493,7 +505,7 @@ def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0
             _project(u_trial, u, ls[k], d, umin, umax)
         _, Ja = _forward(x_trial, u_trial, P, wg, wst, y_tmp, k_st, u_tmp, xk, t0, h,
                          g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h,
-                         mu_gT, c_gT, mu_hT, c_hT, True, nha)
+                         mu_gT, c_gT, mu_hT, c_hT, True, nha, rate)
         ls_J[k] = Ja
     a0, a1, a2 = ls[0], ls[1], ls[2]
     J0, J1, J2 = ls_J[0], ls_J[1], ls_J[2]
@@ -633,9 +645,10 @@ def _stage_grad(out, i, t, xi, ui, p, wrow, wt, terminal, k_tmp, g_tmp, h_tmp, g
 @nb.njit(**_HOT)
 def _gn_linearize(x, u, d, P, t0, h, jac, H, free, umin, umax, wrow, yt, k_st, u_tmp,
                   x0, x1, xp, u0, u1, g0, g1, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h,
-                  c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps):
-    """Step Jacobians, stage Hessians (symmetrised) and the held inputs (at a bound with the
-    gradient d pointing outwards) at the iterate (x, u)."""
+                  c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps, rate):
+    """Step Jacobians, stage Hessians (symmetrised; with the input-rate cost's diagonal, its
+    coupling of neighbouring inputs enters in :func:`_gn_factor`) and the held inputs (at a
+    bound with the gradient d pointing outwards) at the iterate (x, u)."""
     N = x.shape[0]
     nx = x.shape[1]
     nz = nx + NU
@@ -681,6 +694,13 @@ def _gn_linearize(x, u, d, P, t0, h, jac, H, free, umin, umax, wrow, yt, k_st, u
                 m = 0.5 * (Hi[a, b] + Hi[b, a])
                 Hi[a, b] = m
                 Hi[b, a] = m
+        if rate[0]:  # ∂²R/∂u_i² (mpic.solver.input_rate): W_j (neighbours / Δτ + [i = 0] / Δt)
+            nb_ = (1.0 if (i == 0 or i == N - 1) else 2.0) if N > 1 else 0.0
+            for j in range(NU):
+                extra = nb_ / h
+                if i == 0 and rate[4]:
+                    extra += 1.0 / rate[3]
+                Hi[nx + j, nx + j] += rate[1][j] * extra
 
 
 @nb.njit(**_HOT)
@@ -743,11 +763,13 @@ def _hold(C, free_row):
 
 
 @nb.njit(**_HOT)
-def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm):
+def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm, rate, h):
     """Riccati factorisation of the quadratic model: per interval the Cholesky factor of Q_vv
     (chol[i]) and Q_vz (qvz[i]); chol[N-1] holds the factor of the first input's block of
     the value function at grid point 0. ``lm``: Levenberg-Marquardt damping, the stage
-    Hessians' input diagonals scaled by 1 + lm. Returns the largest regularising shift used."""
+    Hessians' input diagonals scaled by 1 + lm; ``rate``: the input-rate cost, whose
+    ∂²R/∂u_i∂u_{i+1} = -W/Δτ couples z_i and v_i. Returns the largest regularising shift
+    used."""
     N = H.shape[0]
     nx = jac.shape[1]
     nz = nx + NU
@@ -790,6 +812,8 @@ def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm):
                 for k in range(nx):
                     acc += R[a, k] * J[k, b]
                 Q[a, b] = acc
+            if rate[0]:
+                Q[a, nx + a] -= rate[1][a] / h
         C = chol[i]
         for a in range(NU):  # Q_vv = R B + Bᵀ Pxu + Puu
             for b in range(a, NU):
@@ -983,6 +1007,13 @@ def _violation(gv, hv, gTv, hTv, nha):
     return v
 
 
+@nb.njit(inline="always", **_JIT)
+def _rate_args(ws, offs, ist, opt, iopt):
+    """The input-rate cost's arguments: (on, W, u_last, Δt, has_last)."""
+    return (iopt[IO_RATE] != 0, _v1(ws, offs, F_WDU), _v1(ws, offs, F_ULAST), opt[O_DT],
+            ist[I_HAS_LAST] != 0 and opt[O_DT] > 0.0)
+
+
 @nb.njit(**_JIT)
 def reset(ws, offs, ist, opt, N):
     """Cold start: u = u_init, μ = 0, c = penalty_min, no previous iterate, no shift."""
@@ -1002,10 +1033,12 @@ def reset(ws, offs, ist, opt, N):
     _v1(ws, offs, F_GNLM)[0] = 0.0
     ist[I_HAS_PREV] = 0
     ist[I_SOLVED] = 0
+    ist[I_HAS_LAST] = 0
+    ist[I_LAST_GIVEN] = 0
 
 
 @nb.njit(**_JIT)
-def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h):
+def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h, rate):
     """``max_grad_iter`` Gauss-Newton iterations at the current multipliers (StepMethod
     docstring); ends with the forward pass at the returned u. Returns (J, J_aug, iterations,
     η, last step fraction, status flags)."""
@@ -1078,20 +1111,20 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h):
     alpha = 0.0
     n_it = 0
     J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
-                     hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha)
+                     hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha, rate)
     relin = True
     refactor = False
     for _j in range(iopt[IO_GRAD]):
         _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
                   g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT,
-                  c_hT, nha)
+                  c_hT, nha, rate)
         fresh = relin or iopt[IO_RELIN] != 0
         if fresh:
             _gn_linearize(x, u, d, P, t0, h, jac, H, free, umin, umax, w_tmp, y2, k_st, u_tmp,
                           x0, x1, xp, u0, u1, g0, g1, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g,
-                          mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps)
+                          mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps, rate)
         if fresh or refactor:
-            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0])
+            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, h)
         refactor = False
         for i in range(N):
             wt = 0.5 * h if (i == 0 or i == N - 1) else h
@@ -1110,7 +1143,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h):
                         more = True
             if not more:
                 break
-            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0])
+            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, h)
             slope = _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, u0, u1)
         alpha = 1.0
         accepted = False
@@ -1121,7 +1154,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h):
         for _b in range((iopt[IO_BACKTRACK] if fresh else 0) + 1):
             if _b > 0:
                 lmv[0] = max(10.0 * lmv[0], LM_MIN)
-                _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0])
+                _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, h)
                 slope = _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, u0, u1)
             for i in range(N):
                 for j in range(NU):
@@ -1133,7 +1166,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h):
                     u[i, j] = v
             Jn, Jan = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val,
                                gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,
-                               False, nha)
+                               False, nha, rate)
             if Jan <= Ja + 1e-12 * abs(Ja):
                 accepted = True
                 # less than half the model's predicted decrease (-½ rᵀδu): the model is off,
@@ -1154,7 +1187,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h):
             _project(u, u_prev, alpha, d, umin, umax)
             J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val,
                              gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,
-                             False, nha)
+                             False, nha, rate)
         else:
             alpha = 1.0 / (1.0 + lmv[0])  # (reported: the damping's step fraction)
         dn = 0.0
@@ -1247,6 +1280,20 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
         _shift_rows(mu_h, sh, nha)
         _shift_rows(c_h, sh, nha)
         _shift_rows(h_prev, sh, nha)
+    # the input-rate cost's last applied input: the caller's (Solver.set_last_input), else
+    # this solver's own command -- u at grid point 0 after the shift, i.e. the last step's u
+    # at Δt (the interaction controller's q̇_d command), or its u_0 without the shift
+    if ist[I_LAST_GIVEN] != 0:
+        ist[I_HAS_LAST] = 1
+        ist[I_LAST_GIVEN] = 0
+    elif ist[I_SOLVED] != 0:
+        u_last = _v1(ws, offs, F_ULAST)
+        for j in range(NU):
+            u_last[j] = u[0, j]
+        ist[I_HAS_LAST] = 1
+    else:
+        ist[I_HAS_LAST] = 0
+    rate = _rate_args(ws, offs, ist, opt, iopt)
     ls_type = iopt[IO_LS]
     eta = np.inf
     n_grad = 0
@@ -1261,16 +1308,16 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
         grad_conv = False
         if newton:
             J, Ja, n_it, eta, alpha, flags = _newton_iterations(
-                ws, offs, ist, opt, iopt, xk, P, t0, h)
+                ws, offs, ist, opt, iopt, xk, P, t0, h, rate)
             n_grad += n_it
             status |= flags
             grad_conv = (flags & ST_GRAD_CONV) != 0
         for _j in range(0 if newton else iopt[IO_GRAD]):
             _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
-                     hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha)
+                     hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha, rate)
             _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0,
                       h, g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT,
-                      mu_hT, c_hT, nha)
+                      mu_hT, c_hT, nha, rate)
             if ls_type != LS_ADAPTIVE:
                 alpha = _alpha_explicit(u, u_prev, d, d_prev, umin, umax, ist[I_HAS_PREV] != 0,
                                         ls_type, opt, scaled, us)
@@ -1278,7 +1325,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
                 alpha = _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp,
                                         xk, t0, h, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g,
                                         mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, umin, umax, ls,
-                                        ls_J, opt, nha, scaled, us)
+                                        ls_J, opt, nha, scaled, us, rate)
             if alpha >= opt[O_LSMAX]:
                 alpha = opt[O_LSMAX]
                 status |= ST_LS_MAX
@@ -1312,7 +1359,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
         if not newton:  # (the Newton iterations end with the forward pass at u)
             J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val,
                              gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,
-                             False, nha)
+                             False, nha, rate)
         viol = _violation(g_val, h_val, gT_val, hT_val, nha)
         cons_conv = viol <= opt[O_EPS]
         flags = 0
@@ -1370,8 +1417,9 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
 
 
 @nb.njit(**_JIT)
-def evaluate(ws, offs, opt, iopt, xk, P, t0, with_gradient):
-    """Forward pass (and adjoint) at the workspace's u with its current multipliers.
+def evaluate(ws, offs, ist, opt, iopt, xk, P, t0, with_gradient):
+    """Forward pass (and adjoint) at the workspace's u with its current multipliers (and the
+    input-rate cost's last input of the last step).
 
     Leaves x, the constraint values and (if ``with_gradient``) d in the workspace; writes
     cost, augmented cost and the violation to ``out``.
@@ -1400,14 +1448,15 @@ def evaluate(ws, offs, opt, iopt, xk, P, t0, with_gradient):
     hT_val = _v1(ws, offs, F_HTVAL)
     out = _v1(ws, offs, F_OUT)
     nha = iopt[IO_NHA]
+    rate = _rate_args(ws, offs, ist, opt, iopt)
     J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
-                     hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha)
+                     hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha, rate)
     if with_gradient:
         _backward(x, u, P, w, yst, wst, _v2(ws, offs, F_LAM, N, nx), _v2(ws, offs, F_D, N, NU),
                   _v2(ws, offs, F_KAP, S, nx), _v2(ws, offs, F_NUST, S, nx), u_tmp,
                   _v1(ws, offs, F_VNX), _v1(ws, offs, F_VNU), _v1(ws, offs, F_CVEC), t0, h,
                   g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,
-                  nha)
+                  nha, rate)
     out[OUT_COST] = J
     out[OUT_COST_AUG] = Ja
     out[OUT_VIOL] = _violation(g_val, h_val, gT_val, hT_val, nha)
