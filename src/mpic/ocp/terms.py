@@ -148,8 +148,9 @@ class Term:
     #: True for a term the solver evaluates itself (no kernels; :meth:`input_rate`).
     solver_level = False
 
-    def input_rate(self, lay: L.OcpLayout) -> np.ndarray:
-        """A solver-level term's input-rate weights (nu,) (:mod:`mpic.solver.input_rate`)."""
+    def input_rate(self, lay: L.OcpLayout) -> tuple[np.ndarray, np.ndarray]:
+        """A solver-level term's input-rate weights and free band, each (nu,)
+        (:mod:`mpic.solver.input_rate`)."""
         raise NotImplementedError  # pragma: no cover - interface
 
     def data(self, lay: L.OcpLayout) -> np.ndarray:
@@ -318,6 +319,13 @@ def _input_grad_u(out, t, x, u, p, w, m, ow):
 # ---------------------------------------------------------------------------------------------
 # the terms
 # ---------------------------------------------------------------------------------------------
+def _input_stage(term: Term) -> None:
+    """ValueError unless an input term is a running term (the terminal cost has no input)."""
+    if term.stage is not Stage.RUNNING:
+        raise ValueError(f"{term.name}.stage: expected Stage.RUNNING (the terminal cost has no "
+                         f"input), got {term.stage!r}")
+
+
 def _diagonal(name: str, value, dim: int) -> np.ndarray:
     W = weight_matrix(name, value, dim)
     if np.any(np.diag(np.diag(W)) != W):
@@ -446,9 +454,7 @@ class InputPenalty(Term):
     grad_u = _input_grad_u
 
     def __post_init__(self):
-        if self.stage is not Stage.RUNNING:
-            raise ValueError(f"{self.name}.stage: expected Stage.RUNNING (the terminal cost "
-                             f"has no input), got {self.stage!r}")
+        _input_stage(self)
 
     def data(self, lay):
         return _diagonal(f"{self.name}.weight", self.weight, lay.n)
@@ -459,21 +465,22 @@ class InputPenalty(Term):
 
 @dataclass(frozen=True, repr=False, eq=False)
 class InputRate(Term):
-    """½ Σ_i W_i ∫ (du_i/dt)² dt over the horizon and the step from the last applied input,
-    W (n,) [s³/rad²] diagonal: the command's acceleration [rad/s²] on u = dq_d/dt, what the
-    1 kHz command stream has to follow. The solver evaluates it (it couples neighbouring grid
-    points, :mod:`mpic.solver.input_rate`): no kernels, no parameter data."""
+    """½ Σ_i W_i ∫ e_i² dt over the horizon and the step from the last applied input, e_i the
+    part of du_i/dt beyond ``free`` (n,) [rad/s²] (0: the whole rate; > 0: a soft bound
+    |du_i/dt| <= free_i), W (n,) [s³/rad²] diagonal: the command's acceleration [rad/s²] on
+    u = dq_d/dt, what the 1 kHz command stream has to follow. The solver evaluates it (it
+    couples neighbouring grid points, :mod:`mpic.solver.input_rate`): no kernels, no parameter
+    data."""
 
     weight: object
+    free: object = 0.0
     stage: Stage = Stage.RUNNING
     name: str = "input_rate"
 
     solver_level = True
 
     def __post_init__(self):
-        if self.stage is not Stage.RUNNING:
-            raise ValueError(f"{self.name}.stage: expected Stage.RUNNING (the terminal cost "
-                             f"has no input), got {self.stage!r}")
+        _input_stage(self)
 
     def data(self, lay):
         return np.zeros(0)
@@ -482,4 +489,5 @@ class InputRate(Term):
         return ()
 
     def input_rate(self, lay):
-        return _diagonal(f"{self.name}.weight", self.weight, lay.n)
+        return (_diagonal(f"{self.name}.weight", self.weight, lay.n),
+                _diagonal(f"{self.name}.free", self.free, lay.n))

@@ -31,7 +31,7 @@ FIELDS: tuple[tuple[str, str], ...] = (
     ("gn_x0", "nx"), ("gn_x1", "nx"), ("gn_xp", "nx"), ("gn_u0", "nu"), ("gn_u1", "nu"),
     ("gn_v", "nu"), ("gn_lm", "1"),
     # the input-rate cost (mpic.solver.input_rate): its weights and the last applied input
-    ("w_du", "nu"), ("u_last", "nu"),
+    ("w_du", "nu"), ("a_du", "nu"), ("u_last", "nu"),
 )
 F = {name: i for i, (name, _) in enumerate(FIELDS)}
 
