@@ -125,6 +125,7 @@ F_GNU0 = L.F["gn_u0"]
 F_GNU1 = L.F["gn_u1"]
 F_GNV = L.F["gn_v"]
 F_GNLM = L.F["gn_lm"]
+F_GNRC = L.F["gn_rc"]
 F_WDU = L.F["w_du"]
 F_ADU = L.F["a_du"]
 F_ULAST = L.F["u_last"]
@@ -646,10 +647,11 @@ def _stage_grad(out, i, t, xi, ui, p, wrow, wt, terminal, k_tmp, g_tmp, h_tmp, g
 @nb.njit(**_HOT)
 def _gn_linearize(x, u, d, P, t0, h, jac, H, free, umin, umax, wrow, yt, k_st, u_tmp,
                   x0, x1, xp, u0, u1, g0, g1, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h,
-                  c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps, rate):
+                  c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps, rate, rc):
     """Step Jacobians, stage Hessians (symmetrised; with the input-rate cost's diagonal, its
     coupling of neighbouring inputs enters in :func:`_gn_factor`) and the held inputs (at a
-    bound with the gradient d pointing outwards) at the iterate (x, u)."""
+    bound with the gradient d pointing outwards) at the iterate (x, u); ``rc`` (N, nu) the
+    rate cost's curvature W_j/Δτ of interval i where its excess is non-zero (else 0)."""
     N = x.shape[0]
     nx = x.shape[1]
     nz = nx + NU
@@ -695,13 +697,19 @@ def _gn_linearize(x, u, d, P, t0, h, jac, H, free, umin, umax, wrow, yt, k_st, u
                 m = 0.5 * (Hi[a, b] + Hi[b, a])
                 Hi[a, b] = m
                 Hi[b, a] = m
-        if rate[0]:  # ∂²R/∂u_i² (mpic.solver.input_rate): W_j (neighbours / Δτ + [i = 0] / Δt)
-            nb_ = (1.0 if (i == 0 or i == N - 1) else 2.0) if N > 1 else 0.0
+        if rate[0]:  # ∂²R/∂u_i² (mpic.solver.input_rate), from the intervals' curvatures
             for j in range(NU):
-                extra = nb_ / h
-                if i == 0 and rate[4]:
-                    extra += 1.0 / rate[3]
-                Hi[nx + j, nx + j] += rate[1][j] * extra
+                if i < N - 1:
+                    e = _rate._excess((u[i + 1, j] - u[i, j]) / h, rate[2][j])
+                    rc[i, j] = rate[1][j] / h if (e != 0.0 or rate[2][j] == 0.0) else 0.0
+                else:
+                    rc[i, j] = 0.0
+                extra = rc[i, j] + (rc[i - 1, j] if i > 0 else 0.0)
+                if i == 0 and rate[5]:
+                    e = _rate._excess((u[0, j] - rate[3][j]) / rate[4], rate[2][j])
+                    if e != 0.0 or rate[2][j] == 0.0:
+                        extra += rate[1][j] / rate[4]
+                Hi[nx + j, nx + j] += extra
 
 
 @nb.njit(**_HOT)
@@ -764,13 +772,13 @@ def _hold(C, free_row):
 
 
 @nb.njit(**_HOT)
-def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm, rate, h):
+def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm, rate, rc):
     """Riccati factorisation of the quadratic model: per interval the Cholesky factor of Q_vv
     (chol[i]) and Q_vz (qvz[i]); chol[N-1] holds the factor of the first input's block of
     the value function at grid point 0. ``lm``: Levenberg-Marquardt damping, the stage
     Hessians' input diagonals scaled by 1 + lm; ``rate``: the input-rate cost, whose
-    ∂²R/∂u_i∂u_{i+1} = -W/Δτ couples z_i and v_i. Returns the largest regularising shift
-    used."""
+    ∂²R/∂u_i∂u_{i+1} = -rc[i] (:func:`_gn_linearize`) couples z_i and v_i. Returns the
+    largest regularising shift used."""
     N = H.shape[0]
     nx = jac.shape[1]
     nz = nx + NU
@@ -814,7 +822,7 @@ def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm, rate, h):
                     acc += R[a, k] * J[k, b]
                 Q[a, b] = acc
             if rate[0]:
-                Q[a, nx + a] -= rate[1][a] / h
+                Q[a, nx + a] -= rc[i, a]
         C = chol[i]
         for a in range(NU):  # Q_vv = R B + Bᵀ Pxu + Puu
             for b in range(a, NU):
@@ -1105,6 +1113,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h, rate):
     u1 = _v1(ws, offs, F_GNU1)
     gv = _v1(ws, offs, F_GNV)
     lmv = _v1(ws, offs, F_GNLM)
+    rc = _v2(ws, offs, F_GNRC, N, NU)
     nha = iopt[IO_NHA]
     eps = opt[O_FD]
     flags = 0
@@ -1123,9 +1132,10 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h, rate):
         if fresh:
             _gn_linearize(x, u, d, P, t0, h, jac, H, free, umin, umax, w_tmp, y2, k_st, u_tmp,
                           x0, x1, xp, u0, u1, g0, g1, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g,
-                          mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps, rate)
+                          mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps, rate,
+                          rc)
         if fresh or refactor:
-            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, h)
+            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, rc)
         refactor = False
         for i in range(N):
             wt = 0.5 * h if (i == 0 or i == N - 1) else h
@@ -1144,7 +1154,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h, rate):
                         more = True
             if not more:
                 break
-            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, h)
+            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, rc)
             slope = _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, u0, u1)
         alpha = 1.0
         accepted = False
@@ -1155,7 +1165,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h, rate):
         for _b in range((iopt[IO_BACKTRACK] if fresh else 0) + 1):
             if _b > 0:
                 lmv[0] = max(10.0 * lmv[0], LM_MIN)
-                _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, h)
+                _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, rc)
                 slope = _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, u0, u1)
             for i in range(N):
                 for j in range(NU):

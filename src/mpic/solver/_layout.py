@@ -29,7 +29,7 @@ FIELDS: tuple[tuple[str, str], ...] = (
     ("gn_dx", "N,nx"), ("gn_P", "2,nz,nz"), ("gn_p", "2,nz"), ("gn_T", "nx,nz"),
     ("gn_R", "nu,nx"), ("gn_Y", "nu,nz"), ("gn_g0", "nz"), ("gn_g1", "nz"), ("gn_z", "nz"),
     ("gn_x0", "nx"), ("gn_x1", "nx"), ("gn_xp", "nx"), ("gn_u0", "nu"), ("gn_u1", "nu"),
-    ("gn_v", "nu"), ("gn_lm", "1"),
+    ("gn_v", "nu"), ("gn_lm", "1"), ("gn_rc", "N,nu"),
     # the input-rate cost (mpic.solver.input_rate): its weights and the last applied input
     ("w_du", "nu"), ("a_du", "nu"), ("u_last", "nu"),
 )
