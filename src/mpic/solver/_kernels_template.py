@@ -223,7 +223,7 @@ def _ineq_bar(hv, mu, c):
 
 
 @nb.njit(**_HOT)
-def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
+def _forward(x, u, P, C, CI, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
              mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, trial, nha, rate):
     """Integrate x over the grid with input u; return (cost, augmented cost).
 
@@ -240,16 +240,16 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
     for i in range(N):
         t = t0 + i * h
         ii = 0 if trial else i
-        _f(k_st[0], t, x[i], u[i], P[i], wg[ii])
+        _f(k_st[0], t, x[i], u[i], P[i], C, CI, wg[ii])
         wt = 0.5 * h if (i == 0 or i == N - 1) else h
-        J += wt * _l(t, x[i], u[i], P[i], wg[ii])
+        J += wt * _l(t, x[i], u[i], P[i], C, CI, wg[ii])
         if NG > 0:
-            _g(gv[ii], t, x[i], u[i], P[i], wg[ii])
+            _g(gv[ii], t, x[i], u[i], P[i], C, CI, wg[ii])
             for c in range(NG):
                 s = gv[ii, c]
                 Ja += wt * s * (mu_g[i, c] + 0.5 * c_g[i, c] * s)
         if NH > 0:
-            _h(hv[ii], t, x[i], u[i], P[i], wg[ii])
+            _h(hv[ii], t, x[i], u[i], P[i], C, CI, wg[ii])
             for c in range(nha):
                 s = _ineq_bar(hv[ii, c], mu_h[i, c], c_h[i, c])
                 Ja += wt * s * (mu_h[i, c] + 0.5 * c_h[i, c] * s)
@@ -264,7 +264,7 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
             cs = RK_C[s]
             for j in range(NU):
                 u_tmp[j] = (1.0 - cs) * u[i, j] + cs * u[i + 1, j]
-            _f(k_st[s], t + cs * h, yst[ii, s], u_tmp, P[i + RK_PROW[s]], wst[ii, s])
+            _f(k_st[s], t + cs * h, yst[ii, s], u_tmp, P[i + RK_PROW[s]], C, CI, wst[ii, s])
         for j in range(nx):
             acc = x[i, j]
             for s in range(S):
@@ -272,16 +272,16 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
             x[i + 1, j] = acc
     tN = t0 + (N - 1) * h
     iN = 0 if trial else N - 1
-    J += _V(tN, x[N - 1], P[N - 1], wg[iN])
+    J += _V(tN, x[N - 1], P[N - 1], C, CI, wg[iN])
     if rate[0]:
         J += _rate.cost(u, rate[1], rate[2], rate[3], h, rate[4], rate[5])
     if NGT > 0:
-        _gT(gTv, tN, x[N - 1], P[N - 1], wg[iN])
+        _gT(gTv, tN, x[N - 1], P[N - 1], C, CI, wg[iN])
         for c in range(NGT):
             s = gTv[c]
             Ja += s * (mu_gT[c] + 0.5 * c_gT[c] * s)
     if NHT > 0:
-        _hT(hTv, tN, x[N - 1], P[N - 1], wg[iN])
+        _hT(hTv, tN, x[N - 1], P[N - 1], C, CI, wg[iN])
         for c in range(NHT):
             s = _ineq_bar(hTv[c], mu_hT[c], c_hT[c])
             Ja += s * (mu_hT[c] + 0.5 * c_hT[c] * s)
@@ -289,27 +289,27 @@ def _forward(x, u, P, wg, wst, yst, k_st, u_tmp, xk, t0, h, gv, hv, gTv, hTv,
 
 
 @nb.njit(inline="always", **_HOT)
-def _local(i, gi, t, xi, ui, p, wi, wt, lam_i, d_i, do_x, v_nx, v_nu, c_vec,
+def _local(i, gi, t, xi, ui, p, C, CI, wi, wt, lam_i, d_i, do_x, v_nx, v_nu, c_vec,
            gv, hv, mu_g, c_g, mu_h, c_h, nha):
     """Add the running-cost and path-constraint terms of grid point i (weight wt); the
     constraint values are row ``gi`` of gv, hv (i, or 0 for a one-row scratch)."""
     nx = lam_i.shape[0]
-    _dldu(v_nu, t, xi, ui, p, wi)
+    _dldu(v_nu, t, xi, ui, p, C, CI, wi)
     for j in range(NU):
         d_i[j] += wt * v_nu[j]
     if do_x:
-        _dldx(v_nx, t, xi, ui, p, wi)
+        _dldx(v_nx, t, xi, ui, p, C, CI, wi)
         for j in range(nx):
             lam_i[j] += wt * v_nx[j]
     if NG > 0:
         for c in range(NG):
             c_vec[c] = mu_g[i, c] + c_g[i, c] * gv[gi, c]
         cv = c_vec[:NG]
-        _dgdu_vec(v_nu, t, xi, ui, p, wi, cv)
+        _dgdu_vec(v_nu, t, xi, ui, p, C, CI, wi, cv)
         for j in range(NU):
             d_i[j] += wt * v_nu[j]
         if do_x:
-            _dgdx_vec(v_nx, t, xi, ui, p, wi, cv)
+            _dgdx_vec(v_nx, t, xi, ui, p, C, CI, wi, cv)
             for j in range(nx):
                 lam_i[j] += wt * v_nx[j]
     active = False
@@ -320,17 +320,17 @@ def _local(i, gi, t, xi, ui, p, wi, wt, lam_i, d_i, do_x, v_nx, v_nu, c_vec,
                 active = True
     if active:  # (∂h/∂·)ᵀ·0 = 0: inactive inequalities need no products
         cv = c_vec[:nha]
-        _dhdu_vec(v_nu, t, xi, ui, p, wi, cv)
+        _dhdu_vec(v_nu, t, xi, ui, p, C, CI, wi, cv)
         for j in range(NU):
             d_i[j] += wt * v_nu[j]
         if do_x:
-            _dhdx_vec(v_nx, t, xi, ui, p, wi, cv)
+            _dhdx_vec(v_nx, t, xi, ui, p, C, CI, wi, cv)
             for j in range(nx):
                 lam_i[j] += wt * v_nx[j]
 
 
 @nb.njit(inline="always", **_HOT)
-def _stage_adjoint(i, s, h, t, xs, us, p, ws, lam, d, kap, nu_st, v_nu):
+def _stage_adjoint(i, s, h, t, xs, us, p, C, CI, ws, lam, d, kap, nu_st, v_nu):
     """Adjoint of stage s of interval i: κ_s, ν_s = (∂f/∂y)ᵀκ_s, and the input terms."""
     nx = lam.shape[1]
     for j in range(nx):
@@ -338,10 +338,10 @@ def _stage_adjoint(i, s, h, t, xs, us, p, ws, lam, d, kap, nu_st, v_nu):
         for r in range(s + 1, S):
             acc += h * RK_A[r, s] * nu_st[r, j]
         kap[s, j] = acc
-    _dfdx_vec(nu_st[s], t, xs, us, p, ws, kap[s])
+    _dfdx_vec(nu_st[s], t, xs, us, p, C, CI, ws, kap[s])
     for j in range(nx):
         lam[i, j] += nu_st[s, j]
-    _dfdu_vec(v_nu, t, xs, us, p, ws, kap[s])
+    _dfdu_vec(v_nu, t, xs, us, p, C, CI, ws, kap[s])
     cs = RK_C[s]
     for j in range(NU):
         d[i, j] += (1.0 - cs) * v_nu[j]
@@ -349,7 +349,7 @@ def _stage_adjoint(i, s, h, t, xs, us, p, ws, lam, d, kap, nu_st, v_nu):
 
 
 @nb.njit(**_HOT)
-def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
+def _backward(x, u, P, C, CI, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
               gv, hv, gTv, hTv, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, nha, rate):
     """Exact discrete adjoint of the forward pass; d becomes ∂J_aug/∂u_i / (w_i Δτ), the
     input-rate cost's share included (``rate`` as in :func:`_forward`)."""
@@ -357,22 +357,23 @@ def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec
     nx = x.shape[1]
     iN = N - 1
     tN = t0 + iN * h
-    _dVdx(lam[iN], tN, x[iN], P[iN], w[iN])
+    _dVdx(lam[iN], tN, x[iN], P[iN], C, CI, w[iN])
     if NGT > 0:
         for c in range(NGT):
             c_vec[c] = mu_gT[c] + c_gT[c] * gTv[c]
-        _dgTdx_vec(v_nx, tN, x[iN], P[iN], w[iN], c_vec[:NGT])
+        _dgTdx_vec(v_nx, tN, x[iN], P[iN], C, CI, w[iN], c_vec[:NGT])
         for j in range(nx):
             lam[iN, j] += v_nx[j]
     if NHT > 0:
         for c in range(NHT):
             c_vec[c] = mu_hT[c] + c_hT[c] * _ineq_bar(hTv[c], mu_hT[c], c_hT[c])
-        _dhTdx_vec(v_nx, tN, x[iN], P[iN], w[iN], c_vec[:NHT])
+        _dhTdx_vec(v_nx, tN, x[iN], P[iN], C, CI, w[iN], c_vec[:NHT])
         for j in range(nx):
             lam[iN, j] += v_nx[j]
     for j in range(NU):
         d[iN, j] = 0.0
-    _local(iN, iN, tN, x[iN], u[iN], P[iN], w[iN], 0.5 * h, lam[iN], d[iN], True, v_nx, v_nu,
+    _local(iN, iN, tN, x[iN], u[iN], P[iN], C, CI, w[iN], 0.5 * h, lam[iN], d[iN], True,
+           v_nx, v_nu,
            c_vec, gv, hv, mu_g, c_g, mu_h, c_h, nha)
     for i in range(N - 2, -1, -1):
         t = t0 + i * h
@@ -381,15 +382,16 @@ def _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec
             lam[i, j] = lam[i + 1, j]
         for j in range(NU):
             d[i, j] = 0.0
-        _local(i, i, t, x[i], u[i], P[i], w[i], wt, lam[i], d[i], i > 0, v_nx, v_nu, c_vec,
+        _local(i, i, t, x[i], u[i], P[i], C, CI, w[i], wt, lam[i], d[i], i > 0, v_nx, v_nu,
+               c_vec,
                gv, hv, mu_g, c_g, mu_h, c_h, nha)
         for s in range(S - 1, 0, -1):
             cs = RK_C[s]
             for j in range(NU):
                 u_tmp[j] = (1.0 - cs) * u[i, j] + cs * u[i + 1, j]
-            _stage_adjoint(i, s, h, t + cs * h, yst[i, s], u_tmp, P[i + RK_PROW[s]], wst[i, s],
-                           lam, d, kap, nu_st, v_nu)
-        _stage_adjoint(i, 0, h, t, x[i], u[i], P[i], w[i], lam, d, kap, nu_st, v_nu)
+            _stage_adjoint(i, s, h, t + cs * h, yst[i, s], u_tmp, P[i + RK_PROW[s]], C, CI,
+                           wst[i, s], lam, d, kap, nu_st, v_nu)
+        _stage_adjoint(i, 0, h, t, x[i], u[i], P[i], C, CI, w[i], lam, d, kap, nu_st, v_nu)
     for i in range(N):
         inv = 2.0 / h if (i == 0 or i == N - 1) else 1.0 / h
         for j in range(NU):
@@ -489,7 +491,7 @@ def _alpha_explicit(u, u_prev, d, d_prev, umin, umax, has_prev, ls_type, opt, sc
 
 
 @nb.njit(**_HOT)
-def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0, h,
+def _alpha_adaptive(u, d, u_trial, x_trial, P, C, CI, w_tmp, y_tmp, k_st, u_tmp, xk, t0, h,
                     g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT,
                     mu_hT, c_hT, umin, umax, ls, ls_J, opt, nha, scaled, us, rate):
     """GRAMPC's adaptive line search: quadratic fit through three trial steps (with ``scaled``
@@ -505,7 +507,7 @@ def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0
             _project_scaled(u_trial, u, ls[k], d, umin, umax, us)
         else:
             _project(u_trial, u, ls[k], d, umin, umax)
-        _, Ja = _forward(x_trial, u_trial, P, wg, wst, y_tmp, k_st, u_tmp, xk, t0, h,
+        _, Ja = _forward(x_trial, u_trial, P, C, CI, wg, wst, y_tmp, k_st, u_tmp, xk, t0, h,
                          g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h,
                          mu_gT, c_gT, mu_hT, c_hT, True, nha, rate)
         ls_J[k] = Ja
@@ -544,11 +546,11 @@ def _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp, xk, t0
 # δu_i; δx_0 = 0.
 
 @nb.njit(**_HOT)
-def _rk_step(out, xi, ui, ui1, t, h, i, P, wrow, yt, k_st, u_tmp):
+def _rk_step(out, xi, ui, ui1, t, h, i, P, C, CI, wrow, yt, k_st, u_tmp):
     """x_{i+1} = Φ_i(x_i, u_i, u_{i+1}): one step of the integrator as in :func:`_forward`
     (one scratch row ``wrow`` for all stages, stage states in ``yt`` (S, nx))."""
     nx = xi.shape[0]
-    _f(k_st[0], t, xi, ui, P[i], wrow)
+    _f(k_st[0], t, xi, ui, P[i], C, CI, wrow)
     for s in range(1, S):
         for j in range(nx):
             acc = xi[j]
@@ -558,7 +560,7 @@ def _rk_step(out, xi, ui, ui1, t, h, i, P, wrow, yt, k_st, u_tmp):
         cs = RK_C[s]
         for j in range(NU):
             u_tmp[j] = (1.0 - cs) * ui[j] + cs * ui1[j]
-        _f(k_st[s], t + cs * h, yt[s], u_tmp, P[i + RK_PROW[s]], wrow)
+        _f(k_st[s], t + cs * h, yt[s], u_tmp, P[i + RK_PROW[s]], C, CI, wrow)
     for j in range(nx):
         acc = xi[j]
         for s in range(S):
@@ -574,11 +576,11 @@ def _fd_bump(v, eps):
 
 
 @nb.njit(**_HOT)
-def _step_jacobian(jac, xi, ui, ui1, t, h, i, P, wrow, yt, k_st, u_tmp, x0, x1, xp, u0, u1,
-                   eps):
+def _step_jacobian(jac, xi, ui, ui1, t, h, i, P, C, CI, wrow, yt, k_st, u_tmp, x0, x1, xp, u0,
+                   u1, eps):
     """jac (nx, nx + 2 nu) = [∂Φ_i/∂x_i | ∂Φ_i/∂u_i | ∂Φ_i/∂u_{i+1}] by forward differences."""
     nx = xi.shape[0]
-    _rk_step(x0, xi, ui, ui1, t, h, i, P, wrow, yt, k_st, u_tmp)
+    _rk_step(x0, xi, ui, ui1, t, h, i, P, C, CI, wrow, yt, k_st, u_tmp)
     for j in range(nx):
         xp[j] = xi[j]
     for j in range(NU):
@@ -597,7 +599,7 @@ def _step_jacobian(jac, xi, ui, ui1, t, h, i, P, wrow, yt, k_st, u_tmp, x0, x1, 
             v = u1[c - nx - NU]
             e = _fd_bump(v, eps)
             u1[c - nx - NU] = v + e
-        _rk_step(x1, xp, u0, u1, t, h, i, P, wrow, yt, k_st, u_tmp)
+        _rk_step(x1, xp, u0, u1, t, h, i, P, C, CI, wrow, yt, k_st, u_tmp)
         for r in range(nx):
             jac[r, c] = (x1[r] - x0[r]) / e
         if c < nx:
@@ -609,43 +611,43 @@ def _step_jacobian(jac, xi, ui, ui1, t, h, i, P, wrow, yt, k_st, u_tmp, x0, x1, 
 
 
 @nb.njit(**_HOT)
-def _stage_grad(out, i, t, xi, ui, p, wrow, wt, terminal, k_tmp, g_tmp, h_tmp, gT_tmp, hT_tmp,
-                mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha):
+def _stage_grad(out, i, t, xi, ui, p, C, CI, wrow, wt, terminal, k_tmp, g_tmp, h_tmp, gT_tmp,
+                hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha):
     """out (nx + nu) = ∂/∂(x_i, u_i) of w_i·(l + augmented path terms) (+ V and the terminal
     terms if ``terminal``), with the multipliers of grid point i, at (xi, ui); f refreshes the
     scratch row ``wrow`` first (the cost may read it)."""
     nx = xi.shape[0]
-    _f(k_tmp, t, xi, ui, p, wrow)
+    _f(k_tmp, t, xi, ui, p, C, CI, wrow)
     if NG > 0:
-        _g(g_tmp[0], t, xi, ui, p, wrow)
+        _g(g_tmp[0], t, xi, ui, p, C, CI, wrow)
     if NH > 0:
-        _h(h_tmp[0], t, xi, ui, p, wrow)
+        _h(h_tmp[0], t, xi, ui, p, C, CI, wrow)
     for j in range(nx + NU):
         out[j] = 0.0
-    _local(i, 0, t, xi, ui, p, wrow, wt, out[:nx], out[nx:], True, v_nx, v_nu, c_vec,
+    _local(i, 0, t, xi, ui, p, C, CI, wrow, wt, out[:nx], out[nx:], True, v_nx, v_nu, c_vec,
            g_tmp, h_tmp, mu_g, c_g, mu_h, c_h, nha)
     if terminal:
-        _dVdx(v_nx, t, xi, p, wrow)
+        _dVdx(v_nx, t, xi, p, C, CI, wrow)
         for j in range(nx):
             out[j] += v_nx[j]
         if NGT > 0:
-            _gT(gT_tmp, t, xi, p, wrow)
+            _gT(gT_tmp, t, xi, p, C, CI, wrow)
             for c in range(NGT):
                 c_vec[c] = mu_gT[c] + c_gT[c] * gT_tmp[c]
-            _dgTdx_vec(v_nx, t, xi, p, wrow, c_vec[:NGT])
+            _dgTdx_vec(v_nx, t, xi, p, C, CI, wrow, c_vec[:NGT])
             for j in range(nx):
                 out[j] += v_nx[j]
         if NHT > 0:
-            _hT(hT_tmp, t, xi, p, wrow)
+            _hT(hT_tmp, t, xi, p, C, CI, wrow)
             for c in range(NHT):
                 c_vec[c] = mu_hT[c] + c_hT[c] * _ineq_bar(hT_tmp[c], mu_hT[c], c_hT[c])
-            _dhTdx_vec(v_nx, t, xi, p, wrow, c_vec[:NHT])
+            _dhTdx_vec(v_nx, t, xi, p, C, CI, wrow, c_vec[:NHT])
             for j in range(nx):
                 out[j] += v_nx[j]
 
 
 @nb.njit(**_HOT)
-def _gn_linearize(x, u, d, P, t0, h, jac, H, free, umin, umax, wrow, yt, k_st, u_tmp,
+def _gn_linearize(x, u, d, P, C, CI, t0, h, jac, H, free, umin, umax, wrow, yt, k_st, u_tmp,
                   x0, x1, xp, u0, u1, g0, g1, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g, mu_h,
                   c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps, rate, rc):
     """Step Jacobians, stage Hessians (symmetrised; with the input-rate cost's diagonal, its
@@ -662,13 +664,13 @@ def _gn_linearize(x, u, d, P, t0, h, jac, H, free, umin, umax, wrow, yt, k_st, u
                                                                and d[i, j] < 0.0)
             free[i, j] = 0.0 if held else 1.0
         if i < N - 1:
-            _step_jacobian(jac[i], x[i], u[i], u[i + 1], t, h, i, P, wrow, yt, k_st, u_tmp,
-                           x0, x1, xp, u0, u1, eps)
+            _step_jacobian(jac[i], x[i], u[i], u[i + 1], t, h, i, P, C, CI, wrow, yt, k_st,
+                           u_tmp, x0, x1, xp, u0, u1, eps)
         wt = 0.5 * h if (i == 0 or i == N - 1) else h
         term = i == N - 1
-        _stage_grad(g0, i, t, x[i], u[i], P[i], wrow, wt, term, k_st[0], g_tmp, h_tmp, gT_tmp,
-                    hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec,
-                    nha)
+        _stage_grad(g0, i, t, x[i], u[i], P[i], C, CI, wrow, wt, term, k_st[0], g_tmp, h_tmp,
+                    gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu,
+                    c_vec, nha)
         for j in range(nx):
             xp[j] = x[i, j]
         for j in range(NU):
@@ -683,9 +685,9 @@ def _gn_linearize(x, u, d, P, t0, h, jac, H, free, umin, umax, wrow, yt, k_st, u
                 v = u0[c - nx]
                 e = _fd_bump(v, eps)
                 u0[c - nx] = v + e
-            _stage_grad(g1, i, t, xp, u0, P[i], wrow, wt, term, k_st[0], g_tmp, h_tmp, gT_tmp,
-                        hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu,
-                        c_vec, nha)
+            _stage_grad(g1, i, t, xp, u0, P[i], C, CI, wrow, wt, term, k_st[0], g_tmp, h_tmp,
+                        gT_tmp, hT_tmp, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx,
+                        v_nu, c_vec, nha)
             for r in range(nz):
                 Hi[r, c] = (g1[r] - g0[r]) / e
             if c < nx:
@@ -1047,7 +1049,7 @@ def reset(ws, offs, ist, opt, N):
 
 
 @nb.njit(**_JIT)
-def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h, rate):
+def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, C, CI, t0, h, rate):
     """``max_grad_iter`` Gauss-Newton iterations at the current multipliers (StepMethod
     docstring); ends with the forward pass at the returned u. Returns (J, J_aug, iterations,
     η, last step fraction, status flags)."""
@@ -1120,20 +1122,20 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h, rate):
     eta = np.inf
     alpha = 0.0
     n_it = 0
-    J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
+    J, Ja = _forward(x, u, P, C, CI, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
                      hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha, rate)
     relin = True
     refactor = False
     for _j in range(iopt[IO_GRAD]):
-        _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
+        _backward(x, u, P, C, CI, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
                   g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT,
                   c_hT, nha, rate)
         fresh = relin or iopt[IO_RELIN] != 0
         if fresh:
-            _gn_linearize(x, u, d, P, t0, h, jac, H, free, umin, umax, w_tmp, y2, k_st, u_tmp,
-                          x0, x1, xp, u0, u1, g0, g1, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g,
-                          mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps, rate,
-                          rc)
+            _gn_linearize(x, u, d, P, C, CI, t0, h, jac, H, free, umin, umax, w_tmp, y2, k_st,
+                          u_tmp, x0, x1, xp, u0, u1, g0, g1, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g,
+                          c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps,
+                          rate, rc)
         if fresh or refactor:
             _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, rc)
         refactor = False
@@ -1175,7 +1177,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h, rate):
                     elif v > umax[j]:
                         v = umax[j]
                     u[i, j] = v
-            Jn, Jan = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val,
+            Jn, Jan = _forward(x, u, P, C, CI, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val,
                                gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,
                                False, nha, rate)
             if Jan <= Ja + 1e-12 * abs(Ja):
@@ -1190,13 +1192,16 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h, rate):
                 J = Jn
                 Ja = Jan
                 break
-        if not accepted:  # no decrease: GRAMPC's fallback gradient step from u
+        if not accepted:
+            # a kept model: keep u (the next iteration rebuilds the model here); a fresh one
+            # that no damping helped: GRAMPC's fallback gradient step from u
             relin = True
+            alpha = 0.0
             if fresh:
                 flags |= ST_LS_MIN
-            alpha = _alpha_fallback(d, umin, umax, opt, False, umin)
+                alpha = _alpha_fallback(d, umin, umax, opt, False, umin)
             _project(u, u_prev, alpha, d, umin, umax)
-            J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val,
+            J, Ja = _forward(x, u, P, C, CI, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val,
                              gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,
                              False, nha, rate)
         else:
@@ -1223,7 +1228,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, t0, h, rate):
 
 
 @nb.njit(**_JIT)
-def step(ws, offs, ist, opt, iopt, xk, P, t0):
+def step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
     """One MPC step in place on the workspace (see :meth:`mpic.solver.Solver.step`)."""
     N = P.shape[0]
     nx = xk.shape[0]
@@ -1319,21 +1324,21 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
         grad_conv = False
         if newton:
             J, Ja, n_it, eta, alpha, flags = _newton_iterations(
-                ws, offs, ist, opt, iopt, xk, P, t0, h, rate)
+                ws, offs, ist, opt, iopt, xk, P, C, CI, t0, h, rate)
             n_grad += n_it
             status |= flags
             grad_conv = (flags & ST_GRAD_CONV) != 0
         for _j in range(0 if newton else iopt[IO_GRAD]):
-            _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
+            _forward(x, u, P, C, CI, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
                      hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha, rate)
-            _backward(x, u, P, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0,
+            _backward(x, u, P, C, CI, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0,
                       h, g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT,
                       mu_hT, c_hT, nha, rate)
             if ls_type != LS_ADAPTIVE:
                 alpha = _alpha_explicit(u, u_prev, d, d_prev, umin, umax, ist[I_HAS_PREV] != 0,
                                         ls_type, opt, scaled, us)
             else:
-                alpha = _alpha_adaptive(u, d, u_trial, x_trial, P, w_tmp, y_tmp, k_st, u_tmp,
+                alpha = _alpha_adaptive(u, d, u_trial, x_trial, P, C, CI, w_tmp, y_tmp, k_st, u_tmp,
                                         xk, t0, h, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g, c_g,
                                         mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, umin, umax, ls,
                                         ls_J, opt, nha, scaled, us, rate)
@@ -1368,7 +1373,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
                 grad_conv = True
                 break
         if not newton:  # (the Newton iterations end with the forward pass at u)
-            J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val,
+            J, Ja = _forward(x, u, P, C, CI, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val,
                              gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,
                              False, nha, rate)
         viol = _violation(g_val, h_val, gT_val, hT_val, nha)
@@ -1428,7 +1433,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, t0):
 
 
 @nb.njit(**_JIT)
-def evaluate(ws, offs, ist, opt, iopt, xk, P, t0, with_gradient):
+def evaluate(ws, offs, ist, opt, iopt, xk, P, C, CI, t0, with_gradient):
     """Forward pass (and adjoint) at the workspace's u with its current multipliers (and the
     input-rate cost's last input of the last step).
 
@@ -1460,10 +1465,11 @@ def evaluate(ws, offs, ist, opt, iopt, xk, P, t0, with_gradient):
     out = _v1(ws, offs, F_OUT)
     nha = iopt[IO_NHA]
     rate = _rate_args(ws, offs, ist, opt, iopt)
-    J, Ja = _forward(x, u, P, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
+    J, Ja = _forward(x, u, P, C, CI, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
                      hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha, rate)
     if with_gradient:
-        _backward(x, u, P, w, yst, wst, _v2(ws, offs, F_LAM, N, nx), _v2(ws, offs, F_D, N, NU),
+        _backward(x, u, P, C, CI, w, yst, wst, _v2(ws, offs, F_LAM, N, nx),
+                  _v2(ws, offs, F_D, N, NU),
                   _v2(ws, offs, F_KAP, S, nx), _v2(ws, offs, F_NUST, S, nx), u_tmp,
                   _v1(ws, offs, F_VNX), _v1(ws, offs, F_VNU), _v1(ws, offs, F_CVEC), t0, h,
                   g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT,
