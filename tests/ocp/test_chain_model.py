@@ -9,7 +9,13 @@ import pytest
 
 from mpic.interaction.plane import Plane
 from mpic.ocp import model as generic
-from mpic.ocp.chain_model import KINEMATICS_GLOBAL, N_STATEMENT, chain_model, chain_model_source
+from mpic.ocp.chain_model import (
+    KINEMATICS_GLOBAL,
+    KINEMATICS_GLOBALS,
+    N_STATEMENT,
+    chain_model,
+    chain_model_source,
+)
 from mpic.ocp.problem import Constraints, InteractionOCP, Weights
 from mpic.ocp.references import Constant, PoseReference, References
 from mpic.robot.chain import Tool, homogeneous, panda, rot_z
@@ -38,6 +44,9 @@ def test_the_ocp_uses_the_chains_generated_kinematics():
     mod = chain_model(chain)
     assert ocp.problem.f is mod.f and mod.f is not generic.f
     assert getattr(mod, KINEMATICS_GLOBAL) is chain_kernels(chain).fk_jacobian
+    for name, generated in KINEMATICS_GLOBALS.items():
+        assert getattr(mod, name) is getattr(chain_kernels(chain), generated)
+        assert getattr(generic, name) is not getattr(mod, name)
     assert chain_model(chain) is mod
 
 

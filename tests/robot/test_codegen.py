@@ -1,6 +1,9 @@
-"""The per-chain generated FK/Jacobian kernel: the generic flat kernel's outputs to 1e-12 (and
-MuJoCo's), only its own slots written, structural zeros exact, one module per chain."""
+"""The per-chain generated kernels: FK/Jacobian equal to the generic flat kernel's outputs to
+1e-12 (and MuJoCo's), only its own slots written, structural zeros exact, one module per chain;
+the gradient products equal to the generic ones bit for bit on that Jacobian and to central
+differences of it."""
 
+import re
 from dataclasses import replace
 
 import mujoco
@@ -85,7 +88,7 @@ def test_the_generated_kernel_is_cheaper_in_operations():
     """Under half the generic kernel's multiplications (n (36 + 12) + 36 + 6 n)."""
     chain = panda(Tool.chalk())
     src = codegen.chain_kernels_source(chain)
-    body = src.split("def fk_jacobian", 1)[1]
+    body = src.split("def fk_jacobian", 1)[1].split("def grad_wjv", 1)[0]
     generic = chain.n * (36 + 12) + 36 + chain.n * 6
     assert body.count(" * ") < 0.5 * generic
 
@@ -100,6 +103,51 @@ def test_one_module_per_arm_and_base_shared_by_its_tools():
     assert codegen.chain_kernels(iiwa14()) is not a
     q = random_q(moved, np.random.default_rng(1), 1)[0]
     assert np.max(np.abs(_generated(moved, q) - _generic(moved, q))) <= 1e-12
+
+
+@pytest.mark.parametrize("name", list(CHAINS))
+def test_generated_gradients_equal_the_generic_kernels_and_central_differences(name):
+    chain = CHAINS[name]
+    n = chain.n
+    gen = codegen.chain_kernels(chain)
+    rng = np.random.default_rng(8)
+    g = [np.full(n + 2, -7.0) for _ in range(6)]
+    for q in random_q(chain, rng, 20):
+        buf = _generated(chain, q)
+        va, vb = rng.standard_normal(n), rng.standard_normal(n)
+        wa, wb = rng.standard_normal(6), rng.standard_normal(6)
+        kin.grad_wjv_flat_kernel(g[0], buf, O_J, n, va, wa)
+        gen.grad_wjv(g[1], buf, O_J, n, va, wa)
+        kin.grad_wjv2_flat_kernel(g[2], g[3], buf, O_J, n, va, wa, vb, wb)
+        gen.grad_wjv2(g[4], g[5], buf, O_J, n, va, wa, vb, wb)
+        # the generic kernels' sums with exactly-zero terms left out: equal (0.0 == -0.0)
+        assert np.array_equal(g[1], g[0]) and np.array_equal(g[4], g[2])
+        assert np.array_equal(g[5], g[3]) and np.array_equal(g[2], g[0])
+        assert all(np.all(gi[n:] == -7.0) for gi in g)  # only the first n entries written
+
+        def wjv(qq, v=vb, w=wb):
+            return w @ _generated(chain, qq)[O_J:O_J + 6 * n].reshape(6, n) @ v
+
+        h = 1e-6
+        fd = np.array([(wjv(q + h * e) - wjv(q - h * e)) / (2 * h) for e in np.eye(n)])
+        assert np.max(np.abs(fd - g[5][:n])) < 1e-7 * max(1.0, np.max(np.abs(g[5])))
+
+
+def test_the_jacobians_constant_entries_are_folded_into_the_gradients():
+    chain = panda(Tool.chalk())
+    n = chain.n
+    const = codegen.jacobian_constants(chain)
+    # a vertical first axis: z_0 = (0, 0, 1) and no z-velocity about it; joint 1's axis is
+    # horizontal at every q
+    assert const == {3 * n: 0.0, 4 * n: 0.0, 5 * n: 1.0, 2 * n: 0.0, 5 * n + 1: 0.0}
+    for q in random_q(chain, np.random.default_rng(2), 5):
+        buf = _generated(chain, q)
+        assert all(buf[O_J + slot] == v for slot, v in const.items())
+    src = codegen.chain_kernels_source(chain)
+    grad2 = src.split("def grad_wjv2", 1)[1]
+    reads = {int(m) for m in re.findall(r"buf\[o_J \+ (\d+)\]", grad2)}
+    assert reads == set(range(6 * n)) - set(const)  # each run-time entry read, once
+    assert all(grad2.count(f"buf[o_J + {k}]") == 1 for k in reads)
 
 
 def test_rejects_a_non_chain():

@@ -1,12 +1,14 @@
 """The OCP's compiled functions specialised to one chain: :mod:`mpic.ocp.model` with the chain's
-generated FK/Jacobian kernel (:func:`mpic.robot.codegen.chain_kernels`) in place of the generic
-one that reads the chain from the parameter row.
+generated kinematics kernels (:func:`mpic.robot.codegen.chain_kernels`) in place of the generic
+ones (the FK/Jacobian one reads the chain from the parameter row).
 
-:mod:`mpic.ocp.model` calls its kinematics through the module global ``fk_jacobian_flat_kernel``
-(only ``f`` evaluates kinematics; the products read ``f``'s Jacobian from the scratch row). A
-copy of its source is imported per chain as ``mpic_ocp_model_<key>`` from the code cache
-(:func:`mpic._cache.import_generated`) and that one global is rebound before anything is
-compiled; numba links globals statically, so the copy's functions inline the generated kernel.
+:mod:`mpic.ocp.model` calls its kinematics through the module globals ``fk_jacobian_flat_kernel``
+(only ``f`` evaluates kinematics), ``grad_wjv2_flat_kernel`` and ``grad_wjv_flat_kernel`` (the
+products, on ``f``'s Jacobian in the scratch row). A copy of its source is imported per chain as
+``mpic_ocp_model_<key>`` from the code cache (:func:`mpic._cache.import_generated`) and those
+globals are rebound to the chain's generated kernels (:data:`KINEMATICS_GLOBALS`) before
+anything is compiled; numba links globals statically, so the copy's functions inline the
+generated kernels.
 The copy's source also has the joint count compiled in: each :data:`N_STATEMENT` (how model.py
 reads n from the parameter row's header) becomes ``n = <the chain's n>``, so the loops over the
 joints have a constant trip count (~13 % off ``f`` and ``dfdx_vec``).
@@ -28,10 +30,17 @@ from mpic.ocp import model as _model
 from mpic.robot.chain import SerialChain
 from mpic.robot.codegen import chain_kernels
 
-__all__ = ["KINEMATICS_GLOBAL", "N_STATEMENT", "chain_model", "chain_model_source"]
+__all__ = ["KINEMATICS_GLOBAL", "KINEMATICS_GLOBALS", "N_STATEMENT", "chain_model",
+           "chain_model_source"]
 
 KINEMATICS_GLOBAL = "fk_jacobian_flat_kernel"
 """The name of :mod:`mpic.ocp.model`'s kinematics kernel, rebound in each chain's copy."""
+
+KINEMATICS_GLOBALS = {KINEMATICS_GLOBAL: "fk_jacobian",
+                      "grad_wjv2_flat_kernel": "grad_wjv2",
+                      "grad_wjv_flat_kernel": "grad_wjv"}
+"""Each kinematics kernel :mod:`mpic.ocp.model` calls (its global name) and the generated
+module's kernel it is rebound to in each chain's copy (:func:`mpic.robot.codegen.chain_kernels`)."""
 
 N_STATEMENT = "n = int(p[0])"
 """How :mod:`mpic.ocp.model` reads the joint count (``p[0]``, see :mod:`mpic.ocp.layout`);
@@ -41,9 +50,10 @@ replaced by the chain's constant in each copy."""
 def chain_model_source(chain: SerialChain) -> str:
     """The source of ``chain``'s copy of :mod:`mpic.ocp.model` (the joint count compiled in)."""
     source = Path(_model.__file__).read_text()
-    if KINEMATICS_GLOBAL not in source:
-        raise RuntimeError(f"mpic.ocp.model no longer calls {KINEMATICS_GLOBAL}: update "
-                           "mpic.ocp.chain_model")
+    for name in KINEMATICS_GLOBALS:
+        if name not in source:
+            raise RuntimeError(f"mpic.ocp.model no longer calls {name}: update "
+                               "mpic.ocp.chain_model")
     return source.replace(N_STATEMENT, f"n = {chain.n}  # the chain's joint count (generated)")
 
 
@@ -56,6 +66,7 @@ def chain_model(chain: SerialChain) -> ModuleType:
     source = chain_model_source(chain)
     key = hashlib.sha256((source + kernels.__name__).encode()).hexdigest()[:20]
     mod = _cache.import_generated("ocp", f"ocp_model_{key}", source)
-    if getattr(mod, KINEMATICS_GLOBAL) is not kernels.fk_jacobian:
-        setattr(mod, KINEMATICS_GLOBAL, kernels.fk_jacobian)
+    for name, generated in KINEMATICS_GLOBALS.items():
+        if getattr(mod, name) is not getattr(kernels, generated):
+            setattr(mod, name, getattr(kernels, generated))
     return mod

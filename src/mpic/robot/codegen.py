@@ -14,6 +14,16 @@ of the generated file makes later processes load it). In the straight-line code
 - sums keep the generic kernel's order with the zero terms left out, so the results equal the
   generic kernel's up to the snapped entries (relative differences ~1e-16, tested to 1e-12).
 
+The same module has the gradient products of :mod:`mpic.robot.kinematics` on that kernel's
+Jacobian, ``grad_wjv`` and ``grad_wjv2`` (:func:`~mpic.robot.kinematics.grad_wjv_flat_kernel`,
+:func:`~mpic.robot.kinematics.grad_wjv2_flat_kernel`, ``n`` fixed): the sweeps unrolled, the
+Jacobian entries the generated FK writes as constants (:func:`jacobian_constants`: the first
+joint's axis, the zero z-velocity about a vertical axis, ...) folded as such, every run-time entry
+read once into a local shared by both gradients and both sweeps, every input read before any
+output is written (so the compiler need not reload after a store). The sums are the generic
+kernels' in their order with the exactly-zero terms left out: given the generated Jacobian the
+gradients equal the generic kernels' bit for bit (up to the sign of a zero).
+
 The tool transform stays a run-time value, read from the chain buffer at ``o_tool`` as in the
 generic kernel: the scenarios of one arm with different tools share one compiled kernel (and one
 compiled solver). Otherwise the generated kernel has the generic kernel's signature (``o_joint``
@@ -39,7 +49,7 @@ from mpic import _cache
 from mpic.robot import kinematics as _kin
 from mpic.robot.chain import SerialChain
 
-__all__ = ["SNAP_TOL", "chain_kernels", "chain_kernels_source"]
+__all__ = ["SNAP_TOL", "chain_kernels", "chain_kernels_source", "jacobian_constants"]
 
 SNAP_TOL = 1e-14
 """Entries of the chain's transforms within this of 0, +1 or -1 are taken as exactly that
@@ -172,6 +182,7 @@ def _fk_jacobian_body(chain: SerialChain) -> list[str]:
     em.lines = []
     p = [tool[r][3] for r in range(3)]
     one = _Val(None, 1.0)
+    constant: dict[int, float] = {}
     for i in range(n):
         z = axes[i]
         rr = [em.sum_of_products([(p[k], one), (origins[i][k].neg(), one)]) for k in range(3)]
@@ -181,8 +192,86 @@ def _fk_jacobian_body(chain: SerialChain) -> list[str]:
         body += em.lines
         em.lines = []
         for k in range(3):
-            body.append(f"out[o_J + {k * n + i}] = {lin[k].text()}")
-            body.append(f"out[o_J + {(3 + k) * n + i}] = {z[k].text()}")
+            for slot, val in ((k * n + i, lin[k]), ((3 + k) * n + i, z[k])):
+                body.append(f"out[o_J + {slot}] = {val.text()}")
+                if val.name is None:
+                    constant[slot] = val.coef
+    return body, constant
+
+
+def jacobian_constants(chain: SerialChain) -> dict[int, float]:
+    """The Jacobian entries that are the same at every q and for every tool, as the generated
+    kernel writes them: ``{k n + i: value}`` for ``J[k, i]`` (e.g. the first joint's axis and
+    the zero z-velocity it gives, for a base with a vertical first axis)."""
+    return _fk_jacobian_body(chain)[1]
+
+
+# ---------------------------------------------------------------------------------------------
+# the gradient products grad_q(w^T J v) on the generated Jacobian
+# ---------------------------------------------------------------------------------------------
+def _cross_dot(em: _Emitter, f: list[_Val], a: list[_Val], b: list[_Val]) -> list[_Val]:
+    """The three terms of ``f . (a x b)`` as written in the generic kernel:
+    ``[(a1 b2 - a2 b1), (a2 b0 - a0 b2), (a0 b1 - a1 b0)]`` paired with ``f``."""
+    return [(f[0], em.sum_of_products([(a[1], b[2]), (a[2].neg(), b[1])])),
+            (f[1], em.sum_of_products([(a[2], b[0]), (a[0].neg(), b[2])])),
+            (f[2], em.sum_of_products([(a[0], b[1]), (a[1].neg(), b[0])]))]
+
+
+def _grad_body(n: int, constant: dict[int, float], outs: list[tuple[str, str, str]]) -> list[str]:
+    """Straight-line ``grad_q(w^T J v)`` for each ``(out, v, w)`` of ``outs`` (names of the
+    generated function's arguments), in the generic kernel's arithmetic order
+    (:func:`mpic.robot.kinematics.grad_wjv_flat_kernel`) with the Jacobian's constant entries
+    folded. Every input is read once before any output is written."""
+    em = _Emitter()
+    one = _Val(None, 1.0)
+    zero = _Val(None, 0.0)
+    # the Jacobian: its run-time entries read once, shared by every gradient
+    J: list[list[_Val]] = []
+    for k in range(6):
+        row = []
+        for i in range(n):
+            slot = k * n + i
+            if slot in constant:
+                row.append(_Val(None, constant[slot]))
+            else:
+                name = f"J{k}_{i}"
+                em.lines.append(f"{name} = buf[o_J + {slot}]")
+                row.append(_Val(name, 1.0))
+        J.append(row)
+    results = []
+    for g, (_, vname, wname) in enumerate(outs):
+        v = []
+        for i in range(n):
+            em.lines.append(f"v{g}_{i} = {vname}[{i}]")
+            v.append(_Val(f"v{g}_{i}", 1.0))
+        w = []
+        for k in range(6):
+            em.lines.append(f"w{g}_{k} = {wname}[{k}]")
+            w.append(_Val(f"w{g}_{k}", 1.0))
+        f, m = w[:3], w[3:]
+        # forward sweep: P_j = sum_{i<=j} v_i z_i; out_j = f . (P_j x Jv_j)
+        P = [zero, zero, zero]
+        fwd = []
+        for j in range(n):
+            P = [em.sum_of_products([(P[k], one), (v[j], J[3 + k][j])]) for k in range(3)]
+            fwd.append(em.sum_of_products(_cross_dot(em, f, P, [J[0][j], J[1][j], J[2][j]])))
+        # backward sweep: S_j = sum_{i>j} v_i Jv_i, A_j = sum_{i>j} v_i z_i;
+        # out_j += f . (z_j x S_j) + m . (z_j x A_j)
+        S = [zero, zero, zero]
+        A = [zero, zero, zero]
+        res = [zero] * n
+        for j in range(n - 1, -1, -1):
+            z = [J[3][j], J[4][j], J[5][j]]
+            back = em.sum_of_products(_cross_dot(em, f, z, S) + _cross_dot(em, m, z, A))
+            res[j] = em.sum_of_products([(fwd[j], one), (back, one)])
+            if j == 0:
+                break
+            S = [em.sum_of_products([(S[k], one), (v[j], J[k][j])]) for k in range(3)]
+            A = [em.sum_of_products([(A[k], one), (v[j], z[k])]) for k in range(3)]
+        results.append(res)
+    body = list(em.lines)
+    for (oname, _, _), res in zip(outs, results, strict=True):
+        body += [f"{oname}[{j}] = {res[j].text()}" for j in range(n)]
     return body
 
 
@@ -191,7 +280,11 @@ def chain_kernels_source(chain: SerialChain) -> str:
     if not isinstance(chain, SerialChain):
         raise ValueError(f"chain: expected a SerialChain, got {type(chain).__name__}")
     n = chain.n
-    body = "\n".join(f"    {line}" for line in _fk_jacobian_body(chain))
+    fk_body, constant = _fk_jacobian_body(chain)
+    body = "\n".join(f"    {line}" for line in fk_body)
+    grad = "\n".join(f"    {line}" for line in _grad_body(n, constant, [("out", "v", "w")]))
+    grad2 = "\n".join(f"    {line}" for line in _grad_body(
+        n, constant, [("out_a", "va", "wa"), ("out_b", "vb", "wb")]))
     return f'''"""Generated by mpic.robot.codegen for the {n}-joint chain {chain.name!r}.
 
 Do not edit: regenerated from the chain.
@@ -209,6 +302,20 @@ def fk_jacobian(out, o_T, o_J, chain, o_joint, o_tool, o_base, q, n):
     """mpic.robot.kinematics.fk_jacobian_flat_kernel for this arm: the joints and the base are
     compiled in (o_joint, o_base and n are ignored; n is {n}), the tool is read at o_tool."""
 {body}
+
+
+@njit(inline="always", cache=True, fastmath=False, nogil=True, _nrt=False)
+def grad_wjv(out, buf, o_J, n, v, w):
+    """mpic.robot.kinematics.grad_wjv_flat_kernel for this arm (n ignored; n is {n}): the
+    Jacobian's constant entries folded; out must not overlap buf, v or w."""
+{grad}
+
+
+@njit(inline="always", cache=True, fastmath=False, nogil=True, _nrt=False)
+def grad_wjv2(out_a, out_b, buf, o_J, n, va, wa, vb, wb):
+    """mpic.robot.kinematics.grad_wjv2_flat_kernel for this arm (n ignored; n is {n}): the
+    Jacobian read once, its constant entries folded; the outputs must not overlap the inputs."""
+{grad2}
 '''
 
 
@@ -222,9 +329,12 @@ def _key(source: str) -> str:
 def chain_kernels(chain: SerialChain) -> ModuleType:
     """The generated kernel module of ``chain`` (built once per process, numba-cached on disk).
 
-    The module has ``N_JOINTS`` and ``fk_jacobian`` (the signature and outputs of
+    The module has ``N_JOINTS``, ``fk_jacobian`` (the signature and outputs of
     :func:`~mpic.robot.kinematics.fk_jacobian_flat_kernel`, ``n`` fixed to the chain's; the
-    tool read from the chain buffer). Chains that differ only in the tool share the module.
+    tool read from the chain buffer), ``grad_wjv`` and ``grad_wjv2`` (those of
+    :func:`~mpic.robot.kinematics.grad_wjv_flat_kernel` and
+    :func:`~mpic.robot.kinematics.grad_wjv2_flat_kernel`, ``n`` fixed, on ``fk_jacobian``'s
+    Jacobian). Chains that differ only in the tool share the module.
     """
     source = chain_kernels_source(chain)
     return _cache.import_generated("kinematics", f"chain_kinematics_{_key(source)}", source)

@@ -68,7 +68,7 @@ def _loop_fk(fk, inner, x, P, w):
 
 
 @njit
-def _loop_grad2(inner, x, u, w, vecs):
+def _loop_grad2(grad2, inner, x, u, w, vecs):
     N = x.shape[0]
     n = u.shape[1]
     ga = np.empty(n)
@@ -76,8 +76,8 @@ def _loop_grad2(inner, x, u, w, vecs):
     acc = 0.0
     for k in range(inner):
         i = k % N
-        kin.grad_wjv2_flat_kernel(ga, gb, w[i], OL.W_J, n, u[i], vecs[i, 2 * n:2 * n + 6],
-                                  x[i, 0:n], vecs[i, 2 * n + 6:2 * n + 12])
+        grad2(ga, gb, w[i], OL.W_J, n, u[i], vecs[i, 2 * n:2 * n + 6], x[i, 0:n],
+              vecs[i, 2 * n + 6:2 * n + 12])
         acc += ga[0] + gb[0]
     return acc
 
@@ -105,7 +105,8 @@ def kernel_breakdown(mpc, inner: int = 300, repeats: int = 200) -> dict[str, dic
     problem functions (``f``, ``dfdx_vec``, ``dfdu_vec``, ``l``, ``dldx``, ``dldu``, ``h``,
     ``dhdx_vec``, ``dhdu_vec``), the kinematics inside them (``f.fk_jacobian``: the chain's
     generated kernel, ``f.fk_jacobian_generic``: the generic one it replaces,
-    ``dfdx_vec.grad_wjv2``) and ``"sum_us_per_step"`` (the problem functions only).
+    ``dfdx_vec.grad_wjv2`` and ``dfdx_vec.grad_wjv2_generic`` likewise) and
+    ``"sum_us_per_step"`` (the problem functions only).
     """
     solver = mpc.solver
     prob = solver.problem
@@ -121,14 +122,17 @@ def kernel_breakdown(mpc, inner: int = 300, repeats: int = 200) -> dict[str, dic
     n_fwd = G * M + M  # forward passes per step
     n_f = n_fwd * (N + (S - 1) * (N - 1))
     n_adj = G * M * S * (N - 1)
-    fk = chain_kernels(mpc.chain).fk_jacobian
+    gen = chain_kernels(mpc.chain)
+    fk = gen.fk_jacobian
     rows = [
         ("f", lambda k: _loop_out(prob.f, k, out_x, x, u, P, w), n_f),
         ("f.fk_jacobian", lambda k: _loop_fk(fk, k, x, P, w.copy()), n_f),
         ("f.fk_jacobian_generic", lambda k: _loop_fk(kin.fk_jacobian_flat_kernel, k, x, P,
                                                      w.copy()), n_f),
         ("dfdx_vec", lambda k: _loop_vec(prob.dfdx_vec, k, out_x, x, u, P, w, lam), n_adj),
-        ("dfdx_vec.grad_wjv2", lambda k: _loop_grad2(k, x, u, w, lam), n_adj),
+        ("dfdx_vec.grad_wjv2", lambda k: _loop_grad2(gen.grad_wjv2, k, x, u, w, lam), n_adj),
+        ("dfdx_vec.grad_wjv2_generic", lambda k: _loop_grad2(kin.grad_wjv2_flat_kernel, k, x, u,
+                                                             w, lam), n_adj),
         ("dfdu_vec", lambda k: _loop_vec(prob.dfdu_vec, k, out_u, x, u, P, w, lam), n_adj),
         ("l", lambda k: _loop_scalar(prob.l, k, x, u, P, w), n_fwd * N),
         ("dldx", lambda k: _loop_out(prob.dldx, k, out_x, x, u, P, w), G * M * (N - 1)),
