@@ -19,6 +19,7 @@ def test_bench_reports_a_per_kernel_breakdown():
     # 5 forward passes of 30 + 29 f calls; 4 adjoints of 2 x 29 products
     assert calls["f"] == calls["f.fk_jacobian"] == calls["f.fk_jacobian_generic"] == 295
     assert calls["dfdx_vec"] == calls["dfdu_vec"] == calls["dfdx_vec.grad_wjv2"] == 232
+    assert calls["dfdx_vec.grad_wjv2_generic"] == 232
     assert {"l", "dldx", "dldu", "h", "dhdx_vec", "dhdu_vec"} <= set(calls)
     for name, row in k.items():
         if isinstance(row, dict):

@@ -6,10 +6,10 @@ one compiled loop over a solved step's grid (the solver workspace's states, inpu
 scratch rows): per-call ns with the loop's own cost (a call with 0 iterations) subtracted, median
 and p99 over repeats, then multiplied by the calls per MPC step (explicit schemes, ``S`` stages:
 ``G M + M`` forward passes of ``N + (S-1)(N-1)`` ``f`` calls, ``G M`` adjoints of ``S (N-1)``
-``dfdx_vec``/``dfdu_vec`` calls, ...). The kernels are passed to the loop as first-class
-functions, i.e. called, not inlined as in the solver: the sum is an upper bound of the OCP's
-share of the solve (the box-constraint products are counted at every grid point, as if every
-row were active).
+``dfdx_vec``/``dfdu_vec`` calls, ...). Each loop is compiled with its kernel as a constant, so
+the kernel is linked (and inlined where the compiler chooses) as in the solver's step; the sum
+is an estimate of the OCP's share of the solve (the box-constraint products are counted at every
+grid point, as if every row were active), the rest of the solve is the solver's own work.
 """
 
 from __future__ import annotations
@@ -26,60 +26,79 @@ from mpic.robot.codegen import chain_kernels
 __all__ = ["kernel_breakdown"]
 
 
-@njit
-def _loop_vec(fn, inner, out, x, u, P, w, vecs):
-    N = x.shape[0]
-    for k in range(inner):
-        i = k % N
-        fn(out, 0.0, x[i], u[i], P[i], w[i], vecs[i])
-    return out[0]
+# The loops are made per kernel with the kernel as a closure variable, i.e. a compile-time
+# constant: numba links it statically and calls (or inlines) it as the solver's step does, and
+# like the step they are compiled without reference counting (with it, every row view passed to
+# a kernel costs an atomic increment and decrement). A kernel passed as an argument would be
+# called through its dispatcher object instead: 30-50 ns a call more than in the solver.
+_LOOP = {"error_model": "numpy", "_nrt": False}
+def _loop_vec(fn):
+    @njit(**_LOOP)
+    def loop(inner, out, x, u, P, w, vecs):
+        N = x.shape[0]
+        for k in range(inner):
+            i = k % N
+            fn(out, 0.0, x[i], u[i], P[i], w[i], vecs[i])
+        return out[0]
+
+    return loop
 
 
-@njit
-def _loop_out(fn, inner, out, x, u, P, w):
-    N = x.shape[0]
-    for k in range(inner):
-        i = k % N
-        fn(out, 0.0, x[i], u[i], P[i], w[i])
-    return out[0]
+def _loop_out(fn):
+    @njit(**_LOOP)
+    def loop(inner, out, x, u, P, w):
+        N = x.shape[0]
+        for k in range(inner):
+            i = k % N
+            fn(out, 0.0, x[i], u[i], P[i], w[i])
+        return out[0]
+
+    return loop
 
 
-@njit
-def _loop_scalar(fn, inner, x, u, P, w):
-    N = x.shape[0]
-    acc = 0.0
-    for k in range(inner):
-        i = k % N
-        acc += fn(0.0, x[i], u[i], P[i], w[i])
-    return acc
+def _loop_scalar(fn):
+    @njit(**_LOOP)
+    def loop(inner, x, u, P, w):
+        N = x.shape[0]
+        acc = 0.0
+        for k in range(inner):
+            i = k % N
+            acc += fn(0.0, x[i], u[i], P[i], w[i])
+        return acc
+
+    return loop
 
 
-@njit
-def _loop_fk(fk, inner, x, P, w):
-    N = x.shape[0]
-    n = int(P[0, 0])
-    H = OL.N_HEADER
-    for k in range(inner):
-        i = k % N
-        p = P[i]
-        fk(w[i], OL.W_T, OL.W_J, p, int(p[H + OL.F_JOINT_T]), int(p[H + OL.F_TOOL_T]),
-           int(p[H + OL.F_BASE_T]), x[i], n)
-    return w[0, OL.W_J]
+def _loop_fk(fk):
+    @njit(**_LOOP)
+    def loop(inner, x, P, w):
+        N = x.shape[0]
+        n = int(P[0, 0])
+        H = OL.N_HEADER
+        for k in range(inner):
+            i = k % N
+            p = P[i]
+            fk(w[i], OL.W_T, OL.W_J, p, int(p[H + OL.F_JOINT_T]), int(p[H + OL.F_TOOL_T]),
+               int(p[H + OL.F_BASE_T]), x[i], n)
+        return w[0, OL.W_J]
+
+    return loop
 
 
-@njit
-def _loop_grad2(grad2, inner, x, u, w, vecs):
-    N = x.shape[0]
-    n = u.shape[1]
-    ga = np.empty(n)
-    gb = np.empty(n)
-    acc = 0.0
-    for k in range(inner):
-        i = k % N
-        grad2(ga, gb, w[i], OL.W_J, n, u[i], vecs[i, 2 * n:2 * n + 6], x[i, 0:n],
-              vecs[i, 2 * n + 6:2 * n + 12])
-        acc += ga[0] + gb[0]
-    return acc
+def _loop_grad2(grad2):
+    @njit(**_LOOP)
+    def loop(inner, x, u, w, vecs, ga, gb):
+        N = x.shape[0]
+        n = u.shape[1]
+        acc = 0.0
+        for k in range(inner):
+            i = k % N
+            grad2(ga, gb, w[i], OL.W_J, n, u[i], vecs[i, 2 * n:2 * n + 6], x[i, 0:n],
+                  vecs[i, 2 * n + 6:2 * n + 12])
+            acc += ga[0] + gb[0]
+        return acc
+
+    return loop
 
 
 def _time(call, inner: int, repeats: int) -> tuple[float, float]:
@@ -124,23 +143,27 @@ def kernel_breakdown(mpc, inner: int = 300, repeats: int = 200) -> dict[str, dic
     n_adj = G * M * S * (N - 1)
     gen = chain_kernels(mpc.chain)
     fk = gen.fk_jacobian
-    rows = [
-        ("f", lambda k: _loop_out(prob.f, k, out_x, x, u, P, w), n_f),
-        ("f.fk_jacobian", lambda k: _loop_fk(fk, k, x, P, w.copy()), n_f),
-        ("f.fk_jacobian_generic", lambda k: _loop_fk(kin.fk_jacobian_flat_kernel, k, x, P,
-                                                     w.copy()), n_f),
-        ("dfdx_vec", lambda k: _loop_vec(prob.dfdx_vec, k, out_x, x, u, P, w, lam), n_adj),
-        ("dfdx_vec.grad_wjv2", lambda k: _loop_grad2(gen.grad_wjv2, k, x, u, w, lam), n_adj),
-        ("dfdx_vec.grad_wjv2_generic", lambda k: _loop_grad2(kin.grad_wjv2_flat_kernel, k, x, u,
-                                                             w, lam), n_adj),
-        ("dfdu_vec", lambda k: _loop_vec(prob.dfdu_vec, k, out_u, x, u, P, w, lam), n_adj),
-        ("l", lambda k: _loop_scalar(prob.l, k, x, u, P, w), n_fwd * N),
-        ("dldx", lambda k: _loop_out(prob.dldx, k, out_x, x, u, P, w), G * M * (N - 1)),
-        ("dldu", lambda k: _loop_out(prob.dldu, k, out_u, x, u, P, w), G * M * N),
-        ("h", lambda k: _loop_out(prob.h, k, out_h, x, u, P, w), n_fwd * N),
-        ("dhdx_vec", lambda k: _loop_vec(prob.dhdx_vec, k, out_x, x, u, P, w, cvec), G * M * N),
-        ("dhdu_vec", lambda k: _loop_vec(prob.dhdu_vec, k, out_u, x, u, P, w, cvec), G * M * N),
+    w_fk = w.copy()
+    ga, gb = np.empty(prob.nu), np.empty(prob.nu)
+    loops = [
+        ("f", _loop_out(prob.f), (out_x, x, u, P, w), n_f),
+        ("f.fk_jacobian", _loop_fk(fk), (x, P, w_fk), n_f),
+        ("f.fk_jacobian_generic", _loop_fk(kin.fk_jacobian_flat_kernel), (x, P, w_fk), n_f),
+        ("dfdx_vec", _loop_vec(prob.dfdx_vec), (out_x, x, u, P, w, lam), n_adj),
+        ("dfdx_vec.grad_wjv2", _loop_grad2(gen.grad_wjv2), (x, u, w, lam, ga, gb),
+         n_adj),
+        ("dfdx_vec.grad_wjv2_generic", _loop_grad2(kin.grad_wjv2_flat_kernel),
+         (x, u, w, lam, ga, gb), n_adj),
+        ("dfdu_vec", _loop_vec(prob.dfdu_vec), (out_u, x, u, P, w, lam), n_adj),
+        ("l", _loop_scalar(prob.l), (x, u, P, w), n_fwd * N),
+        ("dldx", _loop_out(prob.dldx), (out_x, x, u, P, w), G * M * (N - 1)),
+        ("dldu", _loop_out(prob.dldu), (out_u, x, u, P, w), G * M * N),
+        ("h", _loop_out(prob.h), (out_h, x, u, P, w), n_fwd * N),
+        ("dhdx_vec", _loop_vec(prob.dhdx_vec), (out_x, x, u, P, w, cvec), G * M * N),
+        ("dhdu_vec", _loop_vec(prob.dhdu_vec), (out_u, x, u, P, w, cvec), G * M * N),
     ]
+    rows = [(name, lambda k, loop=loop, args=args: loop(k, *args), calls)
+            for name, loop, args, calls in loops]
     result: dict = {}
     total = 0.0
     for name, call, calls in rows:
