@@ -1,5 +1,5 @@
 """Per-call time of the robot-layer kernels (FK + Jacobian, generic and generated, and the
-derivative products).
+derivative products, generic and generated).
 
 Two measurements per kernel:
 
@@ -45,6 +45,21 @@ def _loop_fk_jac_generated(fk, inner, buf, row, o_tool, o_base, qs, n):
         fk(buf, 0, 16, row, 0, o_tool, o_base, qs[k % qs.shape[0]], n)
         acc += buf[16]
     return acc
+
+
+def _loop_grad_generated(grad):
+    """The loop over ``grad`` (a generated kernel) compiled with it as a constant: linked as
+    in the OCP's functions, not called through its dispatcher."""
+
+    @njit
+    def loop(inner, out, buf, n, vs, ws):
+        acc = 0.0
+        for k in range(inner):
+            grad(out, buf, 16, n, vs[k % vs.shape[0]], ws[k % ws.shape[0]])
+            acc += out[0]
+        return acc
+
+    return loop
 
 
 @njit(cache=True)
@@ -118,7 +133,8 @@ def main(argv=None) -> int:
     o_tool, o_base = 16 * n, 16 * n + 16
     dJtw, g = np.empty((7, 7)), np.empty(7)
     work = np.empty_like(buf)
-    fk_gen = chain_kernels(chain).fk_jacobian
+    gen = chain_kernels(chain)
+    fk_gen = gen.fk_jacobian
 
     print(f"njit loop: {a.repeats} loops x {a.inner} calls = {a.repeats * a.inner} calls each")
     rows = [
@@ -128,6 +144,7 @@ def main(argv=None) -> int:
          (work, row, o_tool, o_base, qs, n)),
         ("jtw_dq_flat_kernel", _loop_jtw, (dJtw, buf, n, ws)),
         ("grad_wjv_flat_kernel", _loop_grad, (g, buf, n, vs, ws)),
+        ("codegen grad_wjv", _loop_grad_generated(gen.grad_wjv), (g, buf, n, vs, ws)),
     ]
     for name, fn, args in rows:
         print(f"  {name:28s} {_stats(_time_njit(fn, args, a.inner, a.repeats))}")
