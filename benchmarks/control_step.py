@@ -17,8 +17,9 @@ The problem is ``mpic bench``'s (:func:`mpic.scenarios.bench.run_bench`): the ch
 4. **breakdown**: each OCP kernel timed inside one compiled loop over a solved step's grid
    (per-call ns, dispatch overhead subtracted), multiplied by the calls per step (Heun, N = 30,
    4 gradient + 1 multiplier iterations: 5 forward passes of 30 + 29 f, 4 adjoints of 2 x 29
-   dfdx_vec/dfdu_vec, ...). The kernels are passed to the loop as first-class functions, i.e.
-   called, not inlined as in the solver: an upper bound. Then the solver's two phases in situ
+   dfdx_vec/dfdu_vec, ...). Each loop is compiled with its kernel as a constant and without
+   reference counting, so the kernel is linked as in the solver's step (not called through its
+   dispatcher, which cost 30-50 ns a call more). Then the solver's two phases in situ
    (``evaluate`` without / with the adjoint), whose sum is close to the whole step.
 
 Results of steps 2 and 3 can be saved (``--save PATH.npz``) and compared with a saved run
@@ -183,7 +184,7 @@ def breakdown(mpc, P, inner: int = 300, repeats: int = 300) -> None:
     mpc.ocp.params[:] = P
     rows = kernel_breakdown(mpc, inner, repeats)
     print(f"per-call cost at a solved grid (njit loop of {inner} calls, {repeats} repeats; "
-          "dispatch subtracted; called, not inlined), times calls per MPC step:")
+          "dispatch subtracted; linked as in the solver), times calls per MPC step:")
     for name, r in rows.items():
         if name == "sum_us_per_step":
             continue
