@@ -1,6 +1,6 @@
 """The OCP's compiled functions specialised to one chain: :mod:`mpic.ocp.model` with the chain's
 generated kinematics kernels (:func:`mpic.robot.codegen.chain_kernels`) in place of the generic
-ones (the FK/Jacobian one reads the chain from the parameter row).
+ones (the FK/Jacobian one reads the chain from the constant data).
 
 :mod:`mpic.ocp.model` calls its kinematics through the module globals ``fk_jacobian_flat_kernel``
 (only ``f`` evaluates kinematics), ``grad_wjv2_flat_kernel`` and ``grad_wjv_flat_kernel`` (the
@@ -10,12 +10,12 @@ globals are rebound to the chain's generated kernels (:data:`KINEMATICS_GLOBALS`
 anything is compiled; numba links globals statically, so the copy's functions inline the
 generated kernels.
 The copy's source also has the joint count compiled in: each :data:`N_STATEMENT` (how model.py
-reads n from the parameter row's header) becomes ``n = <the chain's n>``, so the loops over the
-joints have a constant trip count (~13 % off ``f`` and ``dfdx_vec``).
+gets n) becomes ``n = <the chain's n>``, so the loops over the joints have a constant trip count
+(~13 % off ``f`` and ``dfdx_vec``) and every offset into the constant data is a literal.
 ``<key>`` hashes model.py's text and the generated module's name (itself a hash of the chain's
 generated source and the kinematics module), so the copy's numba cache can never hold another
 chain's code, and the solver's cache key (which hashes the problem functions' globals) differs
-per chain too. The parameter row keeps the chain's transforms (the generic functions, the
+per chain too. The constant data keeps the chain's transforms (the generic functions, the
 derivative checker and the tests read them).
 """
 
@@ -42,9 +42,9 @@ KINEMATICS_GLOBALS = {KINEMATICS_GLOBAL: "fk_jacobian",
 """Each kinematics kernel :mod:`mpic.ocp.model` calls (its global name) and the generated
 module's kernel it is rebound to in each chain's copy (:func:`mpic.robot.codegen.chain_kernels`)."""
 
-N_STATEMENT = "n = int(p[0])"
-"""How :mod:`mpic.ocp.model` reads the joint count (``p[0]``, see :mod:`mpic.ocp.layout`);
-replaced by the chain's constant in each copy."""
+N_STATEMENT = "n = u.shape[0]"
+"""How :mod:`mpic.ocp.model` gets the joint count (the input's length); replaced by the chain's
+constant in each copy, which makes every layout offset (:mod:`mpic.ocp.layout`) a literal."""
 
 
 def chain_model_source(chain: SerialChain) -> str:

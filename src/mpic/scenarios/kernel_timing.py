@@ -32,13 +32,15 @@ __all__ = ["kernel_breakdown"]
 # a kernel costs an atomic increment and decrement). A kernel passed as an argument would be
 # called through its dispatcher object instead: 30-50 ns a call more than in the solver.
 _LOOP = {"error_model": "numpy", "_nrt": False}
+
+
 def _loop_vec(fn):
     @njit(**_LOOP)
-    def loop(inner, out, x, u, P, w, vecs):
+    def loop(inner, out, x, u, P, C, CI, w, vecs):
         N = x.shape[0]
         for k in range(inner):
             i = k % N
-            fn(out, 0.0, x[i], u[i], P[i], w[i], vecs[i])
+            fn(out, 0.0, x[i], u[i], P[i], C, CI, w[i], vecs[i])
         return out[0]
 
     return loop
@@ -46,11 +48,11 @@ def _loop_vec(fn):
 
 def _loop_out(fn):
     @njit(**_LOOP)
-    def loop(inner, out, x, u, P, w):
+    def loop(inner, out, x, u, P, C, CI, w):
         N = x.shape[0]
         for k in range(inner):
             i = k % N
-            fn(out, 0.0, x[i], u[i], P[i], w[i])
+            fn(out, 0.0, x[i], u[i], P[i], C, CI, w[i])
         return out[0]
 
     return loop
@@ -58,12 +60,12 @@ def _loop_out(fn):
 
 def _loop_scalar(fn):
     @njit(**_LOOP)
-    def loop(inner, x, u, P, w):
+    def loop(inner, x, u, P, C, CI, w):
         N = x.shape[0]
         acc = 0.0
         for k in range(inner):
             i = k % N
-            acc += fn(0.0, x[i], u[i], P[i], w[i])
+            acc += fn(0.0, x[i], u[i], P[i], C, CI, w[i])
         return acc
 
     return loop
@@ -71,15 +73,11 @@ def _loop_scalar(fn):
 
 def _loop_fk(fk):
     @njit(**_LOOP)
-    def loop(inner, x, P, w):
+    def loop(inner, x, C, n, w):
         N = x.shape[0]
-        n = int(P[0, 0])
-        H = OL.N_HEADER
         for k in range(inner):
             i = k % N
-            p = P[i]
-            fk(w[i], OL.W_T, OL.W_J, p, int(p[H + OL.F_JOINT_T]), int(p[H + OL.F_TOOL_T]),
-               int(p[H + OL.F_BASE_T]), x[i], n)
+            fk(w[i], OL.W_T, OL.W_J, C, OL.joint_t_offset(n), OL.C_TOOL_T, OL.C_BASE_T, x[i], n)
         return w[0, OL.W_J]
 
     return loop
@@ -131,6 +129,8 @@ def kernel_breakdown(mpc, inner: int = 300, repeats: int = 200) -> dict[str, dic
     prob = solver.problem
     ws = solver.workspace
     P = mpc.ocp.params
+    C, CI = prob.constants, prob.int_constants
+    n = prob.nu
     opt = mpc.options
     N = opt.n_hor
     S = ws.y_st.shape[1]
@@ -142,28 +142,26 @@ def kernel_breakdown(mpc, inner: int = 300, repeats: int = 200) -> dict[str, dic
     n_f = n_fwd * (N + (S - 1) * (N - 1))
     n_adj = G * M * S * (N - 1)
     gen = chain_kernels(mpc.chain)
-    fk = gen.fk_jacobian
+    args = (x, u, P, C, CI, w)
     w_fk = w.copy()
-    ga, gb = np.empty(prob.nu), np.empty(prob.nu)
+    ga, gb = np.empty(n), np.empty(n)
     loops = [
-        ("f", _loop_out(prob.f), (out_x, x, u, P, w), n_f),
-        ("f.fk_jacobian", _loop_fk(fk), (x, P, w_fk), n_f),
-        ("f.fk_jacobian_generic", _loop_fk(kin.fk_jacobian_flat_kernel), (x, P, w_fk), n_f),
-        ("dfdx_vec", _loop_vec(prob.dfdx_vec), (out_x, x, u, P, w, lam), n_adj),
-        ("dfdx_vec.grad_wjv2", _loop_grad2(gen.grad_wjv2), (x, u, w, lam, ga, gb),
-         n_adj),
+        ("f", _loop_out(prob.f), (out_x, *args), n_f),
+        ("f.fk_jacobian", _loop_fk(gen.fk_jacobian), (x, C, n, w_fk), n_f),
+        ("f.fk_jacobian_generic", _loop_fk(kin.fk_jacobian_flat_kernel), (x, C, n, w_fk), n_f),
+        ("dfdx_vec", _loop_vec(prob.dfdx_vec), (out_x, *args, lam), n_adj),
+        ("dfdx_vec.grad_wjv2", _loop_grad2(gen.grad_wjv2), (x, u, w, lam, ga, gb), n_adj),
         ("dfdx_vec.grad_wjv2_generic", _loop_grad2(kin.grad_wjv2_flat_kernel),
          (x, u, w, lam, ga, gb), n_adj),
-        ("dfdu_vec", _loop_vec(prob.dfdu_vec), (out_u, x, u, P, w, lam), n_adj),
-        ("l", _loop_scalar(prob.l), (x, u, P, w), n_fwd * N),
-        ("dldx", _loop_out(prob.dldx), (out_x, x, u, P, w), G * M * (N - 1)),
-        ("dldu", _loop_out(prob.dldu), (out_u, x, u, P, w), G * M * N),
-        ("h", _loop_out(prob.h), (out_h, x, u, P, w), n_fwd * N),
-        ("dhdx_vec", _loop_vec(prob.dhdx_vec), (out_x, x, u, P, w, cvec), G * M * N),
-        ("dhdu_vec", _loop_vec(prob.dhdu_vec), (out_u, x, u, P, w, cvec), G * M * N),
+        ("dfdu_vec", _loop_vec(prob.dfdu_vec), (out_u, *args, lam), n_adj),
+        ("l", _loop_scalar(prob.l), args, n_fwd * N),
+        ("dldx", _loop_out(prob.dldx), (out_x, *args), G * M * (N - 1)),
+        ("dldu", _loop_out(prob.dldu), (out_u, *args), G * M * N),
+        ("h", _loop_out(prob.h), (out_h, *args), n_fwd * N),
+        ("dhdx_vec", _loop_vec(prob.dhdx_vec), (out_x, *args, cvec), G * M * N),
+        ("dhdu_vec", _loop_vec(prob.dhdu_vec), (out_u, *args, cvec), G * M * N),
     ]
-    rows = [(name, lambda k, loop=loop, args=args: loop(k, *args), calls)
-            for name, loop, args, calls in loops]
+    rows = [(name, lambda k, loop=loop, a=a: loop(k, *a), calls) for name, loop, a, calls in loops]
     result: dict = {}
     total = 0.0
     for name, call, calls in rows:
