@@ -25,9 +25,19 @@ import numpy as np
 
 from mpic._checks import finite_array, number
 from mpic.control.events import SafetyEvent
+from mpic.control.limits import joint_limit_kernel, joints_of, rate_limit_kernel
 from mpic.control.safety import DeadlinePolicy, SafetyConfig, default_force_limit
+from mpic.control.step_kernels import (
+    REF_F,
+    REF_OK,
+    REF_POSE,
+    REF_Q,
+    along_normal_kernel,
+    capped_stiffness_kernel,
+    reference_check_kernel,
+)
 from mpic.control.supervisor import ContactSupervisor
-from mpic.control.workspace import HalfSpaces, project_command
+from mpic.control.workspace import TOL_M, HalfSpaces, project_command
 from mpic.estimation.environment import EnvironmentEstimate, EnvironmentEstimator
 from mpic.estimation.plausibility import MeasurementFault, MeasurementGuard
 from mpic.interaction.contact import ThresholdContact
@@ -64,6 +74,10 @@ _FAULT_EVENT = {
     MeasurementFault.JOINTS: SafetyEvent.IMPLAUSIBLE_JOINTS,
     MeasurementFault.WRENCH: SafetyEvent.IMPLAUSIBLE_WRENCH,
 }
+
+_NO_EVENTS = SafetyEvent(0)
+_NO_STATUS = Status(0)
+_STATUS: dict[int, Status] = {}  # the solver's status bits as flags, built once per value
 
 #: Table I of the paper: T = 0.3 s, N_hor = 30, 4 gradient and 1 multiplier iteration, 10 ms.
 TABLE_I = {"horizon": 0.3, "n_hor": 30, "max_grad_iter": 4, "max_mult_iter": 1, "dt": 0.01}
@@ -353,6 +367,17 @@ class InteractionMPC:
         # constants of the per-step path
         self._R6 = np.zeros((6, 6))
         self._R6[:3, :3] = self._R6[3:, 3:] = self.contact.R_world_obj
+        self._R6T = np.ascontiguousarray(self._R6.T)
+        self._k = np.empty(6)  # scratch of _stiffness
+        self._K_bar = np.empty((6, 6))
+        self._K_scaled = np.empty((6, 6))
+        self._Jt = np.empty((6, n))
+        self._Jn, self._Jn_scaled = np.empty(n), np.empty(n)  # scratch of _along_normal
+        self._at_dt = self._grid_weight(self.dt)  # where the next period's command is
+        N = self.ocp.n_hor  # scratch of _check_references
+        self._ref_cols = tuple((sl.start, sl.stop) for sl in (
+            self.ocp._s_qref, self.ocp._s_pref, self.ocp._s_fref))
+        self._ref_F3, self._ref_pressing = np.empty((N, 3)), np.empty(N)
         self._inv_kd = 1.0 / self.ocp.kd
         self._dtau = self.ocp.horizon / (self.ocp.n_hor - 1)
         self._bad_bits = int(Status.NONFINITE | Status.INFEASIBLE)
@@ -408,6 +433,8 @@ class InteractionMPC:
         c, ocp = self.contact, self.ocp
         normal = None if c.kind is ContactKind.NONE else c.normal
         self._normal = normal
+        self._normal_or_none = np.empty(0) if normal is None else np.ascontiguousarray(
+            normal, dtype=np.float64)  # for the compiled checks: empty = no normal
         # the largest pressing force the force reference asks for over the first horizon
         pressing = 0.0
         if ocp.references.F is not None:
@@ -494,20 +521,19 @@ class InteractionMPC:
         c = self.contact
         if c.kind is ContactKind.NONE:
             return np.zeros((6, 6))
-        k = c.stiffness.copy()
+        k = self._k
+        k[:] = c.stiffness
         if c.kind is ContactKind.THRESHOLD:
             R = c.R_world_obj
             F_task = np.concatenate([R.T @ F[:3], R.T @ F[3:]])
-            k = np.where(self._threshold.update(F_task), k, 0.0)
+            k[~self._threshold.update(F_task)] = 0.0
         if c.force_rate is ForceRate.DESIRED:
             K_cart = cartesian_stiffness(self._kin.J, self.ocp.kp)
             return equivalent_stiffness(np.diag(k), K_cart, c.R_world_obj)
-        R6 = self._R6
-        Jt = R6.T @ self._kin.J  # task-frame Jacobian
-        mobility = np.einsum("ij,j,ij->i", Jt, self._inv_kd, Jt)
-        cap = 1.0 / (self._dtau * np.maximum(mobility, 1e-12))
-        k = np.minimum(k, cap)
-        return (R6 * k) @ R6.T  # R6 diag(k) R6^T
+        # R6 diag(min(k, cap)) R6^T, the cap from the task-frame Jacobian R6^T J (compiled)
+        capped_stiffness_kernel(self._K_bar, self._kin.J, self._R6, self._R6T, self._inv_kd,
+                                self._dtau, k, self._Jt, self._K_scaled)
+        return self._K_bar
 
     def step(self, t: float, q, F_ext, dq=None, q_d=None) -> Command:
         """One MPC step.
@@ -557,8 +583,8 @@ class InteractionMPC:
             self.q_d = q_d.copy()
         use_dq = dq is not None and self.ocp.layout.lag
         fallback = None
-        events = SafetyEvent(0)
-        status = Status(0)
+        events = _NO_EVENTS
+        status = _NO_STATUS
         cost = float("nan")
         solve_time = 0.0
         kzz = float("nan")
@@ -592,8 +618,10 @@ class InteractionMPC:
             pressing = float(self._pressing_of(F))
             if self.estimator is not None:  # [estimation] the environment from this sample
                 self._use_estimate(self.estimator.update(t, kin.tool_pos, F))
-            sup.observe(kin.tool_pos, pressing)
-            lost = sup.lost(kin.tool_pos, t - t_prev if t_prev is not None else 0.0)
+            # observe, lost and the force-depth limit in one compiled call
+            lost, force_cap = sup.step(kin.tool_pos, pressing,
+                                       t - t_prev if t_prev is not None else 0.0,
+                                       *self._force_depth_args())
             if self._q_hold is not None and sup.in_contact:
                 log.warning("t = %.3f s: contact returned (%.2f N): resuming", t, pressing)
                 self._q_hold = None
@@ -602,7 +630,7 @@ class InteractionMPC:
                 log.warning("t = %.3f s: contact lost (%s): stopping", t, lost)
                 self._q_hold = q.copy()
             backoff = self._force_limit_state(t, pressing)
-            self._force_cap = self._force_depth_limit(pressing)
+            self._force_cap = force_cap
             if self._q_hold is not None:
                 events |= SafetyEvent.CONTACT_LOST
                 fallback = f"contact lost ({lost or 'holding'}): tool stopped and held"
@@ -624,7 +652,8 @@ class InteractionMPC:
         if fallback is not None:
             log.warning("t = %.3f s: fallback (%s)", t, fallback)
         q_d_next, clamped, limit_events = self._limit(q_d_next)
-        events |= limit_events
+        if limit_events:
+            events |= limit_events
         if clamped:
             log.info("t = %.3f s: command clamped (%s)", t, clamped)
             if limit_events & (SafetyEvent.WORKSPACE_LIMIT | SafetyEvent.FORCE_LIMIT):
@@ -691,24 +720,24 @@ class InteractionMPC:
             self._below_since = None
         return self._backing_off
 
-    def _force_depth_limit(self, pressing: float) -> HalfSpaces | None:
-        """The supervisor's equilibrium depth limit at ``trip_ratio`` of the force limit, with
-        the PD loop's compliance along the normal at the measured q."""
+    def _force_depth_args(self) -> tuple[float, float, float, float | None]:
+        """The supervisor's force-depth limit's arguments beyond the sample
+        (:meth:`ContactSupervisor.force_depth_limit`): the PD loop's compliance along the
+        normal at the measured q [m/N], the model's normal stiffness [N/m], ``trip_ratio`` of
+        the force limit [N] and an identified surface's depth [m] (or None)."""
         if self._normal is None:
-            return None
+            return 0.0, 0.0, 0.0, None
         compliance = self._along_normal(self.ocp.kp)  # the PD loop's [m/N]
         k_model = float(self.contact.stiffness[2])
         est = self.estimate  # [estimation] an identified surface replaces the modelled one
         surface = est.d0 if est is not None and est.identified else None
-        return self.supervisor.force_depth_limit(
-            self._kin.tool_pos, pressing, compliance, k_model,
-            self.safety.trip_ratio * self.force_limit_N, surface)
+        return compliance, k_model, self.safety.trip_ratio * self.force_limit_N, surface
 
     def _along_normal(self, gains: np.ndarray) -> float:
         """``n^T J diag(1/gains) J^T n`` at the measured q: with K_P the PD loop's compliance
         along the contact normal [m/N], with D its mobility [m/(N*s)]."""
-        Jn = self._normal @ self._kin.J[:3]
-        return float(Jn @ (Jn / gains))
+        return along_normal_kernel(self._normal_or_none, self._kin.J, gains, self._Jn,
+                                   self._Jn_scaled)
 
     def _retract(self, q: np.ndarray) -> np.ndarray:
         """The joint command that puts the tool ``safety.retract_m`` out along the normal from
@@ -726,7 +755,7 @@ class InteractionMPC:
         dq_d, status, cost, solve_time, K_bar_zz)`` with ``q_d_next`` None on a fallback.
         ``measured``: ``F`` is the measurement (advanced by ``force_lag_s``), not a
         prediction."""
-        status, cost, solve_time = Status(0), float("nan"), 0.0
+        status, cost, solve_time = _NO_STATUS, float("nan"), 0.0
         K_bar = self._stiffness(q, F)
         kzz = float(K_bar[2, 2])
         ocp = self.ocp
@@ -755,7 +784,10 @@ class InteractionMPC:
         t_solve = clock()
         bits = solver.step_raw(x_k, P, float(t))
         solve_time = clock() - t_solve
-        status, cost = Status(bits), solver.last_cost
+        status = _STATUS.get(bits)
+        if status is None:
+            status = _STATUS[bits] = Status(bits)
+        cost = solver.last_cost
         q_d_sol = solver.workspace.xnext[self._sq_d].copy()
         if bits & self._bad_bits or not np.isfinite(q_d_sol).all():
             solver.reset()
@@ -779,11 +811,11 @@ class InteractionMPC:
 
     def _check_references(self, P: np.ndarray) -> str | None:
         """Why the references just written into ``P`` are unusable (None if they are fine)."""
-        ocp = self.ocp
-        for name, sl in (("q", ocp._s_qref), ("pose", ocp._s_pref), ("F", ocp._s_fref)):
-            if not np.isfinite(P[:, sl]).all():
-                return f"reference {name} is not finite on the horizon"
-        pressing = float(np.max(self._pressing_of(P[:, ocp._s_fref])))
+        code, pressing = reference_check_kernel(
+            P, *self._ref_cols, self._normal_or_none, self._ref_F3, self._ref_pressing)
+        if code != REF_OK:
+            name = {REF_Q: "q", REF_POSE: "pose", REF_F: "F"}[code]
+            return f"reference {name} is not finite on the horizon"
         if self._limit_from_reference:  # the default limit follows the reference's largest ask
             self.force_limit_N = max(self.force_limit_N, default_force_limit(max(pressing, 0)))
         elif pressing > self.force_limit_N:
@@ -791,11 +823,16 @@ class InteractionMPC:
                     f"{self.force_limit_N:.3g} N: holding")
         return None
 
-    def _input_at(self, u: np.ndarray, s: float) -> np.ndarray:
-        """The piecewise-linear input trajectory ``u`` (n_hor, n) at horizon time ``s`` [s]."""
+    def _grid_weight(self, s: float) -> tuple[int, float]:
+        """The grid interval ``i`` and weight ``w`` of horizon time ``s`` [s]: the input there
+        is ``(1 - w) u[i] + w u[i + 1]``."""
         tau = self.ocp.tau
         i = min(int(np.searchsorted(tau, s, side="right")) - 1, tau.shape[0] - 2)
-        w = (s - tau[i]) / (tau[i + 1] - tau[i])
+        return i, (s - tau[i]) / (tau[i + 1] - tau[i])
+
+    def _input_at(self, u: np.ndarray, s: float) -> np.ndarray:
+        """The piecewise-linear input trajectory ``u`` (n_hor, n) at horizon time ``s`` [s]."""
+        i, w = self._at_dt if s == self.dt else self._grid_weight(s)
         return (1.0 - w) * u[i] + w * u[i + 1]
 
     def _fallback_command(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -822,19 +859,20 @@ class InteractionMPC:
     def _limit(self, q_d_next: np.ndarray) -> tuple[np.ndarray, str | None, SafetyEvent]:
         """Rate limit, the workspace box on the command's tool point, joint limits."""
         reasons = []
-        events = SafetyEvent(0)
-        step = q_d_next - self.q_d
-        over = np.abs(step) > self._rate
-        if over.any():
-            step = np.clip(step, -self._rate, self._rate)
-            reasons.append(f"rate limit on joints {np.flatnonzero(over).tolist()}")
+        events = _NO_EVENTS
+        n = self.chain.n
+        out = np.empty(n)
+        over = rate_limit_kernel(out, self.q_d, q_d_next, self._rate)
+        if over:
+            reasons.append(f"rate limit on joints {joints_of(over, n)}")
             events |= SafetyEvent.RATE_LIMIT
-        out = self.q_d + step
         guard = None
         if self.supervisor.uncertainty_m > 0:  # the guarded approach's cap on the command
             # the PD loop's time constant along the normal: compliance / mobility [s]
             guard = self.supervisor.guard(self._along_normal(self.ocp.kp)
                                           / self._along_normal(self.ocp.kd))
+        kin = self._kin_cmd
+        at_out = False  # kin holds the tool point of ``out``
         for sets, event, what in (
                 (guard, SafetyEvent.GUARDED_APPROACH,
                  "guarded approach: the command's advance along the normal capped"),
@@ -843,13 +881,19 @@ class InteractionMPC:
                  "command depth capped at the force limit's equilibrium")):
             if sets is None or len(sets) == 0:
                 continue
-            out, changed = project_command(self._kin_cmd, self.chain, self.q_d, out, sets)
+            if not at_out:  # out is finite and of shape (n,): no re-validation
+                kin.q[:] = out
+                kin.recompute()
+                at_out = True
+            if sets.violation(kin.tool_pos) <= TOL_M:  # inside: project_command's first test
+                continue
+            out, changed = project_command(kin, self.chain, self.q_d, out, sets)
+            at_out = False
             if changed:
                 reasons.append(what)
                 events |= event
-        bad = (out < self._q_lo) | (out > self._q_hi)
-        if bad.any():
-            out = np.clip(out, self._q_lo, self._q_hi)
-            reasons.append(f"joint limit on joints {np.flatnonzero(bad).tolist()}")
+        bad = joint_limit_kernel(out, self._q_lo, self._q_hi)
+        if bad:
+            reasons.append(f"joint limit on joints {joints_of(bad, n)}")
             events |= SafetyEvent.JOINT_LIMIT
         return out, ("; ".join(reasons) or None), events
