@@ -489,6 +489,25 @@ class InteractionMPC:
                             x[self.ocp.layout.p])
         self.solver.step(x, P, 0.0)
         self.solver.reset()
+        # the per-step kernels too (each loads from numba's cache at its first call: ~30 ms in
+        # all), on scratch copies; reset() forgets the guard's and the supervisor's samples
+        n = self.chain.n
+        self.guard.check(0.0, q, np.zeros(6), None)
+        self.guard.reset()
+        self.supervisor.step(self._kin.tool_pos, 0.0, 0.0, 0.0, 0.0, 0.0, None)
+        self.supervisor.reset()
+        self._workspace.violation(self._kin.tool_pos)
+        if self._normal is not None:
+            self.supervisor.no_deeper_than(0.0).violation(self._kin.tool_pos)
+            self._along_normal(self.ocp.kp)
+        out = np.empty(n)
+        rate_limit_kernel(out, q, q, self._rate)
+        joint_limit_kernel(out, self._q_lo, self._q_hi)
+        capped_stiffness_kernel(np.empty((6, 6)), self._kin.J, self._R6, self._R6T,
+                                self._inv_kd, self._dtau, np.zeros(6), self._Jt,
+                                self._K_scaled)
+        reference_check_kernel(P, *self._ref_cols, self._normal_or_none, self._ref_F3,
+                               self._ref_pressing)
 
     # ------------------------------------------------------------------------------------------
     def reset(self, q0, t0: float = 0.0) -> None:
