@@ -66,7 +66,8 @@ def capture(name: str, steps) -> tuple[list[dict], object]:
     def step_raw(self, x_k, P, t0=0.0):
         if count[0] in wanted:
             rec.append({"k": count[0], "x": x_k.copy(), "P": P.copy(), "t": float(t0),
-                        "ws": self._ws.copy(), "ist": self._ist.copy()})
+                        "ws": self._ws.copy(), "ist": self._ist.copy(),
+                        "c": self._c.copy(), "ci": self._ci.copy()})
         count[0] += 1
         return orig(self, x_k, P, t0)
 
@@ -85,9 +86,14 @@ def with_options(solver, **kw):
 
 
 def restore(s, r) -> None:
-    """Put the captured workspace into ``s`` (keeping ``s``'s own input scaling)."""
+    """Put the captured workspace, integer state and problem constants into ``s`` (keeping
+    ``s``'s own input scaling). The constants (the force model's K, the lead) are written in
+    place: the kernels hold these very arrays, and a fresh ``runner.build`` warm-up leaves
+    K = 0 in them, which would replay the calls without the force dynamics."""
     s._ws[:] = r["ws"]
     s._ist[:] = r["ist"]
+    s._c[:] = r["c"]
+    s._ci[:] = r["ci"]
     scale = s.options.input_scale
     s.workspace.u_scale[:] = 1.0 if scale is None else scale
 
