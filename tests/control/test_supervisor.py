@@ -237,3 +237,39 @@ def test_one_call_step_is_observe_lost_and_the_depth_limit(uncertainty):
             a.reset(), b.reset()
             d = -0.004
     assert {"kept", "capped", "free"} <= kinds and len(kinds) >= 4  # a loss came up too
+
+
+def test_limits_assigned_after_construction_reach_the_kernels():
+    s = sup()
+    s.travel_m = 0.003  # 2.5 mm beyond the surface is now within the travel
+    s.observe(at(0.0025), 0.0)
+    assert s.lost(at(0.0025), 0.01) is None
+    assert s.travel_m == 0.003
+    s = sup()
+    s.loss_speed_m_s = 0.1  # 60 mm/s into where the surface was is now below the loss speed
+    s.observe(at(0.004), 2.0)
+    s.lost(at(0.004), 0.01)
+    s.observe(at(0.0046), 0.0)
+    assert s.lost(at(0.0046), 0.01) is None
+    s = sup()
+    s.uncertainty_m = 0.01
+    assert s.uncertainty_m == 0.01 and s._c[3] == 0.01
+
+
+@pytest.mark.parametrize("name, value, match", [
+    ("travel_m", 0.0, "travel_m: expected a finite value > 0 m, got 0.0"),
+    ("travel_m", float("nan"), "travel_m: expected a finite value > 0 m"),
+    ("loss_speed_m_s", -1.0, "loss_speed_m_s: expected a finite value > 0 m/s, got -1.0"),
+    ("uncertainty_m", float("inf"), "uncertainty_m: expected a finite value >= 0 m"),
+])
+def test_limit_setters_reject_bad_values(name, value, match):
+    s = sup()
+    with pytest.raises(ValueError, match=match.replace("(", r"\(")):
+        setattr(s, name, value)
+
+
+def test_uncertainty_needs_a_modelled_surface():
+    s = sup(point=None)
+    assert s.uncertainty_m == 0.0
+    with pytest.raises(ValueError, match="uncertainty_m: expected 0 without a modelled surface"):
+        s.uncertainty_m = 0.01

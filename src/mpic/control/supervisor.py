@@ -34,6 +34,7 @@ import math
 import numpy as np
 from numba import njit
 
+from mpic._checks import number
 from mpic.control.workspace import HalfSpaces
 
 __all__ = ["ContactSupervisor"]
@@ -180,11 +181,10 @@ class ContactSupervisor:
         self._c = c = np.zeros(_N_CONST)
         self.point = None if point is None or normal is None else np.asarray(point, dtype=float)
         c[_C_FORCE] = float(contact_force_N)
-        c[_C_TRAVEL] = self.travel_m = float(contact_travel_m)
-        c[_C_LOSS] = self.loss_speed_m_s = float(loss_speed_m_s)
+        self.travel_m = contact_travel_m
+        self.loss_speed_m_s = loss_speed_m_s
         # the guarded approach needs a modelled surface to be uncertain about
-        self.uncertainty_m = float(uncertainty_m) if self.point is not None else 0.0
-        c[_C_UNC] = self.uncertainty_m
+        self.uncertainty_m = uncertainty_m if self.point is not None else 0.0
         c[_C_HAS_N] = float(self.normal is not None)
         if self.normal is not None:
             c[_C_N:_C_N + 3] = self.normal
@@ -221,6 +221,42 @@ class ContactSupervisor:
     @contact_force_N.setter
     def contact_force_N(self, value: float) -> None:
         self._c[_C_FORCE] = float(value)
+
+    # the kernels read these from ``_c``: properties over it, so an assignment after
+    # construction takes effect (written in place, validated)
+    @property
+    def travel_m(self) -> float:
+        """Travel beyond the modelled surface (or past the last contact pose) without contact
+        force that counts as a contact loss [m], > 0."""
+        return float(self._c[_C_TRAVEL])
+
+    @travel_m.setter
+    def travel_m(self, value: float) -> None:
+        self._c[_C_TRAVEL] = number("travel_m", value, lo=0.0, lo_open=True, unit="m")
+
+    @property
+    def loss_speed_m_s(self) -> float:
+        """Speed away from the surface without contact force that counts as a contact loss
+        [m/s], > 0."""
+        return float(self._c[_C_LOSS])
+
+    @loss_speed_m_s.setter
+    def loss_speed_m_s(self, value: float) -> None:
+        self._c[_C_LOSS] = number("loss_speed_m_s", value, lo=0.0, lo_open=True, unit="m/s")
+
+    @property
+    def uncertainty_m(self) -> float:
+        """The modelled surface's uncertainty for the guarded approach [m], >= 0 (0: none;
+        only with a modelled surface point)."""
+        return float(self._c[_C_UNC])
+
+    @uncertainty_m.setter
+    def uncertainty_m(self, value: float) -> None:
+        v = number("uncertainty_m", value, lo=0.0, unit="m")
+        if v > 0 and self.point is None:
+            raise ValueError(f"uncertainty_m: expected 0 without a modelled surface point "
+                             f"(point is None), got {value!r}")
+        self._c[_C_UNC] = v
 
     @property
     def _d_first(self) -> float | None:
