@@ -371,3 +371,24 @@ def test_dynamics_and_constraints_read_only_the_constant_data(force_rate):
     for got, ref in zip(*res, strict=True):
         assert np.all(np.isfinite(ref))
         np.testing.assert_array_equal(got, ref)
+
+
+def test_lead_wrench_rejects_bad_input():
+    ocp = _ocp("actual")
+    nx, n = ocp.layout.nx, ocp.chain.n
+    x, u = np.zeros(nx), np.zeros(n)
+    cases = [
+        (dict(x=np.zeros(nx - 1)), rf"x: expected a float64 array of shape \({nx},\) .*got a "
+                                   rf"float64 array of shape \({nx - 1},\)"),
+        (dict(x=np.zeros(nx, dtype=np.float32)), r"x: expected a float64 array .*float32"),
+        (dict(x=list(x)), r"x: expected a float64 array .*got a list"),
+        (dict(x=np.full(nx, np.nan)), r"x: expected finite values"),
+        (dict(u=np.zeros(n + 1)), rf"u: expected shape \({n},\), got \({n + 1},\)"),
+        (dict(u=np.full(n, np.inf)), r"u: expected finite values"),
+        (dict(lag_s=-0.01), r"lag_s: expected a finite value >= 0 s, got -0.01"),
+        (dict(lag_s=np.nan), r"lag_s: expected a finite value >= 0 s, got nan"),
+    ]
+    for kw, match in cases:
+        args = dict(x=x.copy(), u=u, lag_s=0.01) | kw
+        with pytest.raises(ValueError, match=match):
+            ocp.lead_wrench(args["x"], args["u"], args["lag_s"])

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from mpic._checks import finite_array
+from mpic._checks import finite_array, number
 from mpic.interaction.modes import DEFAULT_FORCE_RATE, ForceRate
 from mpic.interaction.modes import force_rate as as_force_rate
 from mpic.interaction.plane import Plane
@@ -614,13 +614,26 @@ class InteractionOCP:
         constant ``lag_s`` (the momentum observer's ``1/K_O``): ``F_meas' = (F - F_meas) /
         lag_s``, so ``F = F_meas + lag_s F_meas'``, with the measurement's rate taken as the
         model's (no differentiation of a noisy signal). A non-finite rate leaves ``x``
-        unchanged."""
+        unchanged.
+
+        Raises ``ValueError`` for an ``x`` that is not a finite float64 (nx,) array (it is
+        written in place), a ``u`` that is not finite (n,), or a ``lag_s`` that is not finite
+        and >= 0 (the compiled f reads x and u at fixed offsets, without bounds checks)."""
         lay = self.layout
-        self.problem.f(self._f_out, float(t), x, u, self.params[0], self.constants,
+        if not (isinstance(x, np.ndarray) and x.dtype == np.float64 and x.shape == (lay.nx,)):
+            got = (f"{x.dtype} array of shape {x.shape}" if isinstance(x, np.ndarray)
+                   else f"{type(x).__name__} {x!r}")
+            raise ValueError(f"x: expected a float64 array of shape ({lay.nx},) (the initial "
+                             f"state, updated in place), got a {got}")
+        finite_array("x", x)
+        u = finite_array("u", u, (self.chain.n,), unit="rad/s")
+        lag = number("lag_s", lag_s, lo=0.0, unit="s")
+        t = number("t", t, unit="s")
+        self.problem.f(self._f_out, t, x, u, self.params[0], self.constants,
                        self.int_constants, self._f_w)
         rate = self._f_out[lay.F]
         if np.isfinite(rate).all():
-            x[lay.F] += float(lag_s) * rate
+            x[lay.F] += lag * rate
         return x
 
     def anchor(self, t_k: float, R_now: np.ndarray) -> np.ndarray:
