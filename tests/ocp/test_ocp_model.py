@@ -392,3 +392,23 @@ def test_lead_wrench_rejects_bad_input():
         args = dict(x=x.copy(), u=u, lag_s=0.01) | kw
         with pytest.raises(ValueError, match=match):
             ocp.lead_wrench(args["x"], args["u"], args["lag_s"])
+
+
+def test_set_plane_point_moves_the_contact_model_too():
+    base = _ocp("actual")
+    plane = Plane(np.array([0.5, 0.0, 0.2]), np.array([0.0, 0.2, 1.0]), margin=1e-3, band=0.02)
+    ocp = InteractionOCP(base.chain, KP, KD, base.weights, Constraints(), base.references,
+                         0.3, 30, contact=plane)
+    p = np.array([0.45, 0.05, 0.23])
+    ocp.set_plane_point(p)
+    np.testing.assert_array_equal(ocp.plane_point, p)
+    np.testing.assert_array_equal(ocp.contact.point, p)
+    # the same plane otherwise (Plane renormalises its normal: to the last bit)
+    np.testing.assert_allclose(ocp.contact.normal, plane.normal, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(ocp.contact.R_world_obj, plane.R_world_obj, rtol=0, atol=1e-15)
+    assert (ocp.contact.margin, ocp.contact.band) == (plane.margin, plane.band)
+    with pytest.raises(ValueError, match=r"point: expected shape \(3,\), got \(2,\)"):
+        ocp.set_plane_point([0.0, 0.0])
+    np.testing.assert_array_equal(ocp.contact.point, p)
+    with pytest.raises(ValueError, match="has no geometric contact"):
+        _ocp("actual", geometric=False).set_plane_point(p)

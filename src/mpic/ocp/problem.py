@@ -589,10 +589,14 @@ class InteractionOCP:
 
     def set_plane_point(self, point) -> None:
         """Move the geometric contact model's plane to pass through ``point`` (3,) [m] (e.g. an
-        estimated surface), in the constant data; ValueError without a geometric contact."""
+        estimated surface), in the constant data and in :attr:`contact` (a new
+        :class:`~mpic.interaction.plane.Plane` with that point); ValueError without a geometric
+        contact."""
         if self.contact is None:
             raise ValueError("set_plane_point: the OCP has no geometric contact (contact=None)")
-        self.constants[L.C_PLANE : L.C_PLANE + 3] = finite_array("point", point, (3,), unit="m")
+        p = finite_array("point", point, (3,), unit="m")
+        self.contact = replace(self.contact, point=p)
+        self.constants[L.C_PLANE : L.C_PLANE + 3] = p
 
     @property
     def plane_point(self) -> np.ndarray:
