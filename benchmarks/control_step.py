@@ -188,7 +188,8 @@ def breakdown(mpc, P, inner: int = 300, repeats: int = 300) -> None:
     kern = solver._kern
     saved = solver._ws.copy()
     xk = ws.x[0].copy()
-    args = (solver._ws, solver._offs, solver._opt, solver._iopt, xk, P, 0.0)
+    args = (solver._ws, solver._offs, solver._ist, solver._opt, solver._iopt, xk, P, solver._c,
+            solver._ci, 0.0)
 
     def phase(grad: bool, calls: int = 2000) -> float:
         kern.evaluate(*args, grad)
