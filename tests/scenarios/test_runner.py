@@ -262,3 +262,17 @@ def test_the_mpc_makes_up_for_the_sensings_lag_unless_told_otherwise():
     with pytest.raises(ValueError, match="model.force_lag_s"):
         apply_overrides(cfg, ["model.force_lag_s=-0.01"])
     assert R.build(cfg).mpc.force_lag_s == 0.01
+
+
+def test_the_estimator_keeps_the_sensings_own_lag():
+    # model.force_lag_s sets only the MPC's lead, not the lag the estimator undoes
+    cfg = apply_overrides(force_foam(), ["model.estimate=true"])
+    for over, mpc_lag, est_lag in ((), 0.01, 0.01), (("model.force_lag_s=0",), 0.0, 0.01), \
+            (("model.force_lag_s=0.002", "sensor.observer_gain=400"), 0.002, 1.0 / 400), \
+            (("sensor.use_ft_sensor=true", "model.force_lag_s=0.003"), 0.003, 0.0):
+        c = apply_overrides(cfg, list(over))
+        assert R.force_lag(c) == pytest.approx(mpc_lag)
+        assert R.sensing_lag(c) == pytest.approx(est_lag)
+    mpc = R.build(apply_overrides(cfg, ["model.force_lag_s=0"])).mpc
+    assert mpc.force_lag_s == 0.0
+    assert mpc.estimator.config.force_lag_s == pytest.approx(0.01)

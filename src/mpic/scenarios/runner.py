@@ -527,23 +527,29 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
                           **controller_kw)
 
 
+def sensing_lag(cfg: ScenarioConfig) -> float:
+    """The lag [s] of the measured wrench behind the true one, the sensing's own: the momentum
+    observer's ``1 / sensor.observer_gain``, 0 for the F/T sensor."""
+    return 0.0 if cfg.sensor.use_ft_sensor else 1.0 / cfg.sensor.observer_gain
+
+
 def force_lag(cfg: ScenarioConfig) -> float:
-    """The lag [s] of the measured wrench behind the true one: ``model.force_lag_s``, or
-    (None) the sensing's, the momentum observer's ``1 / sensor.observer_gain`` (0 for the F/T
-    sensor)."""
+    """The lag [s] the MPC leads the measured wrench by: ``model.force_lag_s``, or (None) the
+    sensing's (:func:`sensing_lag`)."""
     if cfg.model.force_lag_s is not None:
         return float(cfg.model.force_lag_s)
-    return 0.0 if cfg.sensor.use_ft_sensor else 1.0 / cfg.sensor.observer_gain
+    return sensing_lag(cfg)
 
 
 def build_estimator(cfg: ScenarioConfig, contact: ContactModel) -> EnvironmentEstimator | None:
     """The online environment estimator when ``model.estimate`` (None otherwise): the model's
-    stiffness and plane as the prior, the force sensing's lag (:func:`force_lag`),
-    contact data from ``model.estimate_contact_N``."""
+    stiffness and plane as the prior, the force sensing's own lag (:func:`sensing_lag`;
+    ``model.force_lag_s`` sets only the MPC's lead), contact data from
+    ``model.estimate_contact_N``."""
     mo = cfg.model
     if not mo.estimate or contact.kind is not ContactKind.GEOMETRIC:
         return None
-    lag = force_lag(cfg)
+    lag = sensing_lag(cfg)
     est_cfg = EstimatorConfig(k_min=mo.estimate_k_min, k_max=mo.estimate_k_max,
                               window_m=mo.estimate_window_m, forgetting=mo.estimate_forgetting,
                               contact_force_N=mo.estimate_contact_N, force_lag_s=lag)
