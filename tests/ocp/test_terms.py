@@ -10,6 +10,7 @@ from mpic.ocp.problem import Constraints, InteractionOCP, Weights
 from mpic.ocp.references import Constant, PoseReference, References
 from mpic.ocp.terms import (
     KERNEL_OPTIONS,
+    InputRate,
     JointTracking,
     PoseTracking,
     Stage,
@@ -209,3 +210,22 @@ def test_bad_terms_are_named():
     with pytest.raises(ValueError, match="terminal pose term"):
         PoseTracking(1.0, free=1.0, stage=Stage.TERMINAL)
     WrenchTracking(np.eye(6))  # full weights are accepted by the terms
+
+
+def test_input_rate_free_band_is_checked_as_a_rate_bound():
+    lay = _ocp().layout
+    n = lay.n
+    W, free = InputRate(0.01, free=2.0).input_rate(lay)
+    np.testing.assert_array_equal(free, np.full(n, 2.0))
+    band = np.linspace(0.0, 3.0, n)
+    np.testing.assert_array_equal(InputRate(0.01, free=band).input_rate(lay)[1], band)
+    # a bound > W_MAX is fine (it is no weight)
+    assert InputRate(0.01, free=1e12).input_rate(lay)[1][0] == 1e12
+    for bad, match in ((-1.0, r"input_rate.free: expected values >= 0 rad/s\^2"),
+                       (np.nan, r"input_rate.free: expected finite values"),
+                       (np.zeros(n + 1), rf"input_rate.free: expected a number or shape \({n},\) "
+                                         rf"\[rad/s\^2\], got shape \({n + 1},\)"),
+                       ("x", r"input_rate.free: expected a number or 7 numbers")):
+        with pytest.raises(ValueError, match=match) as e:
+            InputRate(0.01, free=bad).input_rate(lay)
+        assert "ratio" not in str(e.value) and "weight" not in str(e.value)

@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from mpic._checks import rotation_matrix
+from mpic._checks import finite_array, rotation_matrix
 from mpic.ocp import layout as L
 
 __all__ = ["Stage", "Term", "JointTracking", "PoseTracking", "WrenchTracking", "InputPenalty",
@@ -491,4 +491,20 @@ class InputRate(Term):
 
     def input_rate(self, lay):
         return (_diagonal(f"{self.name}.weight", self.weight, lay.n),
-                _diagonal(f"{self.name}.free", self.free, lay.n))
+                _free_band(f"{self.name}.free", self.free, lay.n))
+
+
+def _free_band(name: str, value, dim: int) -> np.ndarray:
+    """The input-rate cost's free band (dim,) [rad/s²]: a scalar (every joint) or one finite
+    value >= 0 per joint (a rate bound, not a weight)."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number or {dim} numbers [rad/s^2], got "
+                         f"{value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(dim, arr)
+    if arr.shape != (dim,):
+        raise ValueError(f"{name}: expected a number or shape ({dim},) [rad/s^2], got shape "
+                         f"{arr.shape}")
+    return finite_array(name, arr, (dim,), nonnegative=True, unit="rad/s^2").copy()
