@@ -251,3 +251,41 @@ def test_force_lag_advances_the_measured_wrench_along_the_models_force_rate():
         with pytest.raises(ValueError, match="force_lag_s"):
             InteractionMPC(chain, KP, KD, weights, Constraints(), refs, contact,
                            force_lag_s=bad)
+
+
+def test_the_input_rate_cost_starts_from_the_command_actually_sent():
+    # with w_du > 0 the step from the last input is costed: after a hold, a clamp or a cold
+    # restart that input is the dq_d sent, not the solver's own (shifted) plan
+    from mpic.solver import _layout as SL
+
+    chain = panda()
+    pose = forward_kinematics(chain, Q_READY)
+    refs = References(pose=PoseReference(Constant(pose.position + [0.05, 0.0, 0.0]),
+                                         pose.rotation))
+    m = InteractionMPC(chain, KP, KD, Weights(7, p=[1e4, 1e4, 1e4, 10, 10, 10], u=0.1,
+                                              du=1e-2),
+                       Constraints(), refs, ContactModel(kind="none"),
+                       safety=SafetyConfig(deadline=DeadlinePolicy.REPORT))
+    ws, ist = m.solver.workspace, m.solver._ist
+    # a hold before any solution sends dq_d = 0: the next solve's rate cost starts from it
+    m.reset(Q_READY)
+    held = m.step(0.0, np.full(7, np.nan), np.zeros(6))
+    np.testing.assert_array_equal(held.dq_d, np.zeros(7))
+    m.step(0.01, Q_READY, np.zeros(6))
+    assert ist[SL.I_HAS_LAST] == 1
+    np.testing.assert_array_equal(ws.u_last, held.dq_d)
+    # a clamped command at the joint limits
+    qm = chain.q_max - 1e-4
+    m.reset(qm)
+    m.q_d = chain.q_max.copy()
+    cl = m.step(0.0, qm, np.zeros(6))
+    assert cl.clamped is not None and not np.array_equal(cl.dq_d, m.solver.workspace.u[0])
+    assert ist[SL.I_LAST_GIVEN] == 1  # for the next step's solve
+    np.testing.assert_array_equal(ws.u_last, cl.dq_d)
+    # a cold restart (the safety layer's) keeps the last command sent as the last input
+    m.reset(Q_READY)
+    sent = m.step(0.0, Q_READY, np.zeros(6))
+    m._cold_restart()
+    m.step(0.01, Q_READY, np.zeros(6))
+    assert ist[SL.I_HAS_LAST] == 1
+    np.testing.assert_array_equal(ws.u_last, sent.dq_d)

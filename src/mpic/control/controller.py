@@ -382,6 +382,7 @@ class InteractionMPC:
         self._dtau = self.ocp.horizon / (self.ocp.n_hor - 1)
         self._bad_bits = int(Status.NONFINITE | Status.INFEASIBLE)
         self.q_d: np.ndarray | None = None
+        self._dq_sent: np.ndarray | None = None  # the last command's dq_d [rad/s]
         self._prev_u: np.ndarray | None = None  # last good input trajectory (n_hor, nu)
         self._u_zero = np.zeros(n)
         self._prev_t = 0.0
@@ -514,6 +515,7 @@ class InteractionMPC:
         """Start from rest at ``q0`` (n,) [rad]: q_d := q0, cold solver, no previous solution."""
         q0 = self.chain.check_q(q0, "q0")
         self.q_d = q0.copy()
+        self._dq_sent = None  # the last command's dq_d [rad/s] (None: none since the reset)
         self.solver.reset()
         self._prev_u = None
         self._prev_t = float(t0)
@@ -608,6 +610,7 @@ class InteractionMPC:
         solve_time = 0.0
         kzz = float("nan")
         q_d_next = dq_d = None
+        overridden = False  # the command is not the plan's (hold, retract, fallback)
         kin = self._kin
         if np.isfinite(q).all():
             # KinematicsData.update without re-validating q (shape and finiteness checked)
@@ -654,9 +657,11 @@ class InteractionMPC:
                 events |= SafetyEvent.CONTACT_LOST
                 fallback = f"contact lost ({lost or 'holding'}): tool stopped and held"
                 q_d_next, dq_d = self._q_hold.copy(), np.zeros(n)
+                overridden = True
             elif backoff:
                 # back off: the command retracts to the tool's pose moved out along the normal
                 q_d_next, dq_d = self._retract(q), np.zeros(n)
+                overridden = True
                 events |= SafetyEvent.FORCE_LIMIT
                 fallback = (f"force limit: pressing {pressing:.2f} N near or over the limit "
                             f"{self.force_limit_N:.2f} N, backing off")
@@ -665,6 +670,7 @@ class InteractionMPC:
                     t, q, F, dq if use_dq else None, events)
         if fallback is not None and q_d_next is None:
             q_d_next, dq_d = self._fallback_command(t_eff)
+            overridden = True
         if self._late is not None:  # a late solution is the plan from the next period on
             self._prev_u, self._prev_t = self._late
             self._late = None
@@ -682,14 +688,21 @@ class InteractionMPC:
             dq_d = np.clip(dq_d, -self.chain.dq_max, self.chain.dq_max)
             dq_d[(q_d_next <= self._q_lo) | (q_d_next >= self._q_hi)] = 0.0
         self.q_d = q_d_next
+        self._dq_sent = dq_d
+        if overridden or clamped:
+            # the input-rate cost's last input is the command actually sent, not the plan's
+            self.solver.set_last_input(dq_d)
         return Command(t=float(t), q_d=q_d_next.copy(), dq_d=dq_d, fallback=fallback,
                        clamped=clamped, events=events, status=status, cost=cost,
                        solve_time_s=solve_time, step_time_s=time.perf_counter() - t_start,
                        K_bar_zz=kzz)
 
     def _cold_restart(self) -> None:
-        """After the safety layer overrode the MPC: no warm start, no plan, no prediction."""
+        """After the safety layer overrode the MPC: no warm start, no plan, no prediction; the
+        input-rate cost's last input stays the last command sent (the reset forgets it)."""
         self.solver.reset()
+        if self._dq_sent is not None:
+            self.solver.set_last_input(self._dq_sent)
         self._prev_u = None
         self._x_pred = None
 
