@@ -172,7 +172,8 @@ _KNOWN_CAUSES: dict[tuple[str, str], str] = {
 _TILTED_CAUSES: dict[tuple[float, str], str] = {}
 # (The 15 deg in-plane drift, 1.14 mm, is met since the MPC's contact plane is where the tip
 # sphere touches the tilted surface (mpic.interaction.plane.tip_clearance): the tool touched
-# 0.34 mm early, at 0.41 s, still approaching; now 0.36 mm at 5-20 deg.)
+# 0.34 mm early, at 0.41 s instead of 0.51 s, still approaching; now 0.37 / 0.38 / 0.38 mm
+# at 5 / 10 / 15 deg, as in README.md.)
 
 
 #: force-tilted: (environment.tilt_deg, bound text) -> the ceiling of a bound known unmet at
