@@ -147,6 +147,13 @@ def run(robot: Robot, mpc, q0, duration: float, *, max_fallback_s: float = 0.5,
     t_wall = time.perf_counter()
     try:
         q0 = np.asarray(q0, dtype=float)
+        # one throw-away step with the loop's argument types before the robot's clock starts:
+        # every per-step kernel compiles (or loads numba's cache) here, not in the first periods
+        mpc.reset(q0, 0.0)
+        mpc.step(0.0, q0, np.zeros(6), dq=np.zeros_like(q0), q_d=q0.copy())
+        stream.reset(q0)
+        stream.set_target(q0, np.zeros_like(q0))
+        stream.period()
         sample = robot.start(q0)
         off = np.abs(sample.q - q0)
         if not np.all(off < 0.05):
