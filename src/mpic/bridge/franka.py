@@ -103,7 +103,7 @@ class FrankaRobot:
 
     # ------------------------------------------------------------------------------------
     def _wrench(self, s, q) -> np.ndarray:
-        F = WRENCH_SIGN * np.asarray(s.O_F_ext_hat_K, dtype=float).reshape(6)
+        F = WRENCH_SIGN * np.array(s.O_F_ext_hat_K, dtype=float).reshape(6)
         p_K = (np.asarray(s.O_T_EE.matrix) @ np.asarray(s.EE_T_K.matrix))[:3, 3]
         self._kin.update(q)
         p_tool = self._kin.T[:3, 3]
@@ -116,8 +116,8 @@ class FrankaRobot:
             s = self.robot.state
         except fr.Exception as e:
             raise RobotError(f"libfranka: {e}") from None
-        q = np.asarray(s.q, dtype=float).reshape(7)
-        dq = np.asarray(s.dq, dtype=float).reshape(7)
+        q = np.array(s.q, dtype=float).reshape(7)
+        dq = np.array(s.dq, dtype=float).reshape(7)
         self._t_read = s.time.to_sec() - self._t0
         return Sample(self._t_read, q, dq, self._wrench(s, q))
 
