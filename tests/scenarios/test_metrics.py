@@ -160,6 +160,36 @@ def test_sine_constraint_violation_and_rms_inside_the_box():
     assert force_metrics(log, FOAM)["constraint_violation_N"] == pytest.approx(2.0)
 
 
+def test_sine_rms_compares_the_period_mean_force_with_the_period_mean_reference():
+    # F_true is the mean over the control period before t (Measurement.F_ext_true): a force
+    # that follows its reference exactly has no rms error against the reference averaged over
+    # the same physics steps (F_ref_period, the runner's period_mean); against r(t) it showed
+    # the half period's lag, 5 N * pi * 4.5 ms * |cos| (rms 0.05 N over a whole period)
+    from mpic.scenarios.runner import period_mean
+
+    def ref(times):
+        out = np.zeros((times.shape[0], 6))
+        out[:, 2] = 5 * np.sin(np.pi * times + 0.1) - 7
+        return out
+
+    t = np.arange(0.0, 4.0, 0.01)
+    lo = np.array([-np.inf, -np.inf, -8.0, -np.inf, -np.inf, -np.inf])
+    t_1k = (np.arange(t.size * 10) - 9) * 1e-3
+    F_true = ref(t_1k).reshape(t.size, 10, 6).mean(1)  # the period mean of the exact force
+    log = make_log(t, 2, F_true=F_true, F_ref=ref(t), F_min=lo)
+    sine = ScenarioConfig(name="force-sine", duration=4.0, metrics=MetricsConfig(
+        force_rms_from_s=0.5), reference=ReferenceConfig(kind="force_sine"))  # the registry's
+    lagged = force_metrics(log, sine)["rms_force_error_N"]
+    assert 0.045 < lagged < 0.06
+    log["F_ref_period"] = period_mean(ref, t, 10, 1e-3)
+    np.testing.assert_allclose(log["F_ref_period"][1:], F_true[1:], rtol=0, atol=1e-12)
+    assert force_metrics(log, sine)["rms_force_error_N"] < 1e-12
+    # a setpoint task keeps its setpoint
+    log_foam = _force_log(np.full(t.size, -2.1), np.full(t.size, -2.0), t)
+    log_foam["F_ref_period"] = np.zeros((t.size, 6))
+    assert force_metrics(log_foam, FOAM)["rms_force_error_N"] == pytest.approx(0.1)
+
+
 def _chalk_log(t, offset_mm=(3.0, 4.0), F=None, spike_mm=None):
     cfg = CHALK
     K = t.shape[0]

@@ -16,6 +16,9 @@ the joint command the robot received for that step; ``F_true_1k`` (M, 6) [N, N*m
 contact wrench after it. ``q0`` (n,) [rad] is where the run starts at rest (the command held
 before the first sample); ``dq_max``, ``ddq_max``, ``dddq_max`` (n,) the robot's velocity
 [rad/s], acceleration [rad/s^2] and jerk [rad/s^3] limits the command stream is judged by.
+Optional: ``F_ref_period`` (K, 6), the reference averaged over the same physics steps as
+``F_true`` (the control period before row k), which the rms force error compares ``F_true``
+with (``F_ref`` otherwise).
 
 Every force metric uses the TRUE contact force along the contact normal ``n``
 (``contact_normal``), not along a world axis: a force task's ``F = F_true[:, :3] @ n`` with its
@@ -340,9 +343,13 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
     * ``constraint_violation_N`` -- ``max(0, max_{i,j} F_true[i,j] - F_max[j],
       F_min[j] - F_true[i,j])`` over all rows and the six components with a finite bound: the
       largest excess of the true wrench beyond the force box [N] (0 if none).
-    * ``rms_force_error_N`` -- rms of ``F - r`` over the rows from contact on, from
+    * ``rms_force_error_N`` -- rms of ``F - r̄`` over the rows from contact on, from
       ``metrics.force_rms_from_s`` on, where the reference wrench lies inside the box,
       ``F_min <= F_ref <= F_max`` [N]; ``rms_force_error_all_N`` the same from contact on.
+      ``r̄`` is the reference averaged over the period ``F`` is (``F_ref_period``; ``r``
+      without it): ``F_true`` is the mean over the control period before ``t``, centred
+      half a period earlier, so against ``r(t)`` a force that tracks its reference exactly
+      showed a half-period lag (force-sine: 0.05 N rms of 5 N sin(pi t)).
 
     For a constant-force task (``reference.kind == "force"``) ``r`` is the setpoint, the logged
     reference's final value, not the ramp towards it the MPC may be given: settling and
@@ -433,10 +440,13 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
     inside = np.all((R_all >= F_min[None, :]) & (R_all <= F_max[None, :]), axis=1)
     inside[:c] = False
     after = inside & (t >= t[0] + mc.force_rms_from_s)
+    r_bar = r
+    if "F_ref_period" in log and cfg.reference.kind != "force":
+        r_bar = force_along(np.asarray(log["F_ref_period"], dtype=float), n)
     if np.any(inside):
-        out["rms_force_error_all_N"] = float(np.sqrt(np.mean((F[inside] - r[inside]) ** 2)))
+        out["rms_force_error_all_N"] = float(np.sqrt(np.mean((F[inside] - r_bar[inside]) ** 2)))
     if np.any(after):
-        out["rms_force_error_N"] = float(np.sqrt(np.mean((F[after] - r[after]) ** 2)))
+        out["rms_force_error_N"] = float(np.sqrt(np.mean((F[after] - r_bar[after]) ** 2)))
     else:
         notes.append("rms_force_error_N: the reference never lies inside the force box")
     out["notes"] = notes

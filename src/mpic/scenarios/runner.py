@@ -589,6 +589,17 @@ class Setup:
     stream: CommandStream
 
 
+def period_mean(ref: Callable[[np.ndarray], np.ndarray], t: np.ndarray, substeps: int,
+                physics_dt: float) -> np.ndarray:
+    """``ref`` (times (m,) [s] -> (m, 6)) averaged, for each row time ``t[k]``, over the
+    ``substeps`` physics instants of the control period that ends there, ``t[k] - j
+    physics_dt``, j < substeps, as ``Measurement.F_ext_true`` averages the true wrench
+    (instants before ``t[0]`` taken at ``t[0]``). Returns (K, 6)."""
+    t = np.asarray(t, dtype=float)
+    times = np.maximum(t[:, None] - physics_dt * np.arange(substeps)[None, :], t[0])
+    return np.asarray(ref(times.ravel()), dtype=float).reshape(t.shape[0], substeps, -1).mean(1)
+
+
 def build_stream(cfg: ScenarioConfig, chain: SerialChain) -> CommandStream:
     """The 1 kHz command stream between the MPC and the plant: the chain's rate limits, one
     sample per physics step, targets one MPC period apart."""
@@ -688,6 +699,7 @@ def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | Non
         if progress is not None:
             progress((k + 1) * cfg.mpc.dt, cfg.duration)
     log["F_ref"] = task.force_ref(log["t"])
+    log["F_ref_period"] = period_mean(task.force_ref, log["t"], N, cfg.physics_dt)
     log["pos_ref"] = task.position_ref(log["t"])
     log["F_min"] = np.asarray(cfg.mpc.F_min, dtype=float)
     log["F_max"] = np.asarray(cfg.mpc.F_max, dtype=float)
