@@ -318,21 +318,34 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("mpic-out/convergence"))
     ap.add_argument("--iters", type=int, default=40, help="iterations traced per method")
     ap.add_argument("--ref-iter", type=int, default=400, help="iterations for the best cost")
-    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--seeds", type=int, default=10, help="sensitivity seeds (0: skip)")
     ap.add_argument("--chalk-iters", default="1,2,4,8,20",
                     help="closed-loop chalk: iterations per step")
     ap.add_argument("--force-iters", default="4,20",
                     help="closed-loop force-foam / force-rigid: iterations per step")
     ap.add_argument("--quick", action="store_true", help="one capture per problem, 3 seeds")
+    ap.add_argument("--no-gn-without-rate", action="store_true",
+                    help="closed loop: leave out Gauss-Newton with w_du = 0")
     ap.add_argument("--check-replay", action="store_true",
                     help="only capture and check the replay (bit for bit), then stop")
+    ap.add_argument("--report-only", action="store_true",
+                    help="plot and print the tables of --out's results.json (no runs)")
     args = ap.parse_args()
+    if args.report_only:
+        results = json.loads((args.out / "results.json").read_text())
+        if results["open_loop"]:
+            plot(results, args.out / "convergence.png")
+        report(results)
+        return
     logging.getLogger("mpic").setLevel(logging.ERROR)  # the runs' fallback warnings: counted
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     results: dict = {"replay_check": {}, "calls": {}, "open_loop": {}, "conditioning": {},
-                     "closed_loop": {}, "sensitivity": {}}
-    scales = {}
+                     "closed_loop": {}, "sensitivity": {}, "input_scale": {}}
+
+    def save() -> None:  # after every piece: a cut-short run keeps what it measured
+        results["seconds"] = time.perf_counter() - t_start
+        (args.out / "results.json").write_text(json.dumps(results, indent=1))
     for name in ("chalk", "force-foam"):
         steps = CAPTURE[name][:1] if args.quick else CAPTURE[name]
         rec, base = capture(name, steps)
@@ -344,14 +357,17 @@ def main() -> None:
         base_du = runner.build(config(name, w_du=W_DU)).mpc.solver
         N, nu = base.options.n_hor, base.problem.nu
         H0 = hessian(base, rec[0])
-        scales[name] = jacobi_scale(H0, N, nu)
-        methods = open_loop_methods(base, base_du, scales[name])
+        scale = results["input_scale"][name] = jacobi_scale(H0, N, nu)
+        methods = open_loop_methods(base, base_du, scale)
         for r in rec:
             case = f"{name}@{r['k']}"
             results["calls"][case] = {"scenario": name, "step": r["k"], "t_s": r["t"]}
             H = H0 if r is rec[0] else hessian(base, r)
             results["conditioning"][case] = conditioning(H, N, nu)
-            tr = {m: trace(s, r, args.iters) for m, (s, _) in methods.items()}
+            tr = {}
+            for m, (s, _) in methods.items():
+                tr[m] = trace(s, r, args.iters)
+                print(f"  {case} {m}: {time.perf_counter() - t_start:.0f} s", flush=True)
             best = {}
             for m, (s, g) in methods.items():
                 b = min(float(tr[m][:, 0].min()), float(trace(s, r, args.ref_iter)[-1, 0]))
@@ -361,32 +377,35 @@ def main() -> None:
                 "methods": {m: {"problem": g, "cost_minus_best": (tr[m][:, 0] - best[g]).tolist(),
                                 "grad_norm": tr[m][:, 1].tolist()}
                             for m, (_, g) in methods.items()}}
+            save()
             print(f"open loop {case} done ({time.perf_counter() - t_start:.0f} s)", flush=True)
     if args.check_replay:
         return
+    plot(results, args.out / "convergence.png")
     chalk_iters = [int(v) for v in args.chalk_iters.split(",")]
     force_iters = [int(v) for v in args.force_iters.split(",")]
-    for label, (method, w_du) in CLOSED_LOOP.items():
-        its = chalk_iters if label != GN else [4]  # GN without the rate term: 4 + 1 only
-        results["closed_loop"][f"{label} chalk"] = {
-            it: closed_loop("chalk", it, step_method=method, w_du=w_du) for it in its}
-        for name in ("force-foam", "force-rigid"):
-            results["closed_loop"][f"{label} {name}"] = {
-                it: closed_loop(name, it, step_method=method, w_du=w_du)
-                for it in (force_iters if label != GN else [4])}
-        print(f"closed loop {label} done ({time.perf_counter() - t_start:.0f} s)", flush=True)
-    seeds = 3 if args.quick else args.seeds
-    for label in (GRADIENT, GN_DU):
+    # the force runs at 4 + 1 first for both methods, then chalk's iteration sweep
+    runs = [(label, name, it) for name in ("force-foam", "force-rigid") for it in force_iters
+            for label in (GRADIENT, GN_DU)]
+    runs += [(label, "chalk", it) for it in chalk_iters for label in (GRADIENT, GN_DU)]
+    if not args.no_gn_without_rate:  # GN without the rate term: 4 + 1 only
+        runs += [(GN, name, 4) for name in ("chalk", "force-foam", "force-rigid")]
+    for label, name, it in runs:
+        method, w_du = CLOSED_LOOP[label]
+        results["closed_loop"].setdefault(f"{label} {name}", {})[it] = closed_loop(
+            name, it, step_method=method, w_du=w_du)
+        save()
+        print(f"closed loop {label} {name} {it} done ({time.perf_counter() - t_start:.0f} s)",
+              flush=True)
+    seeds = min(3, args.seeds) if args.quick else args.seeds
+    for label in (GRADIENT, GN_DU) if seeds else ():
         method, w_du = CLOSED_LOOP[label]
         rms = [closed_loop("chalk", 4, None, np.random.default_rng(s), method, w_du)
                ["position_rms_mm"] for s in range(seeds)]
         results["sensitivity"][label] = {
             "seeds": seeds, "position_rms_mm": rms, "std_mm": float(np.std(rms)),
             "min_mm": float(np.min(rms)), "max_mm": float(np.max(rms))}
-    results["input_scale"] = scales
-    results["seconds"] = time.perf_counter() - t_start
-    (args.out / "results.json").write_text(json.dumps(results, indent=1))
-    plot(results, args.out / "convergence.png")
+        save()
     report(results)
 
 
