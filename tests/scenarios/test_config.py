@@ -426,6 +426,51 @@ def test_the_model_defaults_are_the_librarys_and_the_config_imports_no_numba():
     assert out.stdout.strip() == "False"
 
 
+def test_config_and_api_defaults_agree_and_derived_ones_follow_the_librarys_rules():
+    """One source of each default (issue 10, item 8): a config default is the library's, and a
+    robot- or sensor-dependent one (None) is the library's own rule applied to the domain
+    sections -- the lags (velocity_lag of the plant's M(q0), observer_lag of K_O) and the
+    threshold model's rotational thresholds and hysteresis."""
+    import inspect
+
+    from mpic.control import ContactModel, InteractionMPC
+    from mpic.control.controller import TABLE_I, THRESHOLD_N, observer_lag, velocity_lag
+    from mpic.ocp.problem import Constraints, Weights
+    from mpic.scenarios import runner as R
+    from mpic.scenarios.registry import force_foam
+
+    api = inspect.signature(InteractionMPC).parameters
+    # explicit 0 in the config is the API's default (paper model (7), measurement as it is)
+    assert api["lag_s"].default == api["force_lag_s"].default == 0.0
+    zero = R.build(apply_overrides(force_foam(), ["model.lag_s=0", "model.force_lag_s=0"])).mpc
+    assert zero.ocp.lag_s == 0.0 and zero.force_lag_s == 0.0
+    # None: the library's rules on the domain sections, bit for bit
+    cfg = force_foam()
+    assert cfg.model.lag_s is None and cfg.model.force_lag_s is None
+    s = R.build(cfg)
+    plant, q0 = s.plant, s.q0
+    want = velocity_lag(plant.tool_jacobian(q0), plant.mass_matrix(q0), plant.config.kd,
+                        R.surface_normal(cfg))
+    assert s.mpc.ocp.lag_s == want and 0.0 < want < cfg.mpc.horizon
+    assert s.mpc.force_lag_s == observer_lag(cfg.sensor.observer_gain) == 0.01
+    ft = apply_overrides(cfg, ["sensor.use_ft_sensor=true"])
+    assert R.force_lag(ft) == observer_lag(None) == 0.0
+    with pytest.raises(ValueError, match="observer_gain"):
+        observer_lag(0.0)
+    # the threshold model: ModelConfig's epsilon and the runner's rotational / hysteresis
+    # rule give ContactModel's defaults
+    cm = ContactModel(plane=R.model_plane(cfg))
+    thr = R.build(apply_overrides(cfg, ["model.contact=threshold"])).mpc.contact
+    assert C.ModelConfig().epsilon == THRESHOLD_N == cm.epsilon[0]
+    np.testing.assert_array_equal(thr.epsilon, cm.epsilon)
+    np.testing.assert_array_equal(thr.hysteresis, cm.hysteresis)
+    # the solver settings, input box and input weight: Table I, Constraints', Weights'
+    mpc = C.MPCConfig()
+    assert {k: getattr(mpc, k) for k in TABLE_I} == TABLE_I
+    assert mpc.u_scale == Constraints().u_scale and mpc.joint_limits == Constraints().joint_limits
+    assert np.all(Weights(7).u == 0.1) and "0.1 each" in C.MPCConfig.__doc__
+
+
 def test_the_environment_is_a_plane_with_the_one_task_frame():
     from mpic.scenarios.registry import chalk, force_foam, force_rigid
     from mpic.scenarios.runner import build_environment, model_plane

@@ -83,6 +83,20 @@ _STATUS: dict[int, Status] = {}  # the solver's status bits as flags, built once
 TABLE_I = {"horizon": 0.3, "n_hor": 30, "max_grad_iter": 4, "max_mult_iter": 1, "dt": 0.01}
 
 
+def threshold_levels(epsilon_N: float) -> tuple[np.ndarray, np.ndarray]:
+    """The threshold model's (6,) task-frame switch levels and hysteresis widths from one force
+    level: ``epsilon_N`` [N] on the forces, a fifth of it [N*m] on the torques, the hysteresis
+    0.4 of each -- :class:`ContactModel`'s defaults (0.5 N) and the scenario config's
+    ``model.epsilon``."""
+    e = number("epsilon_N", epsilon_N, lo=0.0, lo_open=True, unit="N")
+    eps = np.array([e, e, e, e / 5.0, e / 5.0, e / 5.0])
+    return eps, 0.4 * eps
+
+
+#: The threshold model's default force level [N] (:func:`threshold_levels`).
+THRESHOLD_N = 0.5
+
+
 @dataclass(frozen=True)
 class ContactModel:
     """What the MPC assumes about the environment.
@@ -100,7 +114,8 @@ class ContactModel:
         the stiffness K_e's task-frame diagonal [N/m, N*m/rad] (``np.inf`` = rigid, K̄ =
         K_P,cart, eq. (12)) and the geometric indicator's margin and band.
     epsilon, hysteresis : (6,) arrays
-        Threshold model thresholds [N, N*m] and hysteresis widths (task frame).
+        Threshold model thresholds [N, N*m] and hysteresis widths (task frame); default
+        :func:`threshold_levels` of :data:`THRESHOLD_N`.
     force_rate : ForceRate
         Force model: ``ACTUAL`` (default, tuned on the paper's scenarios) Ḟ = K̄ J q̇ with q̇
         the prediction's joint velocity (7), which includes the PD loop's lag; ``DESIRED`` the
@@ -110,9 +125,8 @@ class ContactModel:
 
     kind: ContactKind = DEFAULT_CONTACT_KIND
     plane: Plane | None = None
-    epsilon: np.ndarray = field(default_factory=lambda: np.array([0.5, 0.5, 0.5, 0.1, 0.1, 0.1]))
-    hysteresis: np.ndarray = field(default_factory=lambda: np.array([0.2, 0.2, 0.2, 0.04, 0.04,
-                                                                     0.04]))
+    epsilon: np.ndarray = field(default_factory=lambda: threshold_levels(THRESHOLD_N)[0])
+    hysteresis: np.ndarray = field(default_factory=lambda: threshold_levels(THRESHOLD_N)[1])
     force_rate: ForceRate = DEFAULT_FORCE_RATE
 
     def __post_init__(self):
@@ -176,6 +190,16 @@ def velocity_lag(J, M, kd, direction=(0.0, 0.0, 1.0)) -> float:
     kd = finite_array("kd", kd, (n,), positive=True)
     Je = unit_normal("direction", direction) @ J[:3]
     return float((Je @ (Je / kd)) / (Je @ np.linalg.solve(M, Je)))
+
+
+def observer_lag(observer_gain: float | None) -> float:
+    """The lag [s] of a measured wrench behind the true one, for ``force_lag_s``: a momentum
+    observer's first-order lag ``1 / K_O`` (``observer_gain`` K_O [1/s], > 0); None (a wrist
+    force/torque sensor, no observer): 0. The scenario config's ``model.force_lag_s = none``
+    is this of its ``sensor.observer_gain`` (or of None with ``sensor.use_ft_sensor``)."""
+    if observer_gain is None:
+        return 0.0
+    return 1.0 / number("observer_gain", observer_gain, lo=0.0, lo_open=True, unit="1/s")
 
 
 def _with_input_box(options: SolverOptions, u_max: np.ndarray) -> SolverOptions:
@@ -286,7 +310,12 @@ class InteractionMPC:
         Velocity lag τ_v [s] of the prediction's robot model (:class:`~mpic.ocp.InteractionOCP`):
         0 (default) is the paper's first-order model (7); τ_v > 0 the second-order model with
         the joint velocities as states (``M = τ_v D``), initialised from the measured ``dq``
-        passed to :meth:`step`. :func:`velocity_lag` computes τ_v from the robot's inertia.
+        passed to :meth:`step`. The tuned value of the force tasks is the robot's own,
+        ``velocity_lag(J, M, kd, normal)`` (:func:`velocity_lag`) from its joint-space inertia
+        M at the start -- which the controller does not have (the chain carries kinematics,
+        not a mass matrix), so, as in Pinocchio or Crocoddyl, it is computed by the caller from
+        its dynamics model and passed; the scenario config's ``model.lag_s = none`` is exactly
+        that call with the simulator's M(q0) along the contact normal.
     estimator : EnvironmentEstimator, optional
         Online estimate of the normal stiffness and the surface
         (:mod:`mpic.estimation.environment`; needs the geometric contact model): every accepted
@@ -296,8 +325,11 @@ class InteractionMPC:
         Cost and constraint terms added to those of ``weights`` and ``constraints``
         (:class:`~mpic.ocp.InteractionOCP`, :mod:`mpic.ocp.terms`, :mod:`mpic.ocp.constraints`).
     force_lag_s : float, optional
-        The lag [s] of the measured wrench ``F_ext`` behind the true one, as a first-order lag
-        (a momentum observer's ``1/K_O``); default 0, the measurement as it is. The
+        The lag [s] of the measured wrench ``F_ext`` behind the true one, as a first-order lag;
+        default 0, the measurement as it is (the controller does not know how ``F_ext`` was
+        measured). The tuned value is the sensing's own lag, ``observer_lag(K_O)``
+        (:func:`observer_lag`: a momentum observer's ``1/K_O``, 0 for an F/T sensor), which the
+        scenario config's ``model.force_lag_s = none`` passes. The
         prediction then starts from the measurement advanced by it along the model's own force
         rate (:meth:`~mpic.ocp.InteractionOCP.lead_wrench`): a lagging estimate otherwise
         shows the MPC less force than it already exerts, by ``lag * Ḟ`` -- on the paper's foam

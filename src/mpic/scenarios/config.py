@@ -419,10 +419,17 @@ class ModelConfig(_Section):
 
     The defaults of ``contact``, ``stiffness``, ``margin``, ``band`` and ``force_rate`` are the
     library's (:class:`mpic.interaction.plane.Plane`, :mod:`mpic.interaction.modes`), read
-    from there: the tuned values of the paper's force scenarios. ``lag_s`` defaults to None
-    (computed from the robot's inertia at the start, which needs the plant);
-    :class:`mpic.control.InteractionMPC`'s ``lag_s`` defaults to 0, the paper's model (7),
-    since the controller has no inertia model.
+    from there: the tuned values of the paper's force scenarios; ``epsilon`` is
+    :data:`mpic.control.controller.THRESHOLD_N`, spread over the six directions and their
+    hysteresis by :func:`mpic.control.controller.threshold_levels` as the library does. The
+    robot- and sensor-dependent ones default to None, derived by the library's own rules from
+    the domain sections: ``lag_s`` is
+    :func:`mpic.control.controller.velocity_lag` of the plant's M(q0) along the contact
+    normal, ``force_lag_s`` :func:`mpic.control.controller.observer_lag` of
+    ``sensor.observer_gain``. :class:`mpic.control.InteractionMPC` takes both explicitly
+    (default 0: the paper's model (7), the measurement as it is), since the controller has
+    neither the inertia nor the sensing; 0 here is that default
+    (``tests/scenarios/test_config.py`` checks that config and API agree).
 
     Parameters
     ----------

@@ -26,7 +26,13 @@ from pathlib import Path
 import numpy as np
 
 from mpic.control.baselines import BASELINES
-from mpic.control.controller import ContactModel, InteractionMPC, velocity_lag
+from mpic.control.controller import (
+    ContactModel,
+    InteractionMPC,
+    observer_lag,
+    threshold_levels,
+    velocity_lag,
+)
 from mpic.control.protocol import Controller, joint_command, torque_of
 from mpic.control.safety import DeadlinePolicy, SafetyConfig, default_force_limit
 from mpic.control.stream import CommandStream
@@ -516,10 +522,9 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
     if mo.contact == ContactKind.NONE or cfg.environment.kind == "none":
         contact = ContactModel(kind=ContactKind.NONE)
     else:
-        eps = np.full(6, mo.epsilon)
-        eps[3:] = max(mo.epsilon / 10.0, 1e-6)
+        eps, hyst = threshold_levels(mo.epsilon)
         contact = ContactModel(kind=mo.contact, plane=model_plane(cfg), epsilon=eps,
-                               hysteresis=0.4 * eps, force_rate=mo.force_rate)
+                               hysteresis=hyst, force_rate=mo.force_rate)
     kp, kd = joint_gains(cfg, chain)
     return InteractionMPC(chain, kp, kd, weights, cons, task.references, contact, options,
                           lag_s=lag_s, safety=build_safety(cfg),
@@ -530,7 +535,7 @@ def build_mpc(cfg: ScenarioConfig, chain: SerialChain, task: Task,
 def sensing_lag(cfg: ScenarioConfig) -> float:
     """The lag [s] of the measured wrench behind the true one, the sensing's own: the momentum
     observer's ``1 / sensor.observer_gain``, 0 for the F/T sensor."""
-    return 0.0 if cfg.sensor.use_ft_sensor else 1.0 / cfg.sensor.observer_gain
+    return observer_lag(None if cfg.sensor.use_ft_sensor else cfg.sensor.observer_gain)
 
 
 def force_lag(cfg: ScenarioConfig) -> float:
