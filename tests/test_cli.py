@@ -446,9 +446,10 @@ def test_run_names_the_known_gap_of_the_tilt_it_ran(capsys, monkeypatch, tilt, k
     # force-tilted --set environment.tilt_deg=15` must say so, not call it an unknown regression
     from mpic.scenarios import bounds as B
 
-    monkeypatch.setitem(B._TILTED_CAUSES, (15.0, "drift_inplane_mm <= 1 mm"),
-                        "at 15 deg the tool drifts in the plane after contact")
-    monkeypatch.setitem(B._TILTED_CEILINGS, (15.0, "drift_inplane_mm <= 1 mm"), 1.42)
+    monkeypatch.setitem(B.KNOWN_UNMET, ("force-tilted", "drift_inplane_mm <= 1 mm",
+                                        (("environment.tilt_deg", 15.0),)),
+                        B.KnownUnmet("at 15 deg the tool drifts in the plane after contact",
+                                     1.42, measured=1.14))
     cfg = C.apply_overrides(SCENARIOS["force-tilted"](), [f"environment.tilt_deg={tilt}"])
     cli._print_metrics({"scenario": "force-tilted", "drift_inplane_mm": 1.14}, cfg)
     line = next(x for x in capsys.readouterr().out.splitlines()

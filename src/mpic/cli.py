@@ -285,16 +285,11 @@ def _resolve_config(args):
 
 
 def _print_metrics(metrics: dict, cfg=None) -> None:
-    from dataclasses import replace
-
-    from mpic.scenarios.bounds import BOUNDS, EXTRA_BOUNDS, cause, evaluate_bounds, tilted_cause
+    from mpic.scenarios.bounds import bounds_of, cause, evaluate_bounds
     from mpic.scenarios.report import format_value
 
     name = metrics.get("scenario")
-    mine = tuple(b for b in BOUNDS + EXTRA_BOUNDS if b.scenario == name)
-    if name == "force-tilted" and cfg is not None:  # its known gaps depend on the tilt
-        mine = tuple(replace(b, known_cause=tilted_cause(cfg.environment.tilt_deg, b))
-                     for b in mine)
+    mine = bounds_of(name, cfg)  # a known gap may be one of the config's variant (a tilt)
     by_metric: dict[str, list] = {}
     for r in evaluate_bounds({name: metrics}, bounds=mine) if mine else []:
         by_metric.setdefault(r.bound.metric, []).append(r)

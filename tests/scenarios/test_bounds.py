@@ -1,3 +1,5 @@
+import pytest
+
 from mpic.scenarios import bounds as B
 from mpic.scenarios.report import BOUNDS as REPORT_BOUNDS
 
@@ -13,20 +15,62 @@ def test_one_copy_of_the_bounds():
     assert REPORT_BOUNDS is B.BOUNDS  # report.py re-exports, it does not copy
 
 
-def test_known_causes_name_real_bounds_and_say_why():
+def test_one_registry_keyed_by_scenario():
+    # every scenario's bounds in one mapping; BOUNDS (report.md, mpic reproduce) is the paper's
+    # and the arms' part of it, the rest is EXTRA_SCENARIOS, each bound in exactly one place
+    assert set(B.SCENARIO_BOUNDS) == set(B.PAPER_SCENARIOS + B.ARM_SCENARIOS
+                                         + B.EXTRA_SCENARIOS)
+    assert B.EXTRA_SCENARIOS == ("force-tilted",)
+    assert tuple(b for n in B.PAPER_SCENARIOS + B.ARM_SCENARIOS
+                             for b in B.SCENARIO_BOUNDS[n]) == B.BOUNDS
+    for name, bounds in B.SCENARIO_BOUNDS.items():
+        assert bounds and all(b.scenario == name for b in bounds)
+        assert len({b.text for b in bounds}) == len(bounds)
+        assert B.bounds_of(name) is bounds
+    assert B.bounds_of("no-such-scenario") == ()
+    assert B.cases().count(("chalk", ())) == 1
+    assert [v for n, v in B.cases() if n == "force-tilted"] == [
+        (("environment.tilt_deg", d),) for d in B.TILT_DEGREES]
+
+
+def test_known_unmet_bounds_name_real_bounds_and_carry_cause_and_ceiling():
+    texts = {(b.scenario, b.text) for bounds in B.SCENARIO_BOUNDS.values() for b in bounds}
+    assert {(n, t) for n, t, _ in B.KNOWN_UNMET} <= texts
+    variants = {n: set(v) | {()} for n, v in B.VARIANTS.items()}
+    for (name, _text, variant), known in B.KNOWN_UNMET.items():
+        assert variant in variants.get(name, {()})
+        assert isinstance(known, B.KnownUnmet)
     known = [b for b in B.BOUNDS if b.known_cause]
     assert {(b.scenario, b.metric) for b in known} >= {
         ("force-rigid", "steady_state_error_N"), ("chalk", "position_rms_mm")}
-    assert set(B._KNOWN_CAUSES) <= {(b.scenario, b.text) for b in B.BOUNDS + B.EXTRA_BOUNDS}
-    tilted = {b.text for b in B.EXTRA_BOUNDS if b.scenario == "force-tilted"}
-    assert all((d in B.TILT_DEGREES) and (t in tilted) for d, t in B._TILTED_CAUSES)
-    assert set(B._TILTED_CEILINGS) == set(B._TILTED_CAUSES)
-    for b in known:
-        assert len(b.known_cause) > 30 and "\n" not in b.known_cause
+    with pytest.raises(ValueError, match="ceiling"):
+        B.KnownUnmet("a cause long enough to say why it is not met", 1.3, measured=1.0)
+    with pytest.raises(ValueError, match="cause"):
+        B.KnownUnmet("short", 1.0, measured=1.0)
+
+
+def test_a_variants_known_gap_applies_to_that_variant_only(monkeypatch):
+    from mpic.scenarios.config import apply_overrides
+    from mpic.scenarios.registry import SCENARIOS
+
+    drift = "drift_inplane_mm <= 1 mm"
+    key = ("force-tilted", drift, (("environment.tilt_deg", 15.0),))
+    monkeypatch.setitem(B.KNOWN_UNMET, key, B.KnownUnmet(
+        "at 15 deg the tool drifts in the plane after contact", 1.42, measured=1.14))
+    (b,) = [b for b in B.bounds_of("force-tilted") if b.text == drift]
+    assert b.known_cause is None  # the registry's config is at 10 deg
+    for tilt, known in ((15.0, True), (10.0, False), (5.0, False)):
+        cfg = apply_overrides(SCENARIOS["force-tilted"](), [f"environment.tilt_deg={tilt}"])
+        (r,) = [b for b in B.bounds_of("force-tilted", cfg) if b.text == drift]
+        assert (r.ceiling == 1.42) is known and (r.known_cause is not None) is known
+    # a variant's entry wins over the scenario-wide one
+    monkeypatch.setitem(B.KNOWN_UNMET, ("force-tilted", drift, ()), B.KnownUnmet(
+        "everywhere the tool drifts in the plane after contact", 1.2, measured=1.0))
+    cfg = apply_overrides(SCENARIOS["force-tilted"](), ["environment.tilt_deg=15"])
+    assert B.known_unmet(b, cfg).ceiling == 1.42 and B.known_unmet(b).ceiling == 1.2
 
 
 def test_every_known_unmet_bound_has_a_ceiling_beyond_the_bound():
-    assert set(B._CEILINGS) == set(B._KNOWN_CAUSES)
     for b in B.BOUNDS:
         if b.known_cause is None:
             assert b.ceiling is None
@@ -34,13 +78,16 @@ def test_every_known_unmet_bound_has_a_ceiling_beyond_the_bound():
         # a value at the ceiling still fails the bound: the ceiling only stops it getting worse
         assert b.ceiling > 0 and not b.check(b.ceiling, {})
         assert _result(b.scenario, b.text, b.ceiling).status == "not met"
+    for (name, text, _v), known in B.KNOWN_UNMET.items():
+        (b,) = [b for b in B.SCENARIO_BOUNDS[name] if b.text == text]
+        assert not b.check(known.ceiling, {}) and not b.check(known.measured, {})
 
 
 def test_cause_of_each_kind_of_unmet_bound():
     sse = "steady_state_error_N <= 0.02 N"
     assert B.cause(_result("force-rigid", sse, 0.01)) == ""  # met
     known = B.cause(_result("force-rigid", sse, 0.03))
-    assert known == "known limitation: " + B._KNOWN_CAUSES[("force-rigid", sse)]
+    assert known == "known limitation: " + B.KNOWN_UNMET[("force-rigid", sse, ())].cause
     timing = B.cause(_result("chalk", "solve_ms_p99 <= 1 ms", 4.0))
     assert "shared machine" in timing and "load average" in timing and "mpic bench" in timing
     other = B.cause(_result("chalk", "4.5 N <= force_mean_N <= 5.5 N", 6.0))

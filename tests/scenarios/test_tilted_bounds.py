@@ -1,36 +1,23 @@
-"""force-tilted on the simulated Panda at 5, 10 and 15 degrees: the force-foam bounds along the
-tilted normal plus the in-plane drift, with the weights in the contact's task frame. A bound
-this version does not meet is a strict xfail with its known cause (mpic.scenarios.bounds)."""
+"""force-tilted on the simulated Panda: the tilt rotates the normal and the task frame, and the
+task-frame weights are what holds the tool in the plane. Its acceptance bounds (the force-foam
+bounds along the tilted normal plus the in-plane drift) at 5, 10 and 15 degrees are checked
+with every other scenario's in test_paper_bounds.py, from the one registry
+(mpic.scenarios.bounds)."""
 
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from mpic.scenarios.bounds import (
-    EXTRA_BOUNDS,
-    TILT_DEGREES,
-    evaluate_bounds,
-    tilted_cause,
-    tilted_ceiling,
-)
 from mpic.scenarios.registry import SCENARIOS
 from mpic.scenarios.runner import run, surface_normal, task_frame
 
 pytestmark = pytest.mark.slow
 
-CHECKED = tuple(b for b in EXTRA_BOUNDS if b.scenario == "force-tilted"
-                and not b.metric.startswith("solve_ms"))
-
 
 def _cfg(deg):
     cfg = SCENARIOS["force-tilted"]()
     return replace(cfg, environment=replace(cfg.environment, tilt_deg=deg))
-
-
-@pytest.fixture(scope="module")
-def tilted_runs():
-    return {deg: run(_cfg(deg))[1] for deg in TILT_DEGREES}
 
 
 def test_the_tilt_rotates_the_normal_and_the_task_frame():
@@ -42,21 +29,6 @@ def test_the_tilt_rotates_the_normal_and_the_task_frame():
     np.testing.assert_allclose(R[:, 2], n, atol=1e-15)
     np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-15)
     assert cfg.mpc.weight_frame == "task"
-
-
-@pytest.mark.parametrize("deg", TILT_DEGREES)
-@pytest.mark.parametrize("bound", CHECKED, ids=[b.text for b in CHECKED])
-def test_bound(tilted_runs, deg, bound):
-    (result,) = evaluate_bounds({"force-tilted": tilted_runs[deg]}, bounds=(bound,))
-    known = tilted_cause(deg, bound)
-    if known is not None:
-        assert result.status != "met", "now met: remove its cause in mpic.scenarios.bounds"
-        ceiling = tilted_ceiling(deg, bound)
-        assert result.value is not None and result.value <= ceiling, (
-            f"{deg} deg: {bound.text}: known unmet, and now worse than its ceiling {ceiling:g}: "
-            f"measured {result.value!r}")
-        pytest.xfail(f"known unmet ({known}); measured {result.value!r}")
-    assert result.status == "met", f"{deg} deg: {bound.text}: measured {result.value!r}"
 
 
 def test_world_frame_weights_are_not_free_along_the_normal():

@@ -2,10 +2,15 @@
 bound this version does not meet is not met -- the one copy that ``report.md``,
 ``metrics.json``, ``mpic reproduce --strict`` and ``tests/scenarios/test_paper_bounds.py`` read.
 
-:data:`BOUNDS` holds one :class:`Bound` per acceptance bound; :func:`evaluate_bounds` checks
-them against the runs' metrics; :func:`cause` says in one line why a bound is not met: the
-bound's ``known_cause`` (a limitation of this version, measured and explained), a timing
-bound's machine load, or that it is not a known limitation.
+:data:`SCENARIO_BOUNDS` is the one registry: scenario -> its :class:`Bound` s (the paper's,
+the other arms', force-tilted); :data:`BOUNDS` the part ``mpic reproduce`` checks;
+:data:`VARIANTS` the configs a scenario's bounds are checked at (force-tilted's tilts;
+:func:`cases`). :data:`KNOWN_UNMET` is the one list of bounds this version does not meet,
+each with its cause and its ceiling (:class:`KnownUnmet`), scenario-wide or for one variant;
+:func:`bounds_of` gives a scenario's bounds with them resolved at a config.
+:func:`evaluate_bounds` checks bounds against the runs' metrics; :func:`cause` says in one line
+why a bound is not met: the bound's ``known_cause`` (a limitation of this version, measured
+and explained), a timing bound's machine load, or that it is not a known limitation.
 """
 
 from __future__ import annotations
@@ -13,20 +18,25 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 __all__ = [
     "Bound",
     "BoundResult",
     "BOUNDS",
-    "EXTRA_BOUNDS",
+    "SCENARIO_BOUNDS",
+    "KNOWN_UNMET",
+    "KnownUnmet",
+    "VARIANTS",
+    "bounds_of",
+    "cases",
+    "known_unmet",
+    "resolve",
     "PAPER",
     "PAPER_TIMING",
     "PAPER_SCENARIOS",
     "EXTRA_SCENARIOS",
     "TILT_DEGREES",
-    "tilted_cause",
-    "tilted_ceiling",
     "ARM_SCENARIOS",
     "evaluate_bounds",
     "cause",
@@ -35,10 +45,6 @@ __all__ = [
 
 #: The paper's five scenarios, in the order of Section IV.
 PAPER_SCENARIOS = ("force-foam", "force-rigid", "force-rigid-wrong", "force-sine", "chalk")
-#: Scenarios beyond the paper with acceptance bounds of their own (:data:`EXTRA_BOUNDS`).
-EXTRA_SCENARIOS = ("force-tilted",)
-#: The tilts force-tilted is checked at (``environment.tilt_deg``) [deg].
-TILT_DEGREES = (5.0, 10.0, 15.0)
 #: The paper's tasks on the other in-tree arms (the robots issue's bounds).
 ARM_SCENARIOS = ("force-foam-iiwa14", "force-foam-ur5e", "chalk-iiwa14")
 
@@ -144,17 +150,62 @@ def _within(lo, hi):
     return lambda v, _m: lo <= v <= hi
 
 
-#: (scenario, bound text) -> why this version does not meet it. (The foam overshoot, 2.46 %
-#: along the normal on force-foam, 2.40-2.47 % on force-tilted, is met since the MPC makes up
-#: for the momentum observer's 10 ms lag (InteractionMPC's force_lag_s, model.force_lag_s):
-#: 0.78 % and 0.76-0.79 % at 5-20 deg.)
-_KNOWN_CAUSES: dict[tuple[str, str], str] = {
-    ("force-rigid", "steady_state_error_N <= 0.02 N"):
+@dataclass(frozen=True)
+class KnownUnmet:
+    """Why this version does not meet a bound, and the worst value tolerated meanwhile.
+
+    Attributes
+    ----------
+    cause : str
+        What limits it, as measured and explained (one line).
+    ceiling : float
+        At most 1.25x ``measured`` (to 3 significant digits): the paper-bounds test asserts
+        ``value <= ceiling``, so a known-unmet bound cannot silently get worse. Lower it when
+        the value improves; never raise it to get a test green.
+    measured : float
+        The value measured when the ceiling was set (default settings, the commit in
+        :data:`KNOWN_UNMET`'s comment).
+    """
+
+    cause: str
+    ceiling: float
+    measured: float
+
+    def __post_init__(self):
+        if not (len(self.cause) > 30 and "\n" not in self.cause):
+            raise ValueError(f"cause: expected one line that says why, got {self.cause!r}")
+        top = float(f"{1.25 * self.measured:.3g}")
+        if not (0 < self.measured <= self.ceiling <= top):
+            raise ValueError(f"ceiling: expected measured <= ceiling <= 1.25 x measured = "
+                             f"{top:g} (3 digits), got {self.ceiling!r} (measured "
+                             f"{self.measured!r})")
+
+
+#: A variant of a scenario its bounds are checked at: (dotted config key, value) pairs, e.g.
+#: ``(("environment.tilt_deg", 15.0),)``; ``()`` is the registry's config as it is.
+Variant = tuple[tuple[str, float], ...]
+
+#: The tilts force-tilted is checked at (``environment.tilt_deg``) [deg].
+TILT_DEGREES = (5.0, 10.0, 15.0)
+
+#: scenario -> the variants its bounds are checked at (the tests, :func:`cases`); a scenario not
+#: listed is checked at its registry config only.
+VARIANTS: dict[str, tuple[Variant, ...]] = {
+    "force-tilted": tuple((("environment.tilt_deg", d),) for d in TILT_DEGREES),
+}
+
+#: (scenario, bound text, variant) -> why this version does not meet the bound there, and its
+#: ceiling: the one list of known-unmet bounds. The variant ``()`` means every config of the
+#: scenario; a non-empty one only a config with those values (and it wins over ``()``).
+#: Ceilings as measured on main d86da8a, default settings.
+KNOWN_UNMET: dict[tuple[str, str, Variant], KnownUnmet] = {
+    ("force-rigid", "steady_state_error_N <= 0.02 N", ()): KnownUnmet(
         "on the rigid table the tool barely penetrates, so the contact indicator rests at "
         "s ~ 0.5 and the out-of-contact z weight pulls against the force term; 4 gradient "
         "iterations per step do not reach that balance (0.028 N; 20 iterations: 0.012 N, "
         "benchmarks/convergence_study.md)",
-    ("chalk", "position_rms_mm <= 2 mm"):
+        ceiling=0.0355, measured=0.02848),
+    ("chalk", "position_rms_mm <= 2 mm", ()): KnownUnmet(
         "with Table I's 4 gradient iterations the solve lags the Lissajous (3.4 mm; the "
         "reduced Hessian's condition number is 6e4-2e5 and no step rule, input scaling or "
         "block preconditioner measured converges faster at 4, benchmarks/convergence_study.md); "
@@ -164,42 +215,43 @@ _KNOWN_CAUSES: dict[tuple[str, str], str] = {
         "20 iterations track at 1.04 and 0.39 mm with no contact loss and an 8 N touch, but at "
         "4 iterations the same weight slows the solve (4.5 mm, touch peak 10.8 N), so it is "
         "not the default (benchmarks/input_rate_study.md)",
+        ceiling=4.23, measured=3.384),  # force lag made up for
 }
+# Met since (kept here as the record): the foam overshoot, 2.46 % along the normal on
+# force-foam and 2.40-2.47 % on force-tilted, since the MPC makes up for the momentum
+# observer's 10 ms lag (InteractionMPC's force_lag_s, model.force_lag_s): 0.78 % and
+# 0.76-0.79 % at 5-20 deg; force-tilted's 15 deg in-plane drift, 1.14 mm, since the MPC's
+# contact plane is where the tip sphere touches the tilted surface
+# (mpic.interaction.plane.tip_clearance): now 0.37 / 0.38 / 0.38 mm at 5 / 10 / 15 deg.
 
 
-#: force-tilted: (environment.tilt_deg, bound text) -> why this version does not meet it there
-#: (the bounds are checked at each of :data:`TILT_DEGREES`; see :func:`tilted_cause`).
-_TILTED_CAUSES: dict[tuple[float, str], str] = {}
-# (The 15 deg in-plane drift, 1.14 mm, is met since the MPC's contact plane is where the tip
-# sphere touches the tilted surface (mpic.interaction.plane.tip_clearance): the tool touched
-# 0.34 mm early, at 0.41 s instead of 0.51 s, still approaching; now 0.37 / 0.38 / 0.38 mm
-# at 5 / 10 / 15 deg, as in README.md.)
+def _value(cfg, dotted: str):
+    obj = cfg
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
 
 
-#: force-tilted: (environment.tilt_deg, bound text) -> the ceiling of a bound known unmet at
-#: that tilt only (1.25x the value measured when it was set).
-_TILTED_CEILINGS: dict[tuple[float, str], float] = {}
+def known_unmet(bound: Bound, cfg=None) -> KnownUnmet | None:
+    """The :data:`KNOWN_UNMET` entry of ``bound`` for the scenario config ``cfg`` (None: the
+    registry's): that of a variant whose values ``cfg`` has, else the scenario-wide one, else
+    None (the bound is expected met)."""
+    scenario_wide = None
+    for (name, text, variant), known in KNOWN_UNMET.items():
+        if name != bound.scenario or text != bound.text:
+            continue
+        if not variant:
+            scenario_wide = known
+        elif cfg is not None and all(_value(cfg, k) == v for k, v in variant):
+            return known
+    return scenario_wide
 
 
-def tilted_ceiling(deg: float, bound: Bound) -> float | None:
-    """The ceiling of ``bound`` for force-tilted at ``deg`` [deg] when it is known unmet there
-    (:func:`tilted_cause`): that tilt's, or the bound's own."""
-    return _TILTED_CEILINGS.get((float(deg), bound.text)) or bound.ceiling
-
-
-def tilted_cause(deg: float, bound: Bound) -> str | None:
-    """Why force-tilted at ``deg`` [deg] does not meet ``bound`` (None: expected met): the
-    bound's ``known_cause`` (at every tilt) or one of that tilt."""
-    return _TILTED_CAUSES.get((float(deg), bound.text)) or bound.known_cause
-
-
-#: (scenario, bound text) -> the ceiling of a known-unmet bound (:attr:`Bound.ceiling`): at
-#: most 1.25x the value measured when it was set (in the comment; main d86da8a, default
-#: settings). Lower it when the value improves; never raise it to get a test green.
-_CEILINGS: dict[tuple[str, str], float] = {
-    ("force-rigid", "steady_state_error_N <= 0.02 N"): 0.0355,  # measured 0.02848 N
-    ("chalk", "position_rms_mm <= 2 mm"): 4.23,  # measured 3.384 mm (force lag made up for)
-}
+def resolve(bound: Bound, cfg=None) -> Bound:
+    """``bound`` with the ``known_cause`` and ``ceiling`` of :func:`known_unmet` at ``cfg``."""
+    known = known_unmet(bound, cfg)
+    return replace(bound, known_cause=None if known is None else known.cause,
+                   ceiling=None if known is None else known.ceiling)
 
 
 def _force_step_bounds(name: str, overshoot_max: float, sse_max: float = 0.02) -> list[Bound]:
@@ -270,23 +322,35 @@ _OWN_BOUNDS: dict[str, list[Bound]] = {
 }
 
 
-def _with_cause(b: Bound) -> Bound:
-    c = _KNOWN_CAUSES.get((b.scenario, b.text))
-    return b if c is None else Bound(b.scenario, b.metric, b.text, b.check, b.needs, c,
-                                     _CEILINGS[(b.scenario, b.text)])
-
-
-#: Every acceptance bound of the issue, one entry each, grouped by scenario (the issue's "all:
-#: fallbacks = 0; solve_ms_p99 <= 1" and the safety issue's "every scenario 0 velocity,
-#: acceleration and jerk violations" are one entry per scenario).
+#: Every scenario's acceptance bounds, keyed by scenario (the paper's, the other arms',
+#: force-tilted): the one registry. The issue's "all: fallbacks = 0; solve_ms_p99 <= 1" and
+#: the safety issue's "every scenario 0 velocity, acceleration and jerk violations" are one
+#: entry per scenario. ``known_cause`` and ``ceiling`` are the scenario-wide ones
+#: (:func:`bounds_of` with a config for a variant's).
+SCENARIO_BOUNDS: dict[str, tuple[Bound, ...]] = {
+    name: tuple(resolve(b) for b in own + _common_bounds(name))
+    for name, own in _OWN_BOUNDS.items()
+}
+#: The bounds ``mpic reproduce`` checks and ``report.md`` lists: those of the paper's and the
+#: other arms' scenarios, in that order.
 BOUNDS: tuple[Bound, ...] = tuple(
-    _with_cause(b) for name in PAPER_SCENARIOS + ARM_SCENARIOS
-    for b in _OWN_BOUNDS[name] + _common_bounds(name)
-)
-#: The bounds of the scenarios beyond the paper (:data:`EXTRA_SCENARIOS`), alike.
-EXTRA_BOUNDS: tuple[Bound, ...] = tuple(
-    _with_cause(b) for name in EXTRA_SCENARIOS for b in _OWN_BOUNDS[name] + _common_bounds(name)
-)
+    b for name in PAPER_SCENARIOS + ARM_SCENARIOS for b in SCENARIO_BOUNDS[name])
+#: Scenarios beyond the paper with acceptance bounds of their own, not run by ``mpic
+#: reproduce`` (by name: ``mpic run force-tilted``).
+EXTRA_SCENARIOS = tuple(n for n in SCENARIO_BOUNDS if n not in PAPER_SCENARIOS + ARM_SCENARIOS)
+
+
+def bounds_of(scenario: str, cfg=None) -> tuple[Bound, ...]:
+    """The acceptance bounds of ``scenario`` (none for a scenario without), their known causes
+    and ceilings resolved at its config ``cfg`` (:func:`resolve`; None: the registry's)."""
+    own = SCENARIO_BOUNDS.get(scenario, ())
+    return own if cfg is None else tuple(resolve(b, cfg) for b in own)
+
+
+def cases() -> list[tuple[str, Variant]]:
+    """Every (scenario, variant) the acceptance bounds are checked at: each scenario of
+    :data:`SCENARIO_BOUNDS` at each of its :data:`VARIANTS` (its registry config if none)."""
+    return [(name, v) for name in SCENARIO_BOUNDS for v in VARIANTS.get(name, ((),))]
 
 
 def evaluate_bounds(metrics_by_scenario: Mapping[str, Mapping],

@@ -24,13 +24,13 @@ from mpic import __version__
 from mpic.scenarios import config as _config
 from mpic.scenarios.bounds import (
     BOUNDS,
-    EXTRA_BOUNDS,
     PAPER,
     PAPER_SCENARIOS,
     PAPER_TIMING,
     Bound,
     BoundResult,
     bound_records,
+    bounds_of,
     cause,
     evaluate_bounds,
 )
@@ -80,23 +80,24 @@ def jsonable(x):
     return x
 
 
-def metrics_record(metrics: Mapping, bound_results=None) -> dict:
+def metrics_record(metrics: Mapping, bound_results=None, cfg=None) -> dict:
     """``metrics`` plus ``"bounds"``: the scenario's acceptance bounds, each with ``bound``,
     ``metric``, ``value``, ``status`` (met / not met / not run) and ``cause`` (why it is not met,
     else null). ``bound_results`` default: the bounds of ``metrics["scenario"]`` evaluated on
-    this run alone (a bound relative to another scenario's run is then "not run")."""
+    this run alone (a bound relative to another scenario's run is then "not run"), their known
+    causes those of the run's config ``cfg`` (:func:`mpic.scenarios.bounds.bounds_of`)."""
     name = metrics.get("scenario")
     if bound_results is None:
-        mine = tuple(b for b in BOUNDS + EXTRA_BOUNDS if b.scenario == name)
+        mine = bounds_of(name, cfg)
         bound_results = evaluate_bounds({name: metrics}, bounds=mine) if mine else []
     mine = [r for r in bound_results if r.bound.scenario == name]
     return dict(metrics, bounds=bound_records(mine, {name: metrics.get("notes", ())}))
 
 
-def save_metrics(metrics: Mapping, path, bound_results=None) -> Path:
+def save_metrics(metrics: Mapping, path, bound_results=None, cfg=None) -> Path:
     """Write :func:`metrics_record` as JSON (non-finite floats as null); return the path."""
     path = Path(path)
-    record = metrics_record(metrics, bound_results)
+    record = metrics_record(metrics, bound_results, cfg)
     path.write_text(json.dumps(jsonable(record), indent=2, allow_nan=False) + "\n",
                     encoding="utf-8")
     return path
@@ -142,7 +143,7 @@ def write_outputs(log: Mapping, cfg: ScenarioConfig, out_dir, metrics: Mapping |
     paths = {
         "log": save_log(log, out_dir / "log.npz"),
         "config": _config.save(cfg, out_dir / "config.toml"),
-        "metrics": save_metrics(metrics, out_dir / "metrics.json"),
+        "metrics": save_metrics(metrics, out_dir / "metrics.json", cfg=cfg),
     }
     paths.update(plot_run(log, cfg, out_dir))
     return paths
