@@ -10,9 +10,12 @@ from mpic.control.step_kernels import (
     REF_OK,
     REF_POSE,
     REF_Q,
+    brake_along_normal_kernel,
     capped_stiffness_kernel,
     reference_check_kernel,
 )
+from mpic.robot.chain import panda
+from mpic.robot.kinematics import jacobian
 
 
 def _block(R):
@@ -78,3 +81,49 @@ def test_along_normal_is_the_numpy_expression():
         gains = rng.uniform(5.0, 600.0, 7)
         want = (n @ J[:3]) @ ((n @ J[:3]) / gains)
         assert along_normal_kernel(n, J, gains, Jn, scaled) == want
+
+
+def _brake_numpy(J, normal, ddq_max):
+    """The controller's NumPy expression the kernel replaced."""
+    n6 = np.concatenate([normal, np.zeros(3)])
+    dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), n6)
+    with np.errstate(divide="ignore"):
+        return float(np.min(ddq_max / np.abs(dq)))
+
+
+def test_brake_along_normal_is_the_numpy_solve():
+    """Cholesky in place against NumPy's LU solve: to 1e-12 relative on the arm's and random
+    full-rank Jacobians, to 1e-15 times the condition number of ``J J^T + 1e-6 I`` on
+    near-singular ones (rank 5 and 3: the damping carries them; both solves' errors grow
+    with it); a joint the normal motion does not use bounds nothing, NaN propagates."""
+    rng = np.random.default_rng(5)
+    A, y = np.empty((6, 6)), np.empty(6)
+    chain = panda()
+    worst = 0.0
+    for it in range(600):
+        if it % 3 == 0:
+            q = rng.uniform(chain.q_min, chain.q_max)
+            J = np.ascontiguousarray(jacobian(chain, q))
+        else:
+            J = rng.normal(size=(6, 7))
+            if it % 5 == 0:
+                J[5] = J[4]  # rank 5
+            if it % 11 == 0:
+                J[3:] = 0.0  # rank 3
+        normal = rng.normal(size=3)
+        normal /= np.linalg.norm(normal)
+        ddq_max = rng.uniform(1.0, 20.0, 7)
+        got = brake_along_normal_kernel(J, normal, ddq_max, A, y)
+        want = _brake_numpy(J, normal, ddq_max)
+        cond = np.linalg.cond(J @ J.T + 1e-6 * np.eye(6))
+        worst = max(worst, abs(got - want) / want / max(1e-12, 1e-15 * cond))
+    assert worst <= 1.0
+    J = rng.normal(size=(6, 7))
+    J[:, 3] = 0.0  # joint 3 moves nothing: no bound from it
+    normal = np.array([0.0, 0.0, 1.0])
+    got = brake_along_normal_kernel(J, normal, np.full(7, 10.0), A, y)
+    assert np.isfinite(got) and got == pytest.approx(_brake_numpy(J, normal, np.full(7, 10.0)),
+                                                     rel=1e-12)
+    ddq = np.full(7, 10.0)
+    ddq[2] = np.nan
+    assert np.isnan(brake_along_normal_kernel(rng.normal(size=(6, 7)), normal, ddq, A, y))

@@ -7,7 +7,7 @@ import pytest
 from mpic.scenarios import runner
 from mpic.scenarios.config import ReferenceConfig
 from mpic.scenarios.reference_kernels import lissajous_position_kernel, scaled_rows_kernel
-from mpic.scenarios.registry import chalk, force_foam, force_sine
+from mpic.scenarios.registry import chalk, force_foam, force_rigid, force_sine
 
 
 def test_lissajous_position_is_path_at_and_the_landing():
@@ -76,3 +76,27 @@ def test_scenario_references_unchanged(make):
                 f = f * quintic((t - ref.approach_time) / ref.force_ramp_s)
             want_F = np.outer(f, np.concatenate([n, np.zeros(3)]))
         assert np.array_equal(pos, want) and np.array_equal(F, want_F)
+        # the controller's path (Reference.write): the kernels, or the closures on a ramp
+        out_p, out_F = np.empty((30, 3)), np.empty((30, 6))
+        task.references.pose.position.write(out_p, t)
+        task.references.F.write(out_F, t)
+        assert np.array_equal(out_p, want) and np.array_equal(out_F, want_F)
+
+
+@pytest.mark.parametrize("make", [chalk, force_foam, force_sine, force_rigid])
+def test_scenario_kernels_take_every_grid_off_the_ramps(make):
+    """The compiled path is the one a run takes: its kernels accept every grid past the
+    landing and the force ramp (and the sine's whole run), and decline only on a ramp."""
+    cfg = make()
+    ref = cfg.reference
+    task = runner.build_task(cfg, np.array([0.45, 0.05, 0.3]), np.eye(3))
+    end = ref.approach_time + max(ref.force_ramp_s, 0.0)
+    out_p, out_F = np.empty((30, 3)), np.empty((30, 6))
+    for t0 in np.arange(0.0, 6.0, 0.01):
+        t = t0 + np.linspace(0.0, 0.3, 30)
+        for r, out, ramps in ((task.references.pose.position, out_p, [(0.0, ref.approach_time)]),
+                              (task.references.F, out_F, [(ref.approach_time, ref.force_ramp_s)]
+                               if ref.kind != "force_sine" and ref.force_ramp_s > 0 else [])):
+            on_ramp = any(t[-1] > a and t[0] < a + d for a, d in ramps)
+            assert r.kernel(out, t, *r.args) == (not on_ramp), (cfg.name, t0)
+    assert end < 6.0

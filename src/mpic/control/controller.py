@@ -33,6 +33,7 @@ from mpic.control.step_kernels import (
     REF_POSE,
     REF_Q,
     along_normal_kernel,
+    brake_along_normal_kernel,
     capped_stiffness_kernel,
     reference_check_kernel,
 )
@@ -378,6 +379,9 @@ class InteractionMPC:
         self._ref_cols = tuple((sl.start, sl.stop) for sl in (
             self.ocp._s_qref, self.ocp._s_pref, self.ocp._s_fref))
         self._ref_F3, self._ref_pressing = np.empty((N, 3)), np.empty(N)
+        self._x_k = np.empty(lay.nx)  # the initial state, written every step
+        self._no_dq = np.empty(0)
+        self._brake_A, self._brake_y = np.empty((6, 6)), np.empty(6)  # _brake_along_normal's
         self._inv_kd = 1.0 / self.ocp.kd
         self._dtau = self.ocp.horizon / (self.ocp.n_hor - 1)
         self._bad_bits = int(Status.NONFINITE | Status.INFEASIBLE)
@@ -486,6 +490,9 @@ class InteractionMPC:
         q = np.clip(np.zeros(self.chain.n), self.chain.q_min, self.chain.q_max)
         self._kin.update(q)
         x = self.ocp.initial_state(q, q, np.zeros(6), self._kin.rotation, self._kin.T)
+        lay = self.ocp.layout
+        self.ocp.write_initial_state(self._x_k, q, q, np.zeros(6), self._kin.rotation,
+                                     self._kin.T, np.zeros(lay.n) if lay.lag else self._no_dq)
         P = self.ocp.update(0.0, np.zeros((6, 6)), self._kin.rotation, q, np.zeros(6),
                             x[self.ocp.layout.p])
         self.solver.step(x, P, 0.0)
@@ -501,6 +508,8 @@ class InteractionMPC:
         if self._normal is not None:
             self.supervisor.no_deeper_than(0.0).violation(self._kin.tool_pos)
             self._along_normal(self.ocp.kp)
+            if self.chain.ddq_max is not None:
+                self._brake_along_normal()
         out = np.empty(n)
         rate_limit_kernel(out, q, q, self._rate)
         joint_limit_kernel(out, self._q_lo, self._q_hi)
@@ -779,11 +788,8 @@ class InteractionMPC:
         """The largest deceleration along the contact normal [m/s²] that joint accelerations
         within ``chain.ddq_max`` give at the measured q, the orientation kept:
         ``min_i ddq_max_i / |(J⁺ n)_i|`` (J⁺ the damped right pseudo-inverse)."""
-        J = self._kin.J
-        n6 = np.concatenate([self._normal, np.zeros(3)])
-        dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), n6)
-        with np.errstate(divide="ignore"):
-            return float(np.min(self.chain.ddq_max / np.abs(dq)))
+        return brake_along_normal_kernel(self._kin.J, self._normal_or_none, self.chain.ddq_max,
+                                         self._brake_A, self._brake_y)
 
     def _along_normal(self, gains: np.ndarray) -> float:
         """``n^T J diag(1/gains) J^T n`` at the measured q: with K_P the PD loop's compliance
@@ -812,7 +818,11 @@ class InteractionMPC:
         kzz = float(K_bar[2, 2])
         ocp = self.ocp
         anchor = ocp.anchor(t, self._kin.rotation)
-        x_k = ocp.initial_state(q, self.q_d, F, anchor, self._kin.T, dq)
+        if dq is None and ocp.layout.lag:  # the first-order model's velocity (7) as dq
+            x_k = ocp.initial_state(q, self.q_d, F, anchor, self._kin.T, None)
+        else:  # one compiled call into the controller's own buffer
+            x_k = ocp.write_initial_state(self._x_k, q, self.q_d, F, anchor, self._kin.T,
+                                          self._no_dq if dq is None else dq)
         try:
             P = ocp.update(t, K_bar, anchor, q, F, x_k[ocp.layout.p])
         except Exception as exc:  # a user's reference function: never out of the control loop
@@ -828,7 +838,7 @@ class InteractionMPC:
             u_now = self._u_zero
             if self.contact.force_rate is ForceRate.DESIRED and self._prev_u is not None:
                 u_now = self._input_at(self._prev_u, min(t - self._prev_t, ocp.tau[-1]))
-            ocp.lead_wrench(x_k, u_now, self.force_lag_s, t)
+            ocp.advance_wrench(x_k, u_now, self.force_lag_s, float(t))
         # the compiled step without the result object (x_k and P are the OCP's own
         # contiguous float64 arrays); only the command and the warm-start input are copied
         solver = self.solver

@@ -1,10 +1,13 @@
 """The controller's per-step arithmetic around the solve, compiled (scratch passed in, no
-allocation): K̄'s grid cap, the checks of the references written into the parameters and the
-PD loop's compliance along the contact normal.
+allocation): K̄'s grid cap, the checks of the references written into the parameters, the
+PD loop's compliance along the contact normal and the stream's deceleration along it.
 
-Each kernel gives the same bits as the NumPy expressions it replaces (the same BLAS calls for
-the products: ``np.dot`` on contiguous operands, as NumPy's ``@`` makes them), which
-``tests/control/test_step_kernels.py`` checks against those expressions.
+Each kernel but :func:`brake_along_normal_kernel` gives the same bits as the NumPy expressions
+it replaces (the same BLAS calls for the products: ``np.dot`` on contiguous operands, as
+NumPy's ``@`` makes them), which ``tests/control/test_step_kernels.py`` checks against those
+expressions. :func:`brake_along_normal_kernel` solves its 6 x 6 system by Cholesky in place
+(LAPACK's pivoted LU through ``np.linalg.solve`` allocates and differs in the last bits); the
+tests check it against NumPy's solve to 1e-12 relative.
 """
 
 from __future__ import annotations
@@ -14,8 +17,8 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["along_normal_kernel", "capped_stiffness_kernel", "reference_check_kernel", "REF_OK",
-           "REF_Q", "REF_POSE", "REF_F"]
+__all__ = ["along_normal_kernel", "brake_along_normal_kernel", "capped_stiffness_kernel",
+           "reference_check_kernel", "REF_OK", "REF_Q", "REF_POSE", "REF_F"]
 
 #: :func:`reference_check_kernel`'s codes: fine, or which reference is not finite.
 REF_OK, REF_Q, REF_POSE, REF_F = 0, 1, 2, 3
@@ -102,3 +105,54 @@ def along_normal_kernel(normal, J, gains, Jn, scaled) -> float:
     for j in range(Jn.shape[0]):
         scaled[j] = Jn[j] / gains[j]
     return np.dot(Jn, scaled)
+
+
+@njit(cache=True)
+def brake_along_normal_kernel(J, normal, ddq_max, A, y) -> float:
+    """The largest deceleration along the contact normal [m/s²] that joint accelerations within
+    ``ddq_max`` (n,) [rad/s²] give, the orientation kept: ``min_i ddq_max_i / |(J⁺ n)_i|`` with
+    ``J⁺ = J^T (J J^T + 1e-6 I)^-1`` the damped right pseudo-inverse of the tool Jacobian ``J``
+    (6, n) (world frame) and ``n`` = ``normal`` (3,) with zero rotation. A joint the normal
+    motion does not use (``(J⁺ n)_i = 0``) bounds nothing (inf); NaN propagates.
+
+    ``A`` (6, 6) and ``y`` (6,) scratch: ``J J^T + 1e-6 I`` is factored by Cholesky in ``A``
+    (symmetric positive definite: the damping keeps it so)."""
+    n = J.shape[1]
+    for r in range(6):
+        for c in range(r + 1):
+            s = 0.0
+            for k in range(n):
+                s += J[r, k] * J[c, k]
+            A[r, c] = s
+        A[r, r] += 1e-6
+    for j in range(6):  # A = L L^T, L in the lower triangle
+        d = A[j, j]
+        for k in range(j):
+            d -= A[j, k] * A[j, k]
+        d = math.sqrt(d)
+        A[j, j] = d
+        for i in range(j + 1, 6):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / d
+    for i in range(6):  # L z = [n, 0]
+        s = normal[i] if i < 3 else 0.0
+        for k in range(i):
+            s -= A[i, k] * y[k]
+        y[i] = s / A[i, i]
+    for i in range(5, -1, -1):  # L^T y = z
+        s = y[i]
+        for k in range(i + 1, 6):
+            s -= A[k, i] * y[k]
+        y[i] = s / A[i, i]
+    best = math.inf
+    for j in range(n):
+        dq = 0.0
+        for r in range(6):
+            dq += J[r, j] * y[r]
+        dq = abs(dq)
+        v = math.inf if dq == 0.0 else ddq_max[j] / dq
+        if v < best or math.isnan(v):
+            best = v
+    return best

@@ -31,6 +31,7 @@ from mpic.ocp.constraints import (
     row_data,
 )
 from mpic.ocp.references import Function, References
+from mpic.ocp.state_kernels import initial_state_kernel, lead_kernel
 from mpic.ocp.terms import (
     W_MAX,
     InputPenalty,
@@ -519,7 +520,13 @@ class InteractionOCP:
         #: The grid rows (n_hor, np): the references on the horizon (:meth:`update`).
         self.params = np.zeros((n_hor, lay.np))
         self._pref = np.empty((n_hor, 6))
+        self._t = np.empty(n_hor)  # update's grid times and reference values (scratch)
+        self._qref = np.empty((n_hor, n))
+        self._fref = np.empty((n_hor, 6))
+        self._pos_ref = np.empty((n_hor, 3))
         self._e3 = np.empty(3)
+        self._R, self._Ra = np.empty((3, 3)), np.empty((3, 3))  # initial state's scratch
+        self._no_dq = np.empty(0)
         self._f_out = np.empty(lay.nx)  # lead_wrench's dynamics and scratch rows
         self._f_w = np.zeros(lay.nw)
         self._R_const = (None if references.pose is None or callable(references.pose.rotation)
@@ -566,15 +573,25 @@ class InteractionOCP:
         (q_now, F_now, p_now) so a stray weight pulls nowhere."""
         P = self.params
         self._kbar[:] = np.asarray(K_bar, dtype=float).reshape(-1)
-        t = t_k + self.tau
+        t = self._t
+        np.add(t_k, self.tau, out=t)
         refs = self.references
-        P[:, self._s_qref] = q_now if refs.q is None else refs.q(t)
-        P[:, self._s_fref] = F_now if refs.F is None else refs.F(t)
+        if refs.q is None:
+            P[:, self._s_qref] = q_now
+        else:
+            refs.q.write(self._qref, t)
+            P[:, self._s_qref] = self._qref
+        if refs.F is None:
+            P[:, self._s_fref] = F_now
+        else:
+            refs.F.write(self._fref, t)
+            P[:, self._s_fref] = self._fref
         if refs.pose is None:
             P[:, self._s_pref] = p_now
         else:
             pref = self._pref
-            pref[:, :3] = refs.pose.position(t)
+            refs.pose.position.write(self._pos_ref, t)
+            pref[:, :3] = self._pos_ref
             Ra = np.ascontiguousarray(R_anchor, dtype=np.float64)
             if callable(refs.pose.rotation):
                 R = np.ascontiguousarray(refs.pose.rotations(t), dtype=np.float64)
@@ -630,14 +647,18 @@ class InteractionOCP:
             raise ValueError(f"x: expected a float64 array of shape ({lay.nx},) (the initial "
                              f"state, updated in place), got a {got}")
         finite_array("x", x)
-        u = finite_array("u", u, (self.chain.n,), unit="rad/s")
+        u = np.ascontiguousarray(finite_array("u", u, (self.chain.n,), unit="rad/s"))
         lag = number("lag_s", lag_s, lo=0.0, unit="s")
         t = number("t", t, unit="s")
+        return self.advance_wrench(x, u, lag, t)
+
+    def advance_wrench(self, x: np.ndarray, u: np.ndarray, lag_s: float, t: float) -> np.ndarray:
+        """:meth:`lead_wrench` without its checks, for a caller whose ``x`` (nx,) and ``u``
+        (n,) are C-contiguous finite float64 arrays and ``lag_s`` >= 0, ``t`` finite floats
+        (the controller's per-step path): the compiled f reads them unchecked. Returns ``x``."""
         self.problem.f(self._f_out, t, x, u, self.params[0], self.constants,
                        self.int_constants, self._f_w)
-        rate = self._f_out[lay.F]
-        if np.isfinite(rate).all():
-            x[lay.F] += lag * rate
+        lead_kernel(x, self._f_out, 2 * self.chain.n, lag_s)
         return x
 
     def anchor(self, t_k: float, R_now: np.ndarray) -> np.ndarray:
@@ -658,24 +679,28 @@ class InteractionOCP:
         lay = self.layout
         if T_tool is None:
             pose = forward_kinematics(self.chain, q)
-            pos, R = pose.position, pose.rotation
-        else:
-            pos, R = T_tool[:3, 3], T_tool[:3, :3]
-        x = np.empty(lay.nx)
-        x[lay.q] = q
-        x[lay.q_d] = q_d
-        x[lay.F] = F_ext
-        i = 2 * lay.n + 6
-        x[i : i + 3] = pos
-        orientation_error_kernel(self._e3, np.ascontiguousarray(R, dtype=np.float64),
-                                 np.ascontiguousarray(R_anchor, dtype=np.float64))
-        x[i + 3 : i + 6] = self._e3
+            T_tool = np.eye(4)
+            T_tool[:3, :3], T_tool[:3, 3] = pose.rotation, pose.position
+        q = np.asarray(q, dtype=float)
+        dq_x = self._no_dq
         if lay.lag:
             if dq is None:
                 J = jacobian(self.chain, q)
                 dq = (self.kp * (np.asarray(q_d) - q) - J.T @ np.asarray(F_ext)) / self.kd
-            dq = np.asarray(dq, dtype=float)
-            if dq.shape != (lay.n,):
-                raise ValueError(f"dq: expected shape ({lay.n},), got {dq.shape}")
-            x[lay.v] = dq
+            dq_x = np.asarray(dq, dtype=float)
+            if dq_x.shape != (lay.n,):
+                raise ValueError(f"dq: expected shape ({lay.n},), got {dq_x.shape}")
+        x = np.empty(lay.nx)
+        self.write_initial_state(x, q, np.asarray(q_d, dtype=float),
+                                 np.asarray(F_ext, dtype=float), R_anchor,
+                                 np.asarray(T_tool, dtype=float), dq_x)
+        return x
+
+    def write_initial_state(self, x, q, q_d, F_ext, R_anchor, T_tool, dq) -> np.ndarray:
+        """:meth:`initial_state` into ``x`` (nx,) without its checks or defaults (one compiled
+        call; the controller's per-step path): float64 arrays ``q``, ``q_d`` (n,), ``F_ext``
+        (6,), ``R_anchor`` (3, 3), ``T_tool`` (4, 4) and ``dq`` -- the measured joint
+        velocities (n,) with the lagged model, an empty array without it. Returns ``x``."""
+        initial_state_kernel(x, q, q_d, F_ext, T_tool, R_anchor, dq, self._R, self._Ra,
+                             self._e3)
         return x

@@ -1,10 +1,17 @@
 """Reference trajectories, evaluated on the MPC's horizon grid at every step.
 
-A reference maps an array of times ``t`` (m,) [s] to values (m, dim). Three kinds:
+A reference maps an array of times ``t`` (m,) [s] to values (m, dim). Four kinds:
 
 * :class:`Constant` -- one value for all times;
 * :class:`Function` -- a Python callable ``fn(t) -> (m, dim)`` (vectorised over ``t``);
-* :class:`Sampled` -- samples ``(t_i, y_i)``, linearly interpolated, held beyond the ends.
+* :class:`Sampled` -- samples ``(t_i, y_i)``, linearly interpolated, held beyond the ends;
+* :class:`Kernel` -- a :class:`Function` with a compiled fast path (``kernel(out, t, *args)``)
+  that may decline a call and leave it to the function.
+
+Every step the OCP writes each reference on its horizon grid with :meth:`Reference.write`
+into a preallocated array: :class:`Constant`, :class:`Sampled` and :class:`Kernel` do that in
+compiled code without allocating; a :class:`Function` (any Python callable) keeps working on
+the slower path -- its call, its result checked for shape, then copied.
 
 :class:`PoseReference` pairs a position reference (3,) [m] with an orientation reference given
 as rotation matrices; :class:`References` groups the joint, pose and force references of a task.
@@ -12,13 +19,71 @@ as rotation matrices; :class:`References` groups the joint, pose and force refer
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from mpic._checks import finite_array as _finite
 from mpic._checks import rotation_matrix
+
+
+@njit(cache=True)
+def fill_rows_kernel(out, value) -> None:
+    """``out`` (m, d) = ``value`` (d,) in every row."""
+    for k in range(out.shape[0]):
+        for j in range(value.shape[0]):
+            out[k, j] = value[j]
+
+
+@njit(cache=True)
+def interp_rows_kernel(out, t, times, values) -> None:
+    """``out[:, j] = np.interp(t, times, values[:, j])`` for every column j, with NumPy's
+    arithmetic (``slope * (x - x_i) + y_i``, the slope ``(y_i+1 - y_i) / (x_i+1 - x_i)``; the
+    sample itself at ``x == x_i``; held beyond the ends; NaN times give NaN).
+
+    ``out`` (m, d), ``t`` (m,) [s], ``times`` (k,) strictly increasing [s], ``values`` (k, d)."""
+    k_last = times.shape[0] - 1
+    for i in range(t.shape[0]):
+        x = t[i]
+        if k_last == 0:  # NumPy's one-sample case: that sample everywhere (NaN times too)
+            for j in range(values.shape[1]):
+                out[i, j] = values[0, j]
+            continue
+        if math.isnan(x):
+            for j in range(values.shape[1]):
+                out[i, j] = x
+            continue
+        if x >= times[k_last]:
+            for j in range(values.shape[1]):
+                out[i, j] = values[k_last, j]
+            continue
+        if x < times[0]:
+            for j in range(values.shape[1]):
+                out[i, j] = values[0, j]
+            continue
+        lo, hi = 0, k_last  # times[lo] <= x < times[hi]
+        while hi - lo > 1:
+            mid = (lo + hi) >> 1
+            if times[mid] <= x:
+                lo = mid
+            else:
+                hi = mid
+        if x == times[lo]:
+            for j in range(values.shape[1]):
+                out[i, j] = values[lo, j]
+            continue
+        dx = times[lo + 1] - times[lo]
+        for j in range(values.shape[1]):
+            slope = (values[lo + 1, j] - values[lo, j]) / dx
+            y = slope * (x - times[lo]) + values[lo, j]
+            if math.isnan(y):  # NumPy: try from the other end, then the flat value
+                y = slope * (x - times[lo + 1]) + values[lo + 1, j]
+                if math.isnan(y) and values[lo, j] == values[lo + 1, j]:
+                    y = values[lo, j]
+            out[i, j] = y
 
 
 class Reference:
@@ -28,6 +93,12 @@ class Reference:
 
     def __call__(self, t) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
+
+    def write(self, out: np.ndarray, t: np.ndarray) -> None:
+        """Write the values at ``t`` (m,) float64 [s] into ``out`` (m, dim) float64, C-contiguous
+        (the OCP's per-step path: the compiled kinds allocate nothing). By default
+        ``out[:] = self(t)``."""
+        out[:] = self(t)
 
 
 class Constant(Reference):
@@ -40,6 +111,9 @@ class Constant(Reference):
     def __call__(self, t) -> np.ndarray:
         t = np.asarray(t, dtype=float)
         return np.broadcast_to(self.value, (t.shape[0], self.dim))
+
+    def write(self, out: np.ndarray, t: np.ndarray) -> None:
+        fill_rows_kernel(out, self.value)
 
     def __repr__(self) -> str:
         return f"Constant({self.value.tolist()})"
@@ -92,6 +166,41 @@ class Sampled(Reference):
         for j in range(self.dim):
             out[:, j] = np.interp(t, self.times, self.values[:, j])
         return out
+
+    def write(self, out: np.ndarray, t: np.ndarray) -> None:
+        interp_rows_kernel(out, t, self.times, self._values)
+
+    @property
+    def _values(self) -> np.ndarray:
+        v = self.__dict__.get("_values_c")
+        if v is None:
+            v = self.__dict__["_values_c"] = np.ascontiguousarray(self.values, dtype=np.float64)
+        return v
+
+
+class Kernel(Function):
+    """A :class:`Function` ``fn`` with a compiled fast path: ``kernel(out, t, *args) -> bool``
+    (a numba function) writes the values at ``t`` (m,) into ``out`` (m, dim) and returns True,
+    or returns False to leave that call to ``fn`` (e.g. where it would not reproduce ``fn`` to
+    the last bit). ``fn`` stays the definition: calling the reference calls it, and the kernel
+    must give its values exactly wherever it accepts (its tests check that)."""
+
+    def __init__(self, fn: Callable[[np.ndarray], np.ndarray], dim: int, kernel, args=(),
+                 name: str = "fn"):
+        super().__init__(fn, dim, name)
+        if not callable(kernel):
+            raise ValueError(f"kernel: expected a compiled function (out, t, *args) -> bool, "
+                             f"got {type(kernel).__name__}")
+        self.kernel, self.args = kernel, tuple(args)
+        probe = np.zeros(2)
+        self.write(np.empty((2, dim)), probe)  # compile (or load) it now, not in the loop
+
+    def write(self, out: np.ndarray, t: np.ndarray) -> None:
+        if not self.kernel(out, t, *self.args):
+            out[:] = self(t)
+
+    def __repr__(self) -> str:
+        return f"Kernel({self.name}, dim={self.dim})"
 
 
 def as_reference(value, dim: int, name: str) -> Reference:

@@ -35,13 +35,20 @@ from mpic.estimation.plausibility import PlausibilityLimits
 from mpic.interaction.modes import ContactKind, ForceRate
 from mpic.interaction.plane import Plane, tip_clearance
 from mpic.ocp.problem import Constraints, InteractionOCP, Weights, check_grid_step
-from mpic.ocp.references import Function, PoseReference, References
+from mpic.ocp.references import Kernel, PoseReference, References
 from mpic.robot.chain import MODELS, SerialChain, Tool
 from mpic.robot.ik import IKError, inverse_kinematics
 from mpic.robot.kinematics import forward_kinematics
 from mpic.scenarios.config import ScenarioConfig, validate
 from mpic.scenarios.metrics import axis_of, compute_metrics
-from mpic.scenarios.reference_kernels import lissajous_position_kernel, scaled_rows_kernel
+from mpic.scenarios.reference_kernels import (
+    axis_force_reference_kernel,
+    landing_reference_kernel,
+    lissajous_position_kernel,
+    lissajous_reference_kernel,
+    ramped_rows_reference_kernel,
+    scaled_rows_kernel,
+)
 from mpic.scenarios.report import write_outputs
 from mpic.sim.environments import FoamBlock, RigidSurface
 from mpic.sim.plant import ObserverConfig, Plant, PlantConfig
@@ -252,6 +259,15 @@ def build_task(cfg: ScenarioConfig, p0: np.ndarray, R0: np.ndarray) -> Task:
             out = np.empty((F.shape[0], 6))
             scaled_rows_kernel(out, F, F_vec)  # np.outer(F, F_vec)
             return out
+
+        def position_kernel(s):
+            return lissajous_reference_kernel, (s, float(ref.approach_time), a, inplane[0],
+                                                inplane[1], p0_a, float(dx_land), center,
+                                                amplitude, omega)
+
+        def force_kernel(s):
+            return ramped_rows_reference_kernel, (s, float(ref.approach_time),
+                                                  float(ref.force_ramp_s), F_vec)
     else:
         # land on the surface point below the start, approach_depth beyond it, at approach_time
         p_land = p0 - ((p0 - c) @ n) * n - ref.approach_depth * n
@@ -271,8 +287,28 @@ def build_task(cfg: ScenarioConfig, p0: np.ndarray, R0: np.ndarray) -> Task:
             scaled_rows_kernel(out, np.ascontiguousarray(F, dtype=float), n6)  # outer(F, n6)
             return out
 
-    refs = References(F=Function(force, 6, "force"),
-                      pose=PoseReference(Function(position, 3, "position"), R0))
+        def position_kernel(s):
+            return landing_reference_kernel, (s, float(ref.approach_time), p0.astype(float),
+                                              dp_land.astype(float))
+
+        def force_kernel(s):
+            sine = ref.kind == "force_sine"
+            ramp = float(ref.force_ramp_s) if ref.kind == "force" else 0.0
+            if sine:
+                a, w, phi, c = (float(v) for v in (ref.sine_amplitude, ref.sine_omega,
+                                                    ref.sine_phase, ref.sine_offset))
+            else:
+                a, w, phi = 0.0, 0.0, 0.0
+                c = float(ref.force if ref.kind == "force" else ref.board_force)
+            return axis_force_reference_kernel, (s, sine, a, w, phi, c,
+                                                 float(ref.approach_time), ramp, n6)
+
+    # the controller's per-step path: the same references in one compiled call each off the
+    # quintic ramps (mpic.scenarios.reference_kernels; on a ramp the closure computes them)
+    s = np.empty(max(cfg.mpc.n_hor, 2))  # the kernels' scratch (the grid has n_hor points)
+    refs = References(F=Kernel(force, 6, *force_kernel(s), name="force"),
+                      pose=PoseReference(Kernel(position, 3, *position_kernel(s),
+                                                name="position"), R0))
     return Task(refs, force, position)
 
 
