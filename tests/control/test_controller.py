@@ -253,6 +253,66 @@ def test_force_lag_advances_the_measured_wrench_along_the_models_force_rate():
                            force_lag_s=bad)
 
 
+def test_force_lag_with_the_desired_force_rate_leads_along_the_previous_plans_input():
+    # the paper's force rate (14) Ḟ = K̄ J q̇_d: the lead takes the input at t of the previous
+    # plan (first step: none, no lead from the input), K̄ the equivalent stiffness (12)
+    chain = panda()
+    pose = forward_kinematics(chain, Q_READY)
+    plane = Plane(pose.position + [0.0, 0.0, 0.001], [0.0, 0.0, 1.0], stiffness=500.0)
+    contact = ContactModel(kind="geometric", plane=plane, force_rate="desired")
+    refs = References(F=Constant([0.0, 0.0, -2.0, 0.0, 0.0, 0.0]),
+                      pose=PoseReference(Constant(pose.position + [0.02, 0.0, 0.0]),
+                                         pose.rotation))
+    weights = Weights(7, p=[1e4, 1e4, 0, 10, 10, 10], F=[0, 0, 1, 0, 0, 0], u=0.1)
+    F = np.array([0.0, 0.0, -0.5, 0.0, 0.0, 0.0])
+    lag = 0.01
+    mpc = InteractionMPC(chain, KP, KD, weights, Constraints(), refs, contact,
+                         safety=SafetyConfig(deadline=DeadlinePolicy.REPORT), force_lag_s=lag)
+    mpc.reset(Q_READY)
+    lay = mpc.ocp.layout
+    assert mpc.step(0.0, Q_READY, F).fallback is None
+    np.testing.assert_array_equal(mpc.solver.workspace.x[0][lay.F], F)  # u(0) unknown: 0
+    u_prev, q_d = mpc._prev_u.copy(), mpc.q_d.copy()
+    assert np.abs(u_prev).max() > 1e-3  # the plan moves: the lead below is not zero
+    cmd = mpc.step(0.004, Q_READY, F)
+    assert cmd.fallback is None
+    tau = mpc.ocp.tau
+    w = 0.004 / tau[1]
+    u_now = (1.0 - w) * u_prev[0] + w * u_prev[1]  # the previous plan's input at t
+    K = mpc._stiffness(Q_READY, F)
+    s, _ = plane.indicator(pose.position)
+    want = F + lag * s * (K @ (mpc._kin.J @ u_now))
+    x0 = mpc.solver.workspace.x[0]
+    np.testing.assert_allclose(x0[lay.F], want, rtol=1e-12, atol=1e-15)
+    assert abs(x0[lay.F][2] - F[2]) > 1e-5
+    np.testing.assert_array_equal(x0[lay.q_d], q_d)
+
+
+def test_a_projected_command_is_rate_limited_again():
+    # a workspace face 3 cm below the tool: its projection would move the command there in
+    # one period; rate-limited again it approaches the face at the rate limit, never jumps
+    chain = panda()
+    pose = forward_kinematics(chain, Q_READY)
+    inf = np.inf
+    z_max = pose.position[2] - 0.03
+    cons = Constraints(p_max=[inf, inf, z_max, inf, inf, inf])
+    refs = References(pose=PoseReference(Constant(pose.position), pose.rotation))
+    mpc = InteractionMPC(chain, KP, KD, Weights(7, p=[1e4, 1e4, 1e4, 10, 10, 10], u=0.1),
+                         cons, refs, ContactModel(kind="none"),
+                         safety=SafetyConfig(deadline=DeadlinePolicy.REPORT))
+    mpc.reset(Q_READY)
+    rate = chain.dq_max * mpc.dt
+    prev, q = Q_READY.copy(), Q_READY.copy()
+    for k in range(60):
+        cmd = mpc.step(0.01 * k, q, np.zeros(6))
+        assert np.all(np.abs(cmd.q_d - prev) <= rate * (1 + 1e-12)), k
+        if k == 0:
+            assert cmd.events & SafetyEvent.WORKSPACE_LIMIT and cmd.events & SafetyEvent.RATE_LIMIT
+            assert "rate limit after the projection" in cmd.clamped
+        prev, q = cmd.q_d, cmd.q_d
+    assert forward_kinematics(chain, cmd.q_d).position[2] <= z_max + 1e-4  # reached the face
+
+
 def test_the_input_rate_cost_starts_from_the_command_actually_sent():
     # with w_du > 0 the step from the last input is costed: after a hold, a clamp or a cold
     # restart that input is the dq_d sent, not the solver's own (shifted) plan

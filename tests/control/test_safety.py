@@ -75,6 +75,24 @@ def test_default_limit_follows_the_reference(mpc):
     assert mpc.force_limit_N == pytest.approx(5.0)  # max(2 * 2, 2 + 3)
 
 
+def test_limit_from_the_reference_grows_with_its_asks_and_reset_restores_it():
+    """The default limit follows the largest ask seen since the reset (a later, larger ask
+    raises it); reset starts a new task from the construction's limit again."""
+    def later_more(t):
+        out = np.zeros((t.shape[0], 6))
+        out[:, 2] = -np.where(t > 1.0, 6.0, 2.0)
+        return out
+
+    m = make(F_ref=Function(later_more, 6))
+    assert m.force_limit_N == pytest.approx(5.0)  # -2 N over the first horizon
+    m.reset(Q_READY)
+    for k in range(3):
+        m.step(0.9 + 0.01 * k, Q_READY, np.array([0, 0, -1.0, 0, 0, 0]))
+    assert m.force_limit_N == pytest.approx(default_force_limit(6.0))  # 12 N: the -6 N ahead
+    m.reset(Q_READY)
+    assert m.force_limit_N == pytest.approx(5.0)
+
+
 def test_reference_beyond_the_limit_at_run_time_holds():
     def ramp(t):
         out = np.zeros((t.shape[0], 6))

@@ -320,3 +320,115 @@ def test_uncertainty_needs_a_modelled_surface():
     assert s.uncertainty_m == 0.0
     with pytest.raises(ValueError, match="uncertainty_m: expected 0 without a modelled surface"):
         s.uncertainty_m = 0.01
+
+
+class _PythonSupervisor:
+    """The supervisor's rules (module docstring; observe, lost, force-depth limit) in plain
+    Python: the reference the one compiled call is checked against."""
+
+    def __init__(self, normal, point, force, travel, loss_speed, uncertainty):
+        self.n, self.c = normal, point
+        self.force, self.travel, self.loss, self.unc = force, travel, loss_speed, uncertainty
+        self.reset()
+
+    def reset(self):
+        self.contact = self.touched = False
+        self.d_ref = 0.0 if self.c is not None else None
+        self.d_prev = self.d_first = self.depth_last = self.k_contact = None
+
+    def depth(self, p):
+        return sum((self.c[i] - p[i]) * self.n[i] for i in range(3))
+
+    def step(self, p, pressing, dt, compliance, k_model, force_N, surface):
+        was, self.contact = self.contact, pressing >= self.force
+        if self.contact and not was:
+            self.k_contact = None
+        d = self.depth(p)
+        self.depth_last = d
+        if self.contact:
+            self.d_ref, self.touched = d, True
+            if self.d_first is None:
+                self.d_first = d
+        # lost
+        why, d_prev, self.d_prev = "kept", self.d_prev, d
+        if not self.contact and self.d_ref is not None:
+            beyond = d - self.d_ref
+            if not self.touched and self.unc > self.travel:
+                if beyond > self.unc + self.travel:
+                    why = "searched"
+            elif beyond > self.travel:
+                why = "beyond"
+            elif (self.touched and d_prev is not None and dt > 0 and beyond > 0.25 * self.travel
+                  and (d - d_prev) / dt > self.loss):
+                why = "advancing"
+        # the force-depth limit: the series spring's equilibrium from the surface at d0
+        if not (self.contact or self.touched):
+            return why, None
+        if surface is not None:
+            d0 = surface
+        elif self.d_first is None or abs(self.d_first) <= self.travel or self.unc <= 0.0:
+            d0 = 0.0
+        else:
+            d0 = self.d_first
+        if self.contact:
+            pen = d - d0
+            k = max(k_model, pressing / pen) if pen > 1e-7 else math.inf
+            self.k_contact = k if self.k_contact is None else max(self.k_contact, k)
+        else:
+            k = k_model if self.k_contact is None else max(self.k_contact, k_model)
+        d_max = d0 + force_N * ((1.0 / k if k > 0 else math.inf) + compliance)
+        return why, (d_max if math.isfinite(d_max) else None)
+
+
+@pytest.mark.parametrize("uncertainty", [0.0, 0.01])
+def test_one_call_step_is_the_python_reference(uncertainty):
+    """The compiled per-sample call against the plain-Python rules: the same contact state,
+    the same loss (which rule), the same depth limit (to rounding), over a random approach,
+    touch, press, bounce and loss, with and without an identified surface."""
+    rng = np.random.default_rng(7)
+    a = sup(uncertainty_m=uncertainty)
+    ref = _PythonSupervisor(N, C, 0.3, 0.002, 0.005, uncertainty)
+
+    def rule(why):  # which rule a sentence names
+        if why is None:
+            return "kept"
+        return ("searched" if "searched to" in why else "advancing" if "while advancing" in why
+                else "beyond")
+
+    d, seen = -0.004, set()
+    for _ in range(3000):
+        d += rng.normal(0.0002, 0.0008)
+        pressing = max(0.0, 800.0 * d + rng.normal(0.0, 0.2)) * (rng.random() < 0.9)
+        p, dt = at(d), 0.01 * rng.choice([1.0, 2.0])
+        args = (1e-4 * rng.random(), float(rng.choice([500.0, np.inf])), 10.0,
+                None if rng.random() < 0.7 else 0.0005)
+        why, cap = a.step(p, pressing, dt, *args)
+        why_ref, d_max = ref.step(p, pressing, dt, *args)
+        assert rule(why) == why_ref
+        assert (a.in_contact, a.touched) == (ref.contact, ref.touched)
+        assert a.depth_last == pytest.approx(ref.depth_last, rel=1e-12, abs=1e-15)
+        assert (a.d_ref is None) == (ref.d_ref is None)
+        assert (cap is None) == (d_max is None)
+        if cap is not None:
+            want = a.no_deeper_than(d_max)
+            np.testing.assert_allclose(cap.b, want.b, rtol=1e-12, atol=1e-15)
+        seen.add(why_ref)
+        seen.add("capped" if cap is not None else "free")
+        if why is not None and rng.random() < 0.2:
+            a.reset(), ref.reset()
+            d = -0.004
+    assert {"kept", "capped", "free"} <= seen and len(seen) >= 4, seen
+
+
+def test_state_flags_are_booleans_not_floats():
+    """Contact and touched live in a bool array (the depths in the float one): a flag is
+    never a float compared with 0.0."""
+    s = sup()
+    assert s._f.dtype == np.bool_ and s._f.shape == (2,)
+    assert not s.in_contact and not s.touched
+    s.observe(at(0.001), 2.0)
+    assert s._f.tolist() == [True, True] and s.in_contact is True and s.touched is True
+    s.observe(at(0.001), 0.0)
+    assert s._f.tolist() == [False, True]
+    s.reset()
+    assert s._f.tolist() == [False, False] and s.d_ref == 0.0

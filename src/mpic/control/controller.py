@@ -380,6 +380,7 @@ class InteractionMPC:
             self.ocp._s_qref, self.ocp._s_pref, self.ocp._s_fref))
         self._ref_F3, self._ref_pressing = np.empty((N, 3)), np.empty(N)
         self._x_k = np.empty(lay.nx)  # the initial state, written every step
+        self._limited = np.empty(n)  # _limit's re-limited command after a projection
         self._no_dq = np.empty(0)
         self._brake_A, self._brake_y = np.empty((6, 6)), np.empty(6)  # _brake_along_normal's
         self._inv_kd = 1.0 / self.ocp.kd
@@ -454,6 +455,9 @@ class InteractionMPC:
                 raise ValueError(
                     f"references.F: asks for a pressing force of {pressing:.3g} N, beyond the "
                     f"force limit safety.force_limit_N = {self.force_limit_N:.3g} N")
+        #: The force limit at construction [N]: :meth:`reset` returns to it (the limit from
+        #: the reference grows with the largest ask seen since the reset).
+        self._force_limit_initial = self.force_limit_N
         point = c.point if c.kind is ContactKind.GEOMETRIC else None
         self.supervisor = ContactSupervisor(normal, point, safety.contact_force_N,
                                             safety.contact_travel_m, safety.loss_speed_m_s,
@@ -533,6 +537,7 @@ class InteractionMPC:
         self.guard.reset()
         self.supervisor.reset()
         self._reset_safety_state()
+        self.force_limit_N = self._force_limit_initial  # a new task: the reference's asks anew
         if self.estimator is not None:  # [estimation] back to the model's stiffness and plane
             self.estimator.reset()
             self._use_estimate(self.estimator.last)
@@ -919,7 +924,9 @@ class InteractionMPC:
         return self.guard.q.copy(), np.zeros(self.chain.n)
 
     def _limit(self, q_d_next: np.ndarray) -> tuple[np.ndarray, str | None, SafetyEvent]:
-        """Rate limit, the workspace box on the command's tool point, joint limits."""
+        """Rate limit, the workspace box on the command's tool point (and the guarded approach's
+        and the force cap's half-spaces), the rate limit again after a projection, joint
+        limits."""
         reasons = []
         events = _NO_EVENTS
         n = self.chain.n
@@ -935,6 +942,7 @@ class InteractionMPC:
                                           / self._along_normal(self.ocp.kd))
         kin = self._kin_cmd
         at_out = False  # kin holds the tool point of ``out``
+        projected = False
         for sets, event, what in (
                 (guard, SafetyEvent.GUARDED_APPROACH,
                  "guarded approach: the command's advance along the normal capped"),
@@ -954,6 +962,16 @@ class InteractionMPC:
             if changed:
                 reasons.append(what)
                 events |= event
+                projected = True
+        if projected:
+            # a projection moves the command off the rate-limited step (a set that moved onto
+            # the command, e.g. the force cap at a touch, would be a jump): limited again, so
+            # the command approaches the set at the rate limit instead
+            over = rate_limit_kernel(self._limited, self.q_d, out, self._rate)
+            if over:
+                out = self._limited.copy()
+                reasons.append(f"rate limit after the projection on joints {joints_of(over, n)}")
+                events |= SafetyEvent.RATE_LIMIT
         bad = joint_limit_kernel(out, self._q_lo, self._q_hi)
         if bad:
             reasons.append(f"joint limit on joints {joints_of(bad, n)}")

@@ -39,12 +39,13 @@ from mpic.control.workspace import HalfSpaces
 
 __all__ = ["ContactSupervisor", "braking_depth"]
 
-# The supervisor's state (one float64 array; NaN = none): measured contact (0/1), the last
-# contact pose's depth, touched (0/1), the previous sample's depth, the first contact's depth,
-# the depth at the last accepted sample [m], the stiffest secant pressing / penetration of the
-# last contact [N/m] (the force-depth limit's stiffness out of contact).
-(_S_CONTACT, _S_D_REF, _S_TOUCHED, _S_D_PREV, _S_D_FIRST, _S_DEPTH_LAST, _S_K_CONTACT,
- _N_STATE) = range(8)
+# The supervisor's state: its flags (one bool array): in measured contact, touched since the
+# reset; its values (one float64 array; NaN = none): the last contact pose's depth, the
+# previous sample's depth, the first contact's depth, the depth at the last accepted sample
+# [m], the stiffest secant pressing / penetration of the last contact [N/m] (the force-depth
+# limit's stiffness out of contact).
+_F_CONTACT, _F_TOUCHED, _N_FLAGS = range(3)
+_S_D_REF, _S_D_PREV, _S_D_FIRST, _S_DEPTH_LAST, _S_K_CONTACT, _N_STATE = range(6)
 # Its constants (one float64 array): contact force [N], travel [m], loss speed [m/s],
 # uncertainty [m], has a normal, has a point (0/1), the normal (3), the point (3), scratch (3).
 _C_FORCE, _C_TRAVEL, _C_LOSS, _C_UNC, _C_HAS_N, _C_HAS_P, _C_N, _C_P, _C_TMP = (
@@ -67,23 +68,23 @@ def _depth(c, p) -> float:
 
 
 @njit(cache=True)
-def observe_kernel(s, c, p, pressing) -> None:
-    """:meth:`ContactSupervisor.observe` on the state ``s`` and constants ``c``."""
-    was = s[_S_CONTACT]
-    s[_S_CONTACT] = 1.0 if pressing >= c[_C_FORCE] else 0.0
-    if s[_S_CONTACT] != 0.0 and was == 0.0:  # a new contact: the last one's stiffness forgotten
+def observe_kernel(f, s, c, p, pressing) -> None:
+    """:meth:`ContactSupervisor.observe` on the flags ``f``, state ``s`` and constants ``c``."""
+    was = f[_F_CONTACT]
+    f[_F_CONTACT] = pressing >= c[_C_FORCE]
+    if f[_F_CONTACT] and not was:  # a new contact: the last one's stiffness forgotten
         s[_S_K_CONTACT] = math.nan
     if c[_C_HAS_N] != 0.0:
         s[_S_DEPTH_LAST] = _depth(c, p)
-        if s[_S_CONTACT] != 0.0:
+        if f[_F_CONTACT]:
             s[_S_D_REF] = _depth(c, p)
-            s[_S_TOUCHED] = 1.0
+            f[_F_TOUCHED] = True
             if math.isnan(s[_S_D_FIRST]):
                 s[_S_D_FIRST] = s[_S_D_REF]
 
 
 @njit(cache=True)
-def lost_kernel(s, c, p, dt):
+def lost_kernel(f, s, c, p, dt):
     """:meth:`ContactSupervisor.lost` as ``(code, beyond_m, speed_m_s)`` (code ``_KEPT``: not
     lost; the others name the rule that fired, Python builds the sentence)."""
     has_n = c[_C_HAS_N] != 0.0
@@ -91,11 +92,11 @@ def lost_kernel(s, c, p, dt):
     d_prev = s[_S_D_PREV]
     s[_S_D_PREV] = d
     d_ref = s[_S_D_REF]
-    if s[_S_CONTACT] != 0.0 or not has_n or math.isnan(d_ref):
+    if f[_F_CONTACT] or not has_n or math.isnan(d_ref):
         return _KEPT, 0.0, 0.0
     beyond = d - d_ref
     travel, unc = c[_C_TRAVEL], c[_C_UNC]
-    touched = s[_S_TOUCHED] != 0.0
+    touched = f[_F_TOUCHED]
     if not touched and unc > travel:
         if beyond > unc + travel:
             return _SEARCHED, beyond, 0.0
@@ -110,13 +111,13 @@ def lost_kernel(s, c, p, dt):
 
 
 @njit(cache=True)
-def depth_limit_kernel(s, c, p, pressing, compliance, k_model, force_N, surface) -> float:
+def depth_limit_kernel(f, s, c, p, pressing, compliance, k_model, force_N, surface) -> float:
     """:meth:`ContactSupervisor.force_depth_limit`'s largest command depth [m] (NaN: none);
     ``surface`` NaN when there is no identified one. Keeps ``s[_S_K_CONTACT]``: reset at the
     first sample of a contact (:func:`observe_kernel`), then the stiffest secant of that
     contact."""
-    in_contact = s[_S_CONTACT] != 0.0
-    if c[_C_HAS_N] == 0.0 or not (in_contact or s[_S_TOUCHED] != 0.0):
+    in_contact = f[_F_CONTACT]
+    if c[_C_HAS_N] == 0.0 or not (in_contact or f[_F_TOUCHED]):
         return math.nan
     d0 = s[_S_D_FIRST]
     if not math.isnan(surface):
@@ -146,12 +147,12 @@ def depth_limit_kernel(s, c, p, pressing, compliance, k_model, force_N, surface)
 
 
 @njit(cache=True)
-def supervise_kernel(s, c, p, pressing, dt, compliance, k_model, force_N, surface):
+def supervise_kernel(f, s, c, p, pressing, dt, compliance, k_model, force_N, surface):
     """One accepted sample in one call: observe, lost, the force-depth limit. Returns
     ``(lost_code, beyond_m, speed_m_s, d_max_m)``."""
-    observe_kernel(s, c, p, pressing)
-    code, beyond, speed = lost_kernel(s, c, p, dt)
-    d_max = depth_limit_kernel(s, c, p, pressing, compliance, k_model, force_N, surface)
+    observe_kernel(f, s, c, p, pressing)
+    code, beyond, speed = lost_kernel(f, s, c, p, dt)
+    d_max = depth_limit_kernel(f, s, c, p, pressing, compliance, k_model, force_N, surface)
     return code, beyond, speed, d_max
 
 
@@ -177,7 +178,7 @@ def braking_depth(d_max: float, d_from: float, brake_m_s2: float, period_s: floa
 
 
 def _state_flag(index: int, doc: str):
-    return property(lambda self: bool(self._s[index]), doc=doc)
+    return property(lambda self: bool(self._f[index]), doc=doc)
 
 
 def _state_depth(index: int, doc: str):
@@ -205,8 +206,8 @@ class ContactSupervisor:
         0: none).
     """
 
-    in_contact = _state_flag(_S_CONTACT, "In measured contact at the last accepted sample.")
-    touched = _state_flag(_S_TOUCHED, "Any measured contact since the last reset.")
+    in_contact = _state_flag(_F_CONTACT, "In measured contact at the last accepted sample.")
+    touched = _state_flag(_F_TOUCHED, "Any measured contact since the last reset.")
     d_ref = _state_depth(_S_D_REF, "The last contact pose's depth [m] (before any contact: "
                                    "the modelled surface's, 0; None without one).")
     depth_last = _state_depth(_S_DEPTH_LAST, "The tool's depth at the last accepted sample "
@@ -233,6 +234,7 @@ class ContactSupervisor:
             self._depth_norms = np.linalg.norm(A, axis=1)
             self._depth_row = A / self._depth_norms[:, None]
             self._depth_norm = float(self._depth_norms[0])
+        self._f = np.zeros(_N_FLAGS, dtype=np.bool_)
         self._s = np.empty(_N_STATE)
         self.reset()
 
@@ -303,9 +305,9 @@ class ContactSupervisor:
 
     def reset(self) -> None:
         """Forget the contact history (back to the modelled surface)."""
+        self._f[:] = False
         s = self._s
         s[:] = np.nan
-        s[_S_CONTACT] = s[_S_TOUCHED] = 0.0
         if self.point is not None:
             s[_S_D_REF] = 0.0
 
@@ -319,12 +321,12 @@ class ContactSupervisor:
     def observe(self, p_tool: np.ndarray, pressing: float) -> None:
         """Update the contact state with an accepted measurement: the tool position (3,) [m]
         and the pressing force along the inward normal [N]."""
-        observe_kernel(self._s, self._c, _vec3(p_tool), float(pressing))
+        observe_kernel(self._f, self._s, self._c, _vec3(p_tool), float(pressing))
 
     def lost(self, p_tool: np.ndarray, dt: float) -> str | None:
         """Why contact counts as lost at the tool position ``p_tool`` (3,) [m] (None if it
         does not); ``dt`` [s] is the time since the previous accepted sample."""
-        return self._why(*lost_kernel(self._s, self._c, _vec3(p_tool), float(dt)))
+        return self._why(*lost_kernel(self._f, self._s, self._c, _vec3(p_tool), float(dt)))
 
     def step(self, p_tool: np.ndarray, pressing: float, dt: float, compliance_m_per_N: float,
              k_model_N_per_m: float, force_N: float, surface_m: float | None = None,
@@ -336,7 +338,8 @@ class ContactSupervisor:
         :func:`braking_depth`'s (``brake_m_s2``, ``period_s``): the command approaches it no
         faster than the robot's command stream can stop at it."""
         code, beyond, speed, d_max = supervise_kernel(
-            self._s, self._c, p_tool, float(pressing), float(dt), float(compliance_m_per_N),
+            self._f, self._s, self._c, p_tool, float(pressing), float(dt),
+            float(compliance_m_per_N),
             float(k_model_N_per_m), float(force_N),
             math.nan if surface_m is None else float(surface_m))
         why = None if code == _KEPT else self._why(code, beyond, speed)
@@ -398,7 +401,7 @@ class ContactSupervisor:
         it was and k the stiffest secant of the last contact (the model's if stiffer): a
         command that ran deep while the tool is off would press harder than the limit when it
         comes back."""
-        d_max = depth_limit_kernel(self._s, self._c, _vec3(p_tool), float(pressing),
+        d_max = depth_limit_kernel(self._f, self._s, self._c, _vec3(p_tool), float(pressing),
                                    float(compliance_m_per_N), float(k_model_N_per_m),
                                    float(force_N),
                                    math.nan if surface_m is None else float(surface_m))
