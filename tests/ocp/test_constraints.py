@@ -5,7 +5,16 @@ import numpy as np
 import pytest
 
 from mpic.ocp import layout as L
-from mpic.ocp.constraints import HalfSpace, PoseBox, Row, StateBox, WrenchBox, row_data
+from mpic.ocp.constraints import (
+    HalfSpace,
+    InputBox,
+    PoseBox,
+    Row,
+    StateBox,
+    WrenchBox,
+    input_box,
+    row_data,
+)
 from mpic.ocp.problem import Constraints, InteractionOCP, Weights
 from mpic.ocp.references import References
 from mpic.robot.chain import panda
@@ -110,3 +119,53 @@ def test_bad_constraints_are_named():
         row_data([Row(0, (1.0,), 0.0, "r")] * (lay.nh + 1), lay.nh)
     with pytest.raises(ValueError, match=r"expected at most 46 rows"):
         _ocp(terms=[HalfSpace([0.5, 0, 0.2], [0, 0, -1.0])] * 32)  # 15 box rows + 32 > 46
+
+
+def test_the_input_box_is_a_constraint_term_of_the_solvers_projection():
+    # Constraints' |u| <= u_max is an InputBox among the constraint terms, with no rows of h;
+    # the OCP's input_box (the solver's projection bounds) is exactly that box
+    chain = panda()
+    ocp = _ocp(constraints=Constraints(u_scale=0.3))
+    (box,) = [t for t in ocp.constraint_terms if isinstance(t, InputBox)]
+    assert box.rows(ocp.layout) == []
+    u_max = Constraints(u_scale=0.3).resolve(chain)["u_max"]
+    np.testing.assert_array_equal(ocp.input_box[0], -u_max)
+    np.testing.assert_array_equal(ocp.input_box[1], u_max)
+    # no rows: another input box, the same rows
+    assert ocp.n_active == _ocp(constraints=Constraints(u_scale=1.0)).n_active
+    assert ocp.constraint_labels() == _ocp(constraints=Constraints(u_scale=1.0)).constraint_labels()
+    # one more InputBox in terms tightens it (per side, per joint): the intersection
+    tight = InputBox(u_min=-0.1, u_max=[0.2, 0.1, 5.0, 0.1, 0.1, 0.1, 0.1], name="slow")
+    lo, hi = _ocp(terms=[tight], constraints=Constraints(u_scale=0.3)).input_box
+    np.testing.assert_array_equal(lo, np.maximum(-u_max, -0.1))
+    np.testing.assert_array_equal(hi, np.minimum(u_max, tight.u_max))
+    assert hi[2] == u_max[2]
+
+
+def test_the_input_box_reaches_the_solver_and_bad_boxes_are_named():
+    from mpic.control import ContactModel, InteractionMPC
+    from mpic.ocp.references import Constant
+    from mpic.solver.options import SolverOptions
+
+    chain = panda()
+    refs = References(q=Constant(Q_READY))
+    opts = SolverOptions(horizon=0.3, dt=0.01, n_hor=30, max_grad_iter=4)
+    mpc = InteractionMPC(chain, KP, KD, Weights(7, q=1.0), Constraints(), refs,
+                         ContactModel(kind="none"), options=opts,
+                         terms=[InputBox(u_min=-0.05, u_max=0.07)])
+    u_max = Constraints().resolve(chain)["u_max"]
+    np.testing.assert_array_equal(mpc.options.u_min, np.maximum(-u_max, -0.05))
+    np.testing.assert_array_equal(mpc.options.u_max, np.minimum(u_max, 0.07))
+    for box, words in ((InputBox(u_min=0.2, u_max=0.1), r"input_box: expected u_min <= u_max"),
+                       (InputBox(u_max=[0.1, np.nan, 0, 0, 0, 0, 0]), "no NaN"),
+                       (InputBox(u_min=np.inf), r"u_min\[0\]: expected a finite bound"),
+                       (InputBox(u_max=(1.0, 2.0)), r"u_max: expected shape \(7,\)")):
+        with pytest.raises(ValueError, match=words):
+            _ocp(terms=[box])
+    with pytest.raises(ValueError, match="expected an InputBox"):
+        input_box([], 7)
+    with pytest.raises(ValueError, match=r"fast: expected a finite, non-empty input box"):
+        input_box([InputBox(u_max=1.0, name="fast")], 7)
+    with pytest.raises(ValueError, match=r"a, b: expected a finite, non-empty input box, got "
+                                         r"\[0.5, 0.2\] rad/s for u\[0\]"):
+        input_box([InputBox(-1.0, 0.2, "a"), InputBox(0.5, 1.0, "b")], 7)

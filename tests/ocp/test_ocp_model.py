@@ -412,3 +412,17 @@ def test_set_plane_point_moves_the_contact_model_too():
     np.testing.assert_array_equal(ocp.contact.point, p)
     with pytest.raises(ValueError, match="has no geometric contact"):
         _ocp("actual", geometric=False).set_plane_point(p)
+
+
+def test_the_input_rate_free_band_is_checked_as_a_rate_not_a_weight():
+    from mpic.ocp.problem import W_MAX, Weights
+
+    # a band beyond W_MAX is a rate [rad/s^2], not a weight ratio: accepted as it is
+    w = Weights(7, du_free=2.0 * W_MAX)
+    assert np.all(w.du_free == 2.0 * W_MAX) and not w.du_free.flags.writeable
+    np.testing.assert_array_equal(Weights(7, du_free=[1.0, 2, 3, 4, 5, 6, 7]).du_free,
+                                  [1.0, 2, 3, 4, 5, 6, 7])
+    for bad, words in ((-1.0, r"du_free.*rad/s\^2"), (np.nan, "du_free"),
+                       (np.eye(7), r"du_free: expected a number or shape \(7,\)")):
+        with pytest.raises(ValueError, match=words):
+            Weights(7, du_free=bad)

@@ -202,13 +202,15 @@ def observer_lag(observer_gain: float | None) -> float:
     return 1.0 / number("observer_gain", observer_gain, lo=0.0, lo_open=True, unit="1/s")
 
 
-def _with_input_box(options: SolverOptions, u_max: np.ndarray) -> SolverOptions:
-    """``options`` with the constraints' input box ``|u| <= u_max`` (n,) [rad/s]: a None
-    ``u_min`` / ``u_max`` takes it, a given one must lie inside it (ValueError otherwise)."""
-    n = u_max.shape[0]
+def _with_input_box(options: SolverOptions, u_lo: np.ndarray, u_hi: np.ndarray
+                    ) -> SolverOptions:
+    """``options`` with the OCP's input box ``u_lo <= u <= u_hi`` (n,) [rad/s]
+    (:attr:`~mpic.ocp.InteractionOCP.input_box`, its InputBox terms): a None ``u_min`` /
+    ``u_max`` takes it, a given one must lie inside it (ValueError otherwise)."""
+    n = u_hi.shape[0]
     box = {}
-    for name, given, limit, sign in (("u_min", options.u_min, -u_max, -1.0),
-                                     ("u_max", options.u_max, u_max, 1.0)):
+    for name, given, limit, sign in (("u_min", options.u_min, u_lo, -1.0),
+                                     ("u_max", options.u_max, u_hi, 1.0)):
         if given is None:
             box[name] = tuple(float(v) for v in limit)
             continue
@@ -219,12 +221,15 @@ def _with_input_box(options: SolverOptions, u_max: np.ndarray) -> SolverOptions:
         bad = np.flatnonzero(sign * arr > sign * limit + 1e-12 * np.abs(limit))
         if bad.size:
             i = int(bad[0])
+            sym = np.array_equal(-u_lo, u_hi)
+            what = (f"|u| <= u_max = {np.round(u_hi, 6).tolist()}" if sym else
+                    f"{np.round(u_lo, 6).tolist()} <= u <= {np.round(u_hi, 6).tolist()}")
             raise ValueError(
-                f"options.{name}: expected an input box inside the constraints' |u| <= u_max = "
-                f"{np.round(u_max, 6).tolist()} rad/s (Constraints.u_max, by default the "
-                f"chain's velocity limits times Constraints.u_scale), got options.{name}[{i}] = "
-                f"{float(arr[i])!r} rad/s; leave options.u_min/u_max None to use the "
-                f"constraints' box"
+                f"options.{name}: expected an input box inside the constraints' {what} rad/s "
+                f"(the OCP's InputBox terms: Constraints.u_max, by default the chain's "
+                f"velocity limits times Constraints.u_scale, and any in terms), got "
+                f"options.{name}[{i}] = {float(arr[i])!r} rad/s; leave options.u_min/u_max "
+                f"None to use the constraints' box"
             )
         box[name] = tuple(float(v) for v in arr)
     return replace(options, **box)
@@ -289,7 +294,8 @@ class InteractionMPC:
     contact : ContactModel
     options : SolverOptions, optional
         Solver options; default Table I (T = 0.3 s, N_hor = 30, 4 + 1 iterations, dt = 10 ms).
-        The input box is the constraints' (``|u| <= u_max``, :meth:`Constraints.resolve`):
+        The input box is the OCP's (its :class:`~mpic.ocp.InputBox` terms: the constraints'
+        ``|u| <= u_max``, :meth:`Constraints.resolve`, and any in ``terms``):
         ``options.u_min`` / ``options.u_max`` left None take it; given, they must lie inside it
         (a tighter box is used as given, a looser one raises -- a limit is never dropped).
         The grid step ``options.horizon / (options.n_hor - 1)`` must keep the prediction
@@ -350,12 +356,10 @@ class InteractionMPC:
             raise ValueError(f"contact: expected a ContactModel, got {type(contact).__name__}")
         if not isinstance(constraints, Constraints):
             raise ValueError(f"constraints: expected Constraints, got {type(constraints).__name__}")
-        bounds = constraints.resolve(chain)
         if options is None:
             options = SolverOptions(**TABLE_I)
         if not isinstance(options, SolverOptions):
             raise ValueError(f"options: expected SolverOptions, got {type(options).__name__}")
-        options = _with_input_box(options, bounds["u_max"])
         n = chain.n
         kp = finite_array("kp", kp, (n,), positive=True)
         kd = finite_array("kd", kd, (n,), positive=True)
@@ -380,6 +384,8 @@ class InteractionMPC:
                                   horizon=options.horizon, n_hor=options.n_hor,
                                   contact=contact.geometric(), force_rate=contact.force_rate,
                                   lag_s=lag_s, integrator=options.integrator, terms=terms)
+        # the input box is a constraint term of the OCP; the solver projects onto it
+        options = _with_input_box(options, *self.ocp.input_box)
         self.chain, self.contact, self.options = chain, contact, options
         self.dt = float(options.dt)
         if not self.dt > 0:

@@ -4,6 +4,7 @@ references."""
 from mpic.ocp.constraints import (
     ConstraintTerm,
     HalfSpace,
+    InputBox,
     JointBox,
     PoseBox,
     StateBox,
@@ -33,6 +34,7 @@ __all__ = [
     "Constraints",
     "Function",
     "HalfSpace",
+    "InputBox",
     "InputPenalty",
     "InteractionOCP",
     "JointBox",

@@ -12,8 +12,11 @@ N_EXTRA_ROWS`), so changing, adding or removing a bound never recompiles the sol
 Adding a constraint is one new unit (a :class:`ConstraintTerm` with :meth:`~ConstraintTerm.
 rows`) and one line where the task is set up (``InteractionOCP(..., terms=[...])``).
 
-The input box ``|u| <= u_max`` is not a row: the solver projects the input onto it
-(``SolverOptions.u_min``, ``u_max``, from :class:`~mpic.ocp.problem.Constraints`).
+The input box ``u_min <= u <= u_max`` is a constraint term too (:class:`InputBox`), set up
+with the others (:class:`~mpic.ocp.problem.Constraints`' ``|u| <= u_max`` is one, and more in
+``terms`` tighten it), but it has no rows: it assembles into the solver's projection bounds
+(:func:`input_box`, ``SolverOptions.u_min`` / ``u_max``: GRAMPC's umin / umax), which keep
+every iterate inside the box, not only the converged one.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import numpy as np
 from mpic.ocp import layout as L
 
 __all__ = ["Row", "ConstraintTerm", "StateBox", "JointBox", "PoseBox", "WrenchBox",
-           "HalfSpace"]
+           "HalfSpace", "InputBox", "input_box"]
 
 
 @dataclass(frozen=True)
@@ -161,6 +164,62 @@ class HalfSpace(ConstraintTerm):
         n = n / np.linalg.norm(n)
         return [Row(lay.p.start, tuple(float(v) for v in n), float(n @ c),
                     f"{self.name}: n.p <= {_fmt(float(n @ c))} (n = {np.round(n, 4).tolist()})")]
+
+
+@dataclass(frozen=True, eq=False)
+class InputBox(ConstraintTerm):
+    """The input box ``u_min <= u <= u_max`` on u = q̇_d [rad/s] (a scalar or (n,) each; ±inf:
+    that side unbounded, until another box bounds it). No rows of ``h``: the solver projects
+    the input onto it (:func:`input_box` intersects every InputBox of a problem into
+    ``SolverOptions.u_min`` / ``u_max``)."""
+
+    u_min: object = None
+    u_max: object = None
+    name: str = "input_box"
+
+    def rows(self, lay):
+        self.limits(lay.n)  # checked where the other terms are
+        return []
+
+    def limits(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The box as ``(lower, upper)`` (n,) arrays [rad/s], checked: no NaN, lower <= upper,
+        no infinite bound on the wrong side."""
+        lo = bound_vector(f"{self.name}.u_min", self.u_min, n, -np.inf)
+        hi = bound_vector(f"{self.name}.u_max", self.u_max, n, np.inf)
+        for which, arr, wrong in (("u_min", lo, np.inf), ("u_max", hi, -np.inf)):
+            bad = np.flatnonzero(arr == wrong)
+            if bad.size:
+                i = int(bad[0])
+                raise ValueError(f"{self.name}.{which}[{i}]: expected a finite bound or "
+                                 f"{-wrong} (no bound) [rad/s], got {wrong}")
+        bad = np.flatnonzero(lo > hi)
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(f"{self.name}: expected u_min <= u_max, got u_min[{i}] = "
+                             f"{lo[i]:.6g} > u_max[{i}] = {hi[i]:.6g} rad/s")
+        return lo, hi
+
+
+def input_box(terms, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The intersection of the :class:`InputBox` terms among ``terms`` as ``(u_min, u_max)``
+    (n,) [rad/s], the solver's projection bounds; ValueError if it is empty or unbounded (the
+    projection needs a finite box: the step size rules scale with it)."""
+    lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    names = []
+    for t in terms:
+        if isinstance(t, InputBox):
+            a, b = t.limits(n)
+            lo, hi = np.maximum(lo, a), np.minimum(hi, b)
+            names.append(t.name)
+    if not names:
+        raise ValueError("constraints: expected an InputBox (the solver's input projection), "
+                         "got none")
+    bad = np.flatnonzero(~(np.isfinite(lo) & np.isfinite(hi)) | (lo > hi))
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(f"{', '.join(names)}: expected a finite, non-empty input box, got "
+                         f"[{lo[i]:.6g}, {hi[i]:.6g}] rad/s for u[{i}]")
+    return lo, hi
 
 
 def row_data(rows: list[Row], nh: int) -> tuple[np.ndarray, np.ndarray]:

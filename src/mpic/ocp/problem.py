@@ -24,10 +24,12 @@ from mpic.ocp.assemble import cost_functions
 from mpic.ocp.chain_model import chain_model
 from mpic.ocp.constraints import (
     ConstraintTerm,
+    InputBox,
     JointBox,
     PoseBox,
     WrenchBox,
     bound_vector,
+    input_box,
     row_data,
 )
 from mpic.ocp.references import Function, References
@@ -40,6 +42,7 @@ from mpic.ocp.terms import (
     Stage,
     Term,
     WrenchTracking,
+    free_band,
 )
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import forward_kinematics, jacobian, orientation_error_kernel
@@ -261,9 +264,12 @@ class Weights:
         if not isinstance(self.n, int) or self.n < 1:
             raise ValueError(f"n: expected an int >= 1, got {self.n!r}")
         for name, dim in (("q", self.n), ("p", 6), ("F", 6), ("u", self.n), ("du", self.n),
-                          ("du_free", self.n),
                           ("q_T", self.n), ("p_T", 6), ("F_T", 6), ("p_free", 6)):
             object.__setattr__(self, name, _diag_weight(name, getattr(self, name), dim))
+        # a rate band [rad/s^2], not a weight: the input-rate term's own check, not W_MAX's
+        band = free_band("du_free", self.du_free, self.n)
+        band.setflags(write=False)
+        object.__setattr__(self, "du_free", band)
         if self.frame is not None:
             R = np.asarray(self.frame, dtype=float)
             if (R.shape != (3, 3) or not np.all(np.isfinite(R))
@@ -465,13 +471,18 @@ class InteractionOCP:
                                  f"ConstraintTerm (mpic.ocp.constraints), got "
                                  f"{type(term).__name__}")
         b = self.bounds
-        #: The constraint terms: the boxes of ``constraints``, then those in ``terms``.
+        #: The constraint terms: the boxes of ``constraints`` (the input box last), then those
+        #: in ``terms``.
         self.constraint_terms = [JointBox(b["q_min"], b["q_max"]),
                                  PoseBox(b["p_min"], b["p_max"]),
-                                 WrenchBox(b["F_min"], b["F_max"])]
+                                 WrenchBox(b["F_min"], b["F_max"]),
+                                 InputBox(-b["u_max"], b["u_max"])]
         self.constraint_terms += [t for t in terms if isinstance(t, ConstraintTerm)]
         lay = L.OcpLayout(n, L.constraint_rows(n), lag=lag_s > 0)
         rows = [r for c in self.constraint_terms for r in c.rows(lay)]
+        #: The solver's input projection bounds ``(u_min, u_max)`` (n,) [rad/s]: the
+        #: intersection of the :class:`~mpic.ocp.constraints.InputBox` terms.
+        self.input_box = input_box(self.constraint_terms, n)
         #: The rows' labels, e.g. ``'q[3] <= -0.1198'`` (:meth:`constraint_labels`).
         self._row_labels = [r.label for r in rows]
         row_floats, row_ints = row_data(rows, lay.nh)

@@ -491,10 +491,10 @@ class InputRate(Term):
 
     def input_rate(self, lay):
         return (_diagonal(f"{self.name}.weight", self.weight, lay.n),
-                _free_band(f"{self.name}.free", self.free, lay.n))
+                free_band(f"{self.name}.free", self.free, lay.n))
 
 
-def _free_band(name: str, value, dim: int) -> np.ndarray:
+def free_band(name: str, value, dim: int) -> np.ndarray:
     """The input-rate cost's free band (dim,) [rad/s²]: a scalar (every joint) or one finite
     value >= 0 per joint (a rate bound, not a weight)."""
     try:
