@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mpic._checks import rotation_matrix
 from mpic.ocp import layout as L
 
 __all__ = ["Row", "ConstraintTerm", "StateBox", "JointBox", "PoseBox", "WrenchBox",
@@ -106,11 +107,7 @@ class StateBox(ConstraintTerm):
             if self.block == "q":
                 raise ValueError(f"{self.name}.frame: expected None for the joint block, got "
                                  f"{self.frame!r}")
-            R = np.asarray(self.frame, dtype=float)
-            if (R.shape != (3, 3) or not np.all(np.isfinite(R))
-                    or np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0):
-                raise ValueError(f"{self.name}.frame: expected a rotation matrix "
-                                 f"R_world_task (3, 3), got {self.frame!r}")
+            R = rotation_matrix(f"{self.name}.frame", self.frame, tol=1e-9)  # R_world_task
         out = []
         tag = f"{self.block}_task" if R is not None else self.block
         for j in range(dim):

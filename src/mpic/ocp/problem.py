@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from mpic._checks import finite_array, number
+from mpic._checks import finite_array, number, rotation_matrix
 from mpic.interaction.modes import DEFAULT_FORCE_RATE, ForceRate
 from mpic.interaction.modes import force_rate as as_force_rate
 from mpic.interaction.plane import Plane
@@ -272,12 +272,7 @@ class Weights:
         band.setflags(write=False)
         object.__setattr__(self, "du_free", band)
         if self.frame is not None:
-            R = np.asarray(self.frame, dtype=float)
-            if (R.shape != (3, 3) or not np.all(np.isfinite(R))
-                    or np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0):
-                raise ValueError(f"frame: expected None (world) or a rotation matrix "
-                                 f"R_world_task (3, 3), got {self.frame!r}")
-            R = R.copy()
+            R = rotation_matrix("frame", self.frame, tol=1e-9).copy()  # R_world_task
             R.setflags(write=False)
             object.__setattr__(self, "frame", R)
 
