@@ -71,6 +71,29 @@ def bound_vector(name: str, value, dim: int, default: float) -> np.ndarray:
     return arr
 
 
+def box_bounds(name: str, lower: tuple[str, object], upper: tuple[str, object], dim: int,
+               unit: str = "") -> tuple[np.ndarray, np.ndarray]:
+    """A box's ``(lower, upper)`` (dim,) bounds from its two ``(field name, value)`` pairs
+    (:func:`bound_vector`: None, a scalar or (dim,); ±inf: no bound), checked: no infinite
+    bound on the wrong side, lower <= upper; errors name ``name.field[i]`` and ``unit``."""
+    u = f" {unit}" if unit else ""
+    (lo_name, lo), (hi_name, hi) = lower, upper
+    lo = bound_vector(f"{name}.{lo_name}", lo, dim, -np.inf)
+    hi = bound_vector(f"{name}.{hi_name}", hi, dim, np.inf)
+    for which, arr, wrong in ((lo_name, lo, np.inf), (hi_name, hi, -np.inf)):
+        bad = np.flatnonzero(arr == wrong)
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(f"{name}.{which}[{i}]: expected a finite bound or {-wrong} (no "
+                             f"bound){u}, got {wrong}")
+    bad = np.flatnonzero(lo > hi)
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(f"{name}: expected {lo_name} <= {hi_name}, got {lo_name}[{i}] = "
+                         f"{lo[i]:.6g} > {hi_name}[{i}] = {hi[i]:.6g}{u}")
+    return lo, hi
+
+
 @dataclass(frozen=True, eq=False)
 class StateBox(ConstraintTerm):
     """``lower <= Rᵀ x[block] <= upper`` componentwise on a state block of 6 (or n) entries;
@@ -89,19 +112,7 @@ class StateBox(ConstraintTerm):
         if sl is None:
             raise ValueError(f"{self.name}.block: expected 'q', 'p' or 'F', got {self.block!r}")
         dim = sl.stop - sl.start
-        lo = bound_vector(f"{self.name}.lower", self.lower, dim, -np.inf)
-        hi = bound_vector(f"{self.name}.upper", self.upper, dim, np.inf)
-        for which, arr, wrong in (("lower", lo, np.inf), ("upper", hi, -np.inf)):
-            bad = np.flatnonzero(arr == wrong)
-            if bad.size:
-                i = int(bad[0])
-                raise ValueError(f"{self.name}.{which}[{i}]: expected a finite bound or "
-                                 f"{-wrong} (no bound), got {wrong}")
-        bad = np.flatnonzero(lo > hi)
-        if bad.size:
-            i = int(bad[0])
-            raise ValueError(f"{self.name}: expected lower <= upper, got lower[{i}] = "
-                             f"{lo[i]:.6g} > upper[{i}] = {hi[i]:.6g}")
+        lo, hi = box_bounds(self.name, ("lower", self.lower), ("upper", self.upper), dim)
         R = None
         if self.frame is not None:
             if self.block == "q":
@@ -181,20 +192,7 @@ class InputBox(ConstraintTerm):
     def limits(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """The box as ``(lower, upper)`` (n,) arrays [rad/s], checked: no NaN, lower <= upper,
         no infinite bound on the wrong side."""
-        lo = bound_vector(f"{self.name}.u_min", self.u_min, n, -np.inf)
-        hi = bound_vector(f"{self.name}.u_max", self.u_max, n, np.inf)
-        for which, arr, wrong in (("u_min", lo, np.inf), ("u_max", hi, -np.inf)):
-            bad = np.flatnonzero(arr == wrong)
-            if bad.size:
-                i = int(bad[0])
-                raise ValueError(f"{self.name}.{which}[{i}]: expected a finite bound or "
-                                 f"{-wrong} (no bound) [rad/s], got {wrong}")
-        bad = np.flatnonzero(lo > hi)
-        if bad.size:
-            i = int(bad[0])
-            raise ValueError(f"{self.name}: expected u_min <= u_max, got u_min[{i}] = "
-                             f"{lo[i]:.6g} > u_max[{i}] = {hi[i]:.6g} rad/s")
-        return lo, hi
+        return box_bounds(self.name, ("u_min", self.u_min), ("u_max", self.u_max), n, "rad/s")
 
 
 def input_box(terms, n: int) -> tuple[np.ndarray, np.ndarray]:
