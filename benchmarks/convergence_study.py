@@ -328,6 +328,9 @@ def main() -> None:
                     help="closed loop: leave out Gauss-Newton with w_du = 0")
     ap.add_argument("--check-replay", action="store_true",
                     help="only capture and check the replay (bit for bit), then stop")
+    ap.add_argument("--parts", default="open,closed",
+                    help="what to run: open (capture, replay check, per-iteration traces, "
+                         "conditioning) and/or closed (closed-loop runs, sensitivity)")
     ap.add_argument("--report-only", action="store_true",
                     help="plot and print the tables of --out's results.json (no runs)")
     args = ap.parse_args()
@@ -346,7 +349,8 @@ def main() -> None:
     def save() -> None:  # after every piece: a cut-short run keeps what it measured
         results["seconds"] = time.perf_counter() - t_start
         (args.out / "results.json").write_text(json.dumps(results, indent=1))
-    for name in ("chalk", "force-foam"):
+    parts = set(args.parts.split(","))
+    for name in ("chalk", "force-foam") if "open" in parts or args.check_replay else ():
         steps = CAPTURE[name][:1] if args.quick else CAPTURE[name]
         rec, base = capture(name, steps)
         results["replay_check"][name] = check_replay(base, rec)
@@ -381,13 +385,18 @@ def main() -> None:
             print(f"open loop {case} done ({time.perf_counter() - t_start:.0f} s)", flush=True)
     if args.check_replay:
         return
-    plot(results, args.out / "convergence.png")
+    if results["open_loop"]:
+        plot(results, args.out / "convergence.png")
+    if "closed" not in parts:
+        report(results)
+        return
     chalk_iters = [int(v) for v in args.chalk_iters.split(",")]
     force_iters = [int(v) for v in args.force_iters.split(",")]
-    # the force runs at 4 + 1 first for both methods, then chalk's iteration sweep
+    # Table I's 4 + 1 first (force tasks, chalk) for both methods, then the other counts
     runs = [(label, name, it) for name in ("force-foam", "force-rigid") for it in force_iters
             for label in (GRADIENT, GN_DU)]
-    runs += [(label, "chalk", it) for it in chalk_iters for label in (GRADIENT, GN_DU)]
+    runs += [(label, "chalk", it) for it in sorted(chalk_iters, key=lambda i: (i != 4, i))
+             for label in (GRADIENT, GN_DU)]
     if not args.no_gn_without_rate:  # GN without the rate term: 4 + 1 only
         runs += [(GN, name, 4) for name in ("chalk", "force-foam", "force-rigid")]
     for label, name, it in runs:
