@@ -201,6 +201,19 @@ def trace(s, r, iters: int):
     return np.array(out)
 
 
+def cost_after(s, r, iters: int) -> float:
+    """Augmented cost after ``iters`` iterations from the warm start, in one compiled step
+    (the last entry of :func:`trace` without its iters - 1 shorter restarts)."""
+    restore(s, r)
+    it0 = int(s._iopt[L.IO["max_grad_iter"]])
+    try:
+        s._iopt[L.IO["max_grad_iter"]] = iters
+        s.step_raw(r["x"], r["P"], r["t"])
+    finally:
+        s._iopt[L.IO["max_grad_iter"]] = it0
+    return cost_and_gradient(s, r, s.workspace.u.copy())[0]
+
+
 def hessian(s, r, eps: float = 1e-6) -> np.ndarray:
     """∂²J_aug/∂u² at the warm start by central differences of the exact gradient."""
     restore(s, r)
@@ -374,7 +387,7 @@ def main() -> None:
                 print(f"  {case} {m}: {time.perf_counter() - t_start:.0f} s", flush=True)
             best = {}
             for m, (s, g) in methods.items():
-                b = min(float(tr[m][:, 0].min()), float(trace(s, r, args.ref_iter)[-1, 0]))
+                b = min(float(tr[m][:, 0].min()), cost_after(s, r, args.ref_iter))
                 best[g] = min(best.get(g, np.inf), b)
             results["open_loop"][case] = {
                 "best_cost": best,
