@@ -337,13 +337,12 @@ def main() -> None:
     ap.add_argument("--force-iters", default="4,20",
                     help="closed-loop force-foam / force-rigid: iterations per step")
     ap.add_argument("--quick", action="store_true", help="one capture per problem, 3 seeds")
-    ap.add_argument("--no-gn-without-rate", action="store_true",
-                    help="closed loop: leave out Gauss-Newton with w_du = 0")
     ap.add_argument("--check-replay", action="store_true",
                     help="only capture and check the replay (bit for bit), then stop")
-    ap.add_argument("--parts", default="open,closed",
+    ap.add_argument("--parts", default="open,closed,gn0,sensitivity",
                     help="what to run: open (capture, replay check, per-iteration traces, "
-                         "conditioning) and/or closed (closed-loop runs, sensitivity)")
+                         "conditioning), closed (closed-loop runs, gradient and GN + w_du), "
+                         "gn0 (closed loop, GN with w_du = 0, 4 + 1), sensitivity")
     ap.add_argument("--report-only", action="store_true",
                     help="plot and print the tables of --out's results.json (no runs)")
     args = ap.parse_args()
@@ -400,17 +399,16 @@ def main() -> None:
         return
     if results["open_loop"]:
         plot(results, args.out / "convergence.png")
-    if "closed" not in parts:
-        report(results)
-        return
-    chalk_iters = [int(v) for v in args.chalk_iters.split(",")]
-    force_iters = [int(v) for v in args.force_iters.split(",")]
+    chalk_iters = [int(v) for v in args.chalk_iters.split(",") if v]
+    force_iters = [int(v) for v in args.force_iters.split(",") if v]
     # Table I's 4 + 1 first (force tasks, chalk) for both methods, then the other counts
-    runs = [(label, name, it) for name in ("force-foam", "force-rigid") for it in force_iters
-            for label in (GRADIENT, GN_DU)]
-    runs += [(label, "chalk", it) for it in sorted(chalk_iters, key=lambda i: (i != 4, i))
-             for label in (GRADIENT, GN_DU)]
-    if not args.no_gn_without_rate:  # GN without the rate term: 4 + 1 only
+    runs = []
+    if "closed" in parts:
+        runs += [(label, name, it) for name in ("force-foam", "force-rigid")
+                 for it in force_iters for label in (GRADIENT, GN_DU)]
+        runs += [(label, "chalk", it) for it in sorted(chalk_iters, key=lambda i: (i != 4, i))
+                 for label in (GRADIENT, GN_DU)]
+    if "gn0" in parts:  # GN without the rate term: 4 + 1 only
         runs += [(GN, name, 4) for name in ("chalk", "force-foam", "force-rigid")]
     for label, name, it in runs:
         method, w_du = CLOSED_LOOP[label]
@@ -420,7 +418,7 @@ def main() -> None:
         print(f"closed loop {label} {name} {it} done ({time.perf_counter() - t_start:.0f} s)",
               flush=True)
     seeds = min(3, args.seeds) if args.quick else args.seeds
-    for label in (GRADIENT, GN_DU) if seeds else ():
+    for label in (GRADIENT, GN_DU) if seeds and "sensitivity" in parts else ():
         method, w_du = CLOSED_LOOP[label]
         rms = [closed_loop("chalk", 4, None, np.random.default_rng(s), method, w_du)
                ["position_rms_mm"] for s in range(seeds)]
