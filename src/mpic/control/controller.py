@@ -33,6 +33,7 @@ from mpic.control.step_kernels import (
     REF_POSE,
     REF_Q,
     along_normal_kernel,
+    brake_along_normal_kernel,
     capped_stiffness_kernel,
     reference_check_kernel,
 )
@@ -410,6 +411,10 @@ class InteractionMPC:
         self._ref_cols = tuple((sl.start, sl.stop) for sl in (
             self.ocp._s_qref, self.ocp._s_pref, self.ocp._s_fref))
         self._ref_F3, self._ref_pressing = np.empty((N, 3)), np.empty(N)
+        self._x_k = np.empty(lay.nx)  # the initial state, written every step
+        self._limited = np.empty(n)  # _limit's re-limited command after a projection
+        self._no_dq = np.empty(0)
+        self._brake_A, self._brake_y = np.empty((6, 6)), np.empty(6)  # _brake_along_normal's
         self._inv_kd = 1.0 / self.ocp.kd
         self._dtau = self.ocp.horizon / (self.ocp.n_hor - 1)
         self._bad_bits = int(Status.NONFINITE | Status.INFEASIBLE)
@@ -482,6 +487,9 @@ class InteractionMPC:
                 raise ValueError(
                     f"references.F: asks for a pressing force of {pressing:.3g} N, beyond the "
                     f"force limit safety.force_limit_N = {self.force_limit_N:.3g} N")
+        #: The force limit at construction [N]: :meth:`reset` returns to it (the limit from
+        #: the reference grows with the largest ask seen since the reset).
+        self._force_limit_initial = self.force_limit_N
         point = c.point if c.kind is ContactKind.GEOMETRIC else None
         self.supervisor = ContactSupervisor(normal, point, safety.contact_force_N,
                                             safety.contact_travel_m, safety.loss_speed_m_s,
@@ -518,6 +526,9 @@ class InteractionMPC:
         q = np.clip(np.zeros(self.chain.n), self.chain.q_min, self.chain.q_max)
         self._kin.update(q)
         x = self.ocp.initial_state(q, q, np.zeros(6), self._kin.rotation, self._kin.T)
+        lay = self.ocp.layout
+        self.ocp.write_initial_state(self._x_k, q, q, np.zeros(6), self._kin.rotation,
+                                     self._kin.T, np.zeros(lay.n) if lay.lag else self._no_dq)
         P = self.ocp.update(0.0, np.zeros((6, 6)), self._kin.rotation, q, np.zeros(6),
                             x[self.ocp.layout.p])
         self.solver.step(x, P, 0.0)
@@ -533,6 +544,8 @@ class InteractionMPC:
         if self._normal is not None:
             self.supervisor.no_deeper_than(0.0).violation(self._kin.tool_pos)
             self._along_normal(self.ocp.kp)
+            if self.chain.ddq_max is not None:
+                self._brake_along_normal()
         out = np.empty(n)
         rate_limit_kernel(out, q, q, self._rate)
         joint_limit_kernel(out, self._q_lo, self._q_hi)
@@ -556,6 +569,7 @@ class InteractionMPC:
         self.guard.reset()
         self.supervisor.reset()
         self._reset_safety_state()
+        self.force_limit_N = self._force_limit_initial  # a new task: the reference's asks anew
         if self.estimator is not None:  # [estimation] back to the model's stiffness and plane
             self.estimator.reset()
             self._use_estimate(self.estimator.last)
@@ -811,11 +825,8 @@ class InteractionMPC:
         """The largest deceleration along the contact normal [m/s²] that joint accelerations
         within ``chain.ddq_max`` give at the measured q, the orientation kept:
         ``min_i ddq_max_i / |(J⁺ n)_i|`` (J⁺ the damped right pseudo-inverse)."""
-        J = self._kin.J
-        n6 = np.concatenate([self._normal, np.zeros(3)])
-        dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), n6)
-        with np.errstate(divide="ignore"):
-            return float(np.min(self.chain.ddq_max / np.abs(dq)))
+        return brake_along_normal_kernel(self._kin.J, self._normal_or_none, self.chain.ddq_max,
+                                         self._brake_A, self._brake_y)
 
     def _along_normal(self, gains: np.ndarray) -> float:
         """``n^T J diag(1/gains) J^T n`` at the measured q: with K_P the PD loop's compliance
@@ -844,7 +855,11 @@ class InteractionMPC:
         kzz = float(K_bar[2, 2])
         ocp = self.ocp
         anchor = ocp.anchor(t, self._kin.rotation)
-        x_k = ocp.initial_state(q, self.q_d, F, anchor, self._kin.T, dq)
+        if dq is None and ocp.layout.lag:  # the first-order model's velocity (7) as dq
+            x_k = ocp.initial_state(q, self.q_d, F, anchor, self._kin.T, None)
+        else:  # one compiled call into the controller's own buffer
+            x_k = ocp.write_initial_state(self._x_k, q, self.q_d, F, anchor, self._kin.T,
+                                          self._no_dq if dq is None else dq)
         try:
             P = ocp.update(t, K_bar, anchor, q, F, x_k[ocp.layout.p])
         except Exception as exc:  # a user's reference function: never out of the control loop
@@ -860,7 +875,7 @@ class InteractionMPC:
             u_now = self._u_zero
             if self.contact.force_rate is ForceRate.DESIRED and self._prev_u is not None:
                 u_now = self._input_at(self._prev_u, min(t - self._prev_t, ocp.tau[-1]))
-            ocp.lead_wrench(x_k, u_now, self.force_lag_s, t)
+            ocp.advance_wrench(x_k, u_now, self.force_lag_s, float(t))
         # the compiled step without the result object (x_k and P are the OCP's own
         # contiguous float64 arrays); only the command and the warm-start input are copied
         solver = self.solver
@@ -941,7 +956,9 @@ class InteractionMPC:
         return self.guard.q.copy(), np.zeros(self.chain.n)
 
     def _limit(self, q_d_next: np.ndarray) -> tuple[np.ndarray, str | None, SafetyEvent]:
-        """Rate limit, the workspace box on the command's tool point, joint limits."""
+        """Rate limit, the workspace box on the command's tool point (and the guarded approach's
+        and the force cap's half-spaces), the rate limit again after a projection, joint
+        limits."""
         reasons = []
         events = _NO_EVENTS
         n = self.chain.n
@@ -957,6 +974,7 @@ class InteractionMPC:
                                           / self._along_normal(self.ocp.kd))
         kin = self._kin_cmd
         at_out = False  # kin holds the tool point of ``out``
+        projected = False
         for sets, event, what in (
                 (guard, SafetyEvent.GUARDED_APPROACH,
                  "guarded approach: the command's advance along the normal capped"),
@@ -976,6 +994,16 @@ class InteractionMPC:
             if changed:
                 reasons.append(what)
                 events |= event
+                projected = True
+        if projected:
+            # a projection moves the command off the rate-limited step (a set that moved onto
+            # the command, e.g. the force cap at a touch, would be a jump): limited again, so
+            # the command approaches the set at the rate limit instead
+            over = rate_limit_kernel(self._limited, self.q_d, out, self._rate)
+            if over:
+                out = self._limited.copy()
+                reasons.append(f"rate limit after the projection on joints {joints_of(over, n)}")
+                events |= SafetyEvent.RATE_LIMIT
         bad = joint_limit_kernel(out, self._q_lo, self._q_hi)
         if bad:
             reasons.append(f"joint limit on joints {joints_of(bad, n)}")
