@@ -201,6 +201,19 @@ def trace(s, r, iters: int):
     return np.array(out)
 
 
+def cost_after(s, r, iters: int) -> float:
+    """Augmented cost after ``iters`` iterations from the warm start, in one compiled step
+    (the last entry of :func:`trace` without its iters - 1 shorter restarts)."""
+    restore(s, r)
+    it0 = int(s._iopt[L.IO["max_grad_iter"]])
+    try:
+        s._iopt[L.IO["max_grad_iter"]] = iters
+        s.step_raw(r["x"], r["P"], r["t"])
+    finally:
+        s._iopt[L.IO["max_grad_iter"]] = it0
+    return cost_and_gradient(s, r, s.workspace.u.copy())[0]
+
+
 def hessian(s, r, eps: float = 1e-6) -> np.ndarray:
     """∂²J_aug/∂u² at the warm start by central differences of the exact gradient."""
     restore(s, r)
@@ -324,10 +337,12 @@ def main() -> None:
     ap.add_argument("--force-iters", default="4,20",
                     help="closed-loop force-foam / force-rigid: iterations per step")
     ap.add_argument("--quick", action="store_true", help="one capture per problem, 3 seeds")
-    ap.add_argument("--no-gn-without-rate", action="store_true",
-                    help="closed loop: leave out Gauss-Newton with w_du = 0")
     ap.add_argument("--check-replay", action="store_true",
                     help="only capture and check the replay (bit for bit), then stop")
+    ap.add_argument("--parts", default="open,closed,gn0,sensitivity",
+                    help="what to run: open (capture, replay check, per-iteration traces, "
+                         "conditioning), closed (closed-loop runs, gradient and GN + w_du), "
+                         "gn0 (closed loop, GN with w_du = 0, 4 + 1), sensitivity")
     ap.add_argument("--report-only", action="store_true",
                     help="plot and print the tables of --out's results.json (no runs)")
     args = ap.parse_args()
@@ -346,7 +361,8 @@ def main() -> None:
     def save() -> None:  # after every piece: a cut-short run keeps what it measured
         results["seconds"] = time.perf_counter() - t_start
         (args.out / "results.json").write_text(json.dumps(results, indent=1))
-    for name in ("chalk", "force-foam"):
+    parts = set(args.parts.split(","))
+    for name in ("chalk", "force-foam") if "open" in parts or args.check_replay else ():
         steps = CAPTURE[name][:1] if args.quick else CAPTURE[name]
         rec, base = capture(name, steps)
         results["replay_check"][name] = check_replay(base, rec)
@@ -370,7 +386,7 @@ def main() -> None:
                 print(f"  {case} {m}: {time.perf_counter() - t_start:.0f} s", flush=True)
             best = {}
             for m, (s, g) in methods.items():
-                b = min(float(tr[m][:, 0].min()), float(trace(s, r, args.ref_iter)[-1, 0]))
+                b = min(float(tr[m][:, 0].min()), cost_after(s, r, args.ref_iter))
                 best[g] = min(best.get(g, np.inf), b)
             results["open_loop"][case] = {
                 "best_cost": best,
@@ -381,14 +397,18 @@ def main() -> None:
             print(f"open loop {case} done ({time.perf_counter() - t_start:.0f} s)", flush=True)
     if args.check_replay:
         return
-    plot(results, args.out / "convergence.png")
-    chalk_iters = [int(v) for v in args.chalk_iters.split(",")]
-    force_iters = [int(v) for v in args.force_iters.split(",")]
-    # the force runs at 4 + 1 first for both methods, then chalk's iteration sweep
-    runs = [(label, name, it) for name in ("force-foam", "force-rigid") for it in force_iters
-            for label in (GRADIENT, GN_DU)]
-    runs += [(label, "chalk", it) for it in chalk_iters for label in (GRADIENT, GN_DU)]
-    if not args.no_gn_without_rate:  # GN without the rate term: 4 + 1 only
+    if results["open_loop"]:
+        plot(results, args.out / "convergence.png")
+    chalk_iters = [int(v) for v in args.chalk_iters.split(",") if v]
+    force_iters = [int(v) for v in args.force_iters.split(",") if v]
+    # Table I's 4 + 1 first (force tasks, chalk) for both methods, then the other counts
+    runs = []
+    if "closed" in parts:
+        runs += [(label, name, it) for name in ("force-foam", "force-rigid")
+                 for it in force_iters for label in (GRADIENT, GN_DU)]
+        runs += [(label, "chalk", it) for it in sorted(chalk_iters, key=lambda i: (i != 4, i))
+                 for label in (GRADIENT, GN_DU)]
+    if "gn0" in parts:  # GN without the rate term: 4 + 1 only
         runs += [(GN, name, 4) for name in ("chalk", "force-foam", "force-rigid")]
     for label, name, it in runs:
         method, w_du = CLOSED_LOOP[label]
@@ -398,7 +418,7 @@ def main() -> None:
         print(f"closed loop {label} {name} {it} done ({time.perf_counter() - t_start:.0f} s)",
               flush=True)
     seeds = min(3, args.seeds) if args.quick else args.seeds
-    for label in (GRADIENT, GN_DU) if seeds else ():
+    for label in (GRADIENT, GN_DU) if seeds and "sensitivity" in parts else ():
         method, w_du = CLOSED_LOOP[label]
         rms = [closed_loop("chalk", 4, None, np.random.default_rng(s), method, w_du)
                ["position_rms_mm"] for s in range(seeds)]
