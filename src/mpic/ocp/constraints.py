@@ -12,8 +12,11 @@ N_EXTRA_ROWS`), so changing, adding or removing a bound never recompiles the sol
 Adding a constraint is one new unit (a :class:`ConstraintTerm` with :meth:`~ConstraintTerm.
 rows`) and one line where the task is set up (``InteractionOCP(..., terms=[...])``).
 
-The input box ``|u| <= u_max`` is not a row: the solver projects the input onto it
-(``SolverOptions.u_min``, ``u_max``, from :class:`~mpic.ocp.problem.Constraints`).
+The input box ``u_min <= u <= u_max`` is a constraint term too (:class:`InputBox`), set up
+with the others (:class:`~mpic.ocp.problem.Constraints`' ``|u| <= u_max`` is one, and more in
+``terms`` tighten it), but it has no rows: it assembles into the solver's projection bounds
+(:func:`input_box`, ``SolverOptions.u_min`` / ``u_max``: GRAMPC's umin / umax), which keep
+every iterate inside the box, not only the converged one.
 """
 
 from __future__ import annotations
@@ -22,10 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mpic._checks import rotation_matrix
 from mpic.ocp import layout as L
 
 __all__ = ["Row", "ConstraintTerm", "StateBox", "JointBox", "PoseBox", "WrenchBox",
-           "HalfSpace"]
+           "HalfSpace", "InputBox", "input_box"]
 
 
 @dataclass(frozen=True)
@@ -67,6 +71,29 @@ def bound_vector(name: str, value, dim: int, default: float) -> np.ndarray:
     return arr
 
 
+def box_bounds(name: str, lower: tuple[str, object], upper: tuple[str, object], dim: int,
+               unit: str = "") -> tuple[np.ndarray, np.ndarray]:
+    """A box's ``(lower, upper)`` (dim,) bounds from its two ``(field name, value)`` pairs
+    (:func:`bound_vector`: None, a scalar or (dim,); ±inf: no bound), checked: no infinite
+    bound on the wrong side, lower <= upper; errors name ``name.field[i]`` and ``unit``."""
+    u = f" {unit}" if unit else ""
+    (lo_name, lo), (hi_name, hi) = lower, upper
+    lo = bound_vector(f"{name}.{lo_name}", lo, dim, -np.inf)
+    hi = bound_vector(f"{name}.{hi_name}", hi, dim, np.inf)
+    for which, arr, wrong in ((lo_name, lo, np.inf), (hi_name, hi, -np.inf)):
+        bad = np.flatnonzero(arr == wrong)
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(f"{name}.{which}[{i}]: expected a finite bound or {-wrong} (no "
+                             f"bound){u}, got {wrong}")
+    bad = np.flatnonzero(lo > hi)
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(f"{name}: expected {lo_name} <= {hi_name}, got {lo_name}[{i}] = "
+                         f"{lo[i]:.6g} > {hi_name}[{i}] = {hi[i]:.6g}{u}")
+    return lo, hi
+
+
 @dataclass(frozen=True, eq=False)
 class StateBox(ConstraintTerm):
     """``lower <= Rᵀ x[block] <= upper`` componentwise on a state block of 6 (or n) entries;
@@ -85,29 +112,13 @@ class StateBox(ConstraintTerm):
         if sl is None:
             raise ValueError(f"{self.name}.block: expected 'q', 'p' or 'F', got {self.block!r}")
         dim = sl.stop - sl.start
-        lo = bound_vector(f"{self.name}.lower", self.lower, dim, -np.inf)
-        hi = bound_vector(f"{self.name}.upper", self.upper, dim, np.inf)
-        for which, arr, wrong in (("lower", lo, np.inf), ("upper", hi, -np.inf)):
-            bad = np.flatnonzero(arr == wrong)
-            if bad.size:
-                i = int(bad[0])
-                raise ValueError(f"{self.name}.{which}[{i}]: expected a finite bound or "
-                                 f"{-wrong} (no bound), got {wrong}")
-        bad = np.flatnonzero(lo > hi)
-        if bad.size:
-            i = int(bad[0])
-            raise ValueError(f"{self.name}: expected lower <= upper, got lower[{i}] = "
-                             f"{lo[i]:.6g} > upper[{i}] = {hi[i]:.6g}")
+        lo, hi = box_bounds(self.name, ("lower", self.lower), ("upper", self.upper), dim)
         R = None
         if self.frame is not None:
             if self.block == "q":
                 raise ValueError(f"{self.name}.frame: expected None for the joint block, got "
                                  f"{self.frame!r}")
-            R = np.asarray(self.frame, dtype=float)
-            if (R.shape != (3, 3) or not np.all(np.isfinite(R))
-                    or np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0):
-                raise ValueError(f"{self.name}.frame: expected a rotation matrix "
-                                 f"R_world_task (3, 3), got {self.frame!r}")
+            R = rotation_matrix(f"{self.name}.frame", self.frame, tol=1e-9)  # R_world_task
         out = []
         tag = f"{self.block}_task" if R is not None else self.block
         for j in range(dim):
@@ -161,6 +172,49 @@ class HalfSpace(ConstraintTerm):
         n = n / np.linalg.norm(n)
         return [Row(lay.p.start, tuple(float(v) for v in n), float(n @ c),
                     f"{self.name}: n.p <= {_fmt(float(n @ c))} (n = {np.round(n, 4).tolist()})")]
+
+
+@dataclass(frozen=True, eq=False)
+class InputBox(ConstraintTerm):
+    """The input box ``u_min <= u <= u_max`` on u = q̇_d [rad/s] (a scalar or (n,) each; ±inf:
+    that side unbounded, until another box bounds it). No rows of ``h``: the solver projects
+    the input onto it (:func:`input_box` intersects every InputBox of a problem into
+    ``SolverOptions.u_min`` / ``u_max``)."""
+
+    u_min: object = None
+    u_max: object = None
+    name: str = "input_box"
+
+    def rows(self, lay):
+        self.limits(lay.n)  # checked where the other terms are
+        return []
+
+    def limits(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The box as ``(lower, upper)`` (n,) arrays [rad/s], checked: no NaN, lower <= upper,
+        no infinite bound on the wrong side."""
+        return box_bounds(self.name, ("u_min", self.u_min), ("u_max", self.u_max), n, "rad/s")
+
+
+def input_box(terms, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The intersection of the :class:`InputBox` terms among ``terms`` as ``(u_min, u_max)``
+    (n,) [rad/s], the solver's projection bounds; ValueError if it is empty or unbounded (the
+    projection needs a finite box: the step size rules scale with it)."""
+    lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    names = []
+    for t in terms:
+        if isinstance(t, InputBox):
+            a, b = t.limits(n)
+            lo, hi = np.maximum(lo, a), np.minimum(hi, b)
+            names.append(t.name)
+    if not names:
+        raise ValueError("constraints: expected an InputBox (the solver's input projection), "
+                         "got none")
+    bad = np.flatnonzero(~(np.isfinite(lo) & np.isfinite(hi)) | (lo > hi))
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(f"{', '.join(names)}: expected a finite, non-empty input box, got "
+                         f"[{lo[i]:.6g}, {hi[i]:.6g}] rad/s for u[{i}]")
+    return lo, hi
 
 
 def row_data(rows: list[Row], nh: int) -> tuple[np.ndarray, np.ndarray]:
