@@ -137,6 +137,7 @@ I_HAS_PREV = L.I_HAS_PREV
 I_SOLVED = L.I_SOLVED
 I_HAS_LAST = L.I_HAS_LAST
 I_LAST_GIVEN = L.I_LAST_GIVEN
+I_GN_MODEL = L.I_GN_MODEL
 OUT_COST = L.OUT_COST
 OUT_COST_AUG = L.OUT_COST_AUG
 OUT_VIOL = L.OUT_VIOL
@@ -189,6 +190,7 @@ LM_MIN = 1e-3  # the smallest non-zero Levenberg-Marquardt damping of the Gauss-
 IO_STEP = L.IO["step_method"]
 IO_RELIN = L.IO["newton_relinearize"]
 IO_BACKTRACK = L.IO["newton_max_backtrack"]
+IO_REUSE = L.IO["newton_reuse_model"]
 O_FD = L.O["newton_fd_step"]
 
 _JIT = {"cache": True, "error_model": "numpy",
@@ -780,7 +782,11 @@ def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm, rate, rc):
     the value function at grid point 0. ``lm``: Levenberg-Marquardt damping, the stage
     Hessians' input diagonals scaled by 1 + lm; ``rate``: the input-rate cost, whose
     ∂²R/∂u_i∂u_{i+1} = -rc[i] (:func:`_gn_linearize`) couples z_i and v_i. Returns the
-    largest regularising shift used."""
+    largest regularising shift used.
+
+    Every product runs its innermost loop along contiguous rows (row of the result += scalar
+    times row of a factor), which the compiler vectorises; the (nz, nz) blocks are symmetric
+    and only their upper triangles are computed, then mirrored."""
     N = H.shape[0]
     nx = jac.shape[1]
     nz = nx + NU
@@ -796,42 +802,61 @@ def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm, rate, rc):
         Pc = Pb[i % 2]
         J = jac[i]
         for a in range(nx):  # T = Pxx M
+            Ta = T[a]
             for b in range(nz):
-                acc = 0.0
-                for k in range(nx):
-                    acc += Pn[a, k] * J[k, b]
-                T[a, b] = acc
+                Ta[b] = 0.0
+            for k in range(nx):
+                pak = Pn[a, k]
+                Jk = J[k]
+                for b in range(nz):
+                    Ta[b] += pak * Jk[b]
         for a in range(NU):  # R = Bᵀ Pxx + Pux
+            Ra = R[a]
+            Pa = Pn[nx + a]
             for b in range(nx):
-                acc = Pn[nx + a, b]
-                for k in range(nx):
-                    acc += J[k, nz + a] * Pn[k, b]
-                R[a, b] = acc
-        for a in range(nz):  # Q_zz = H + Mᵀ Pxx M
+                Ra[b] = Pa[b]
+            for k in range(nx):
+                jka = J[k, nz + a]
+                Pk = Pn[k]
+                for b in range(nx):
+                    Ra[b] += jka * Pk[b]
+        for a in range(nz):  # Q_zz = H + Mᵀ Pxx M (upper triangle)
+            Pca = Pc[a]
+            Ha = H[i, a]
             for b in range(a, nz):
-                acc = H[i, a, b]
-                if a == b and a >= nx:
-                    acc += lm * H[i, a, a]
-                for k in range(nx):
-                    acc += J[k, a] * T[k, b]
-                Pc[a, b] = acc
-                Pc[b, a] = acc
+                Pca[b] = Ha[b]
+            if a >= nx:
+                Pca[a] += lm * Ha[a]
+            for k in range(nx):
+                jka = J[k, a]
+                Tk = T[k]
+                for b in range(a, nz):
+                    Pca[b] += jka * Tk[b]
         Q = qvz[i]
         for a in range(NU):  # Q_vz = R M
+            Qa = Q[a]
             for b in range(nz):
-                acc = 0.0
-                for k in range(nx):
-                    acc += R[a, k] * J[k, b]
-                Q[a, b] = acc
+                Qa[b] = 0.0
+            for k in range(nx):
+                rak = R[a, k]
+                Jk = J[k]
+                for b in range(nz):
+                    Qa[b] += rak * Jk[b]
             if rate[0]:
-                Q[a, nx + a] -= rc[i, a]
+                Qa[nx + a] -= rc[i, a]
         C = chol[i]
         for a in range(NU):  # Q_vv = R B + Bᵀ Pxu + Puu
-            for b in range(a, NU):
-                acc = Pn[nx + a, nx + b]
-                for k in range(nx):
-                    acc += R[a, k] * J[k, nz + b] + J[k, nz + a] * Pn[k, nx + b]
-                C[a, b] = acc
+            Ca = C[a]
+            for b in range(NU):
+                Ca[b] = Pn[nx + a, nx + b]
+            for k in range(nx):
+                rak = R[a, k]
+                jka = J[k, nz + a]
+                Jk = J[k]
+                Pk = Pn[k]
+                for b in range(NU):
+                    Ca[b] += rak * Jk[nz + b] + jka * Pk[nx + b]
+        for a in range(NU):  # exactly symmetric (the upper triangle's values)
             for b in range(a):
                 C[a, b] = C[b, a]
         for a in range(NU):
@@ -840,17 +865,39 @@ def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm, rate, rc):
                     Q[a, b] = 0.0
         _hold(C, free[i + 1])
         big = max(big, _chol(C, dg))
-        for b in range(nz):  # Y = Q_vv⁻¹ Q_vz (column by column)
-            for a in range(NU):
-                dg[a] = Q[a, b]
-            _chol_solve(C, dg, Y[:, b])
-        for a in range(nz):  # P = Q_zz - Q_vzᵀ Q_vv⁻¹ Q_vz
-            for b in range(a, nz):
-                acc = Pc[a, b]
-                for k in range(NU):
-                    acc -= Q[k, a] * Y[k, b]
-                Pc[a, b] = acc
-                Pc[b, a] = acc
+        for j in range(NU):  # Y = Q_vv⁻¹ Q_vz: L W = Q_vz, then Lᵀ Y = W (by rows)
+            Yj = Y[j]
+            Qj = Q[j]
+            for b in range(nz):
+                Yj[b] = Qj[b]
+            for k in range(j):
+                ljk = C[j, k]
+                Yk = Y[k]
+                for b in range(nz):
+                    Yj[b] -= ljk * Yk[b]
+            inv = 1.0 / C[j, j]
+            for b in range(nz):
+                Yj[b] *= inv
+        for j in range(NU - 1, -1, -1):
+            Yj = Y[j]
+            for k in range(j + 1, NU):
+                lkj = C[k, j]
+                Yk = Y[k]
+                for b in range(nz):
+                    Yj[b] -= lkj * Yk[b]
+            inv = 1.0 / C[j, j]
+            for b in range(nz):
+                Yj[b] *= inv
+        for a in range(nz):  # P = Q_zz - Q_vzᵀ Q_vv⁻¹ Q_vz (upper triangle, then mirrored)
+            Pca = Pc[a]
+            for k in range(NU):
+                qka = Q[k, a]
+                Yk = Y[k]
+                for b in range(a, nz):
+                    Pca[b] -= qka * Yk[b]
+        for a in range(nz):
+            for b in range(a):
+                Pc[a, b] = Pc[b, a]
     C = chol[N - 1]
     for a in range(NU):
         for b in range(NU):
@@ -1046,6 +1093,21 @@ def reset(ws, offs, ist, opt, N):
     ist[I_SOLVED] = 0
     ist[I_HAS_LAST] = 0
     ist[I_LAST_GIVEN] = 0
+    ist[I_GN_MODEL] = 0
+
+
+@nb.njit(**_HOT)
+def _held_as_stored(u, d, free, umin, umax):
+    """Whether the inputs held at a bound at (u, d) (as :func:`_gn_linearize` marks them) are
+    the stored model's held inputs ``free`` (0: held)."""
+    N = u.shape[0]
+    for i in range(N):
+        for j in range(NU):
+            held = (u[i, j] <= umin[j] and d[i, j] > 0.0) or (u[i, j] >= umax[j]
+                                                               and d[i, j] < 0.0)
+            if held != (free[i, j] == 0.0):
+                return False
+    return True
 
 
 @nb.njit(**_JIT)
@@ -1124,13 +1186,16 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, C, CI, t0, h, rate):
     n_it = 0
     J, Ja = _forward(x, u, P, C, CI, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
                      hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha, rate)
-    relin = True
+    # the last step's model (its grid one interval off) as the first one, where kept
+    relin = not (ist[I_GN_MODEL] != 0 and iopt[IO_REUSE] != 0)
     refactor = False
     for _j in range(iopt[IO_GRAD]):
         _backward(x, u, P, C, CI, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
                   g_val, h_val, gT_val, hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT,
                   c_hT, nha, rate)
         fresh = relin or iopt[IO_RELIN] != 0
+        if _j == 0 and not fresh and not _held_as_stored(u, d, free, umin, umax):
+            fresh = True  # the stored model holds other inputs than this iterate's
         if fresh:
             _gn_linearize(x, u, d, P, C, CI, t0, h, jac, H, free, umin, umax, w_tmp, y2, k_st,
                           u_tmp, x0, x1, xp, u0, u1, g0, g1, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g,
@@ -1138,6 +1203,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, C, CI, t0, h, rate):
                           rate, rc)
         if fresh or refactor:
             _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, rc)
+            ist[I_GN_MODEL] = 1
         refactor = False
         for i in range(N):
             wt = 0.5 * h if (i == 0 or i == N - 1) else h

@@ -43,7 +43,10 @@ I_STATUS, I_GRAD_ITER, I_MULT_ITER, I_HAS_PREV, I_SOLVED = 0, 1, 2, 3, 4
 # The input-rate cost's step from the last applied input: in use this step (I_HAS_LAST);
 # u_last given by the caller for the next step (I_LAST_GIVEN, Solver.set_last_input).
 I_HAS_LAST, I_LAST_GIVEN = 5, 6
-N_ISTATE = 7
+# The Gauss-Newton step's stored model (gn_jac, gn_hess, gn_chol, gn_qvz, gn_free): factorised
+# and usable as the next step's first model (StepMethod.GAUSS_NEWTON, newton_reuse_model).
+I_GN_MODEL = 7
+N_ISTATE = 8
 
 # Float options (float64 array), in this order.
 OPT_FLOATS: tuple[str, ...] = (
@@ -58,7 +61,7 @@ O = {name: i for i, name in enumerate(OPT_FLOATS)}
 # Integer options (int64 array), in this order.
 OPT_INTS: tuple[str, ...] = (
     "max_grad_iter", "max_mult_iter", "shift_control", "line_search_type", "convergence_check",
-    "step_method", "newton_relinearize", "newton_max_backtrack",
+    "step_method", "newton_relinearize", "newton_max_backtrack", "newton_reuse_model",
 )
 IO = {name: i for i, name in enumerate(OPT_INTS)}
 # After the options: the path inequalities in use (Problem.nh_active), whether the inputs are

@@ -54,6 +54,9 @@ class StepMethod(enum.IntEnum):
         step achieved less than half the model's predicted decrease, needed halving or was
         rejected (a model kept from an earlier iterate gets a single trial; then the next
         iteration rebuilds it at the same u); ``newton_relinearize``: at every iteration.
+        ``newton_reuse_model``: a receding-horizon step's first iteration tries the last
+        step's model (as stored, not shifted: one grid interval off) instead of a rebuild,
+        unless it holds other inputs at their bounds; it is rebuilt by the rules above.
     """
 
     GRADIENT = 0
@@ -165,6 +168,9 @@ class SolverOptions:
         Gauss-Newton: rebuild the linearisation and Riccati factors at every iteration (else
         only when the model predicted the last step badly, see :class:`StepMethod`; in
         between only the gradient changes).
+    newton_reuse_model : bool
+        Gauss-Newton: start each step with the last step's linearisation and factors where
+        there is one (see :class:`StepMethod`), rebuilding it only where it predicts badly.
     newton_max_backtrack : int
         Gauss-Newton: halvings of a step that increases the augmented cost, >= 0.
     newton_fd_step : float
@@ -213,6 +219,7 @@ class SolverOptions:
     input_scale: tuple[float, ...] | None = None
     step_method: StepMethod = StepMethod.GRADIENT
     newton_relinearize: bool = False
+    newton_reuse_model: bool = True
     newton_max_backtrack: int = 4
     newton_fd_step: float = 1e-7
 
@@ -232,7 +239,8 @@ class SolverOptions:
             bad("max_mult_iter", ">= 1")
         if self.newton_max_backtrack < 0:
             bad("newton_max_backtrack", ">= 0")
-        for name in ("shift_control", "convergence_check", "newton_relinearize"):
+        for name in ("shift_control", "convergence_check", "newton_relinearize",
+                     "newton_reuse_model"):
             if not isinstance(getattr(self, name), bool):
                 bad(name, "a bool")
         if not isinstance(self.integrator, Integrator):
@@ -244,7 +252,7 @@ class SolverOptions:
         floats = [f for f in self.__dataclass_fields__ if f not in (
             "n_hor", "max_grad_iter", "max_mult_iter", "shift_control", "convergence_check",
             "integrator", "line_search_type", "u_min", "u_max", "input_scale", "step_method",
-            "newton_relinearize", "newton_max_backtrack")]
+            "newton_relinearize", "newton_reuse_model", "newton_max_backtrack")]
         for name in floats:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
