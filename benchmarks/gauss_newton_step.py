@@ -119,7 +119,7 @@ def pieces(s, r, repeat: int) -> dict[str, np.ndarray]:
 
     def fac():
         k._gn_factor(w.gn_jac, w.gn_hess, w.gn_chol, w.gn_qvz, w.gn_free, w.gn_P, w.gn_T,
-                     w.gn_R, w.gn_Y, w.gn_v, 0.0, rate, w.gn_rc)
+                     w.gn_U, w.gn_R, w.gn_Y, w.gn_v, 0.0, rate, w.gn_rc)
 
     r_grad = w.u_trial
 
@@ -148,7 +148,20 @@ def pieces(s, r, repeat: int) -> dict[str, np.ndarray]:
 
 
 def closed_loop() -> dict:
-    log = runner.simulate(gn_config())
+    rebuilds = []
+    orig = solver_module.Solver.step_raw
+
+    def step_raw(self, x_k, P, t0=0.0):
+        out = orig(self, x_k, P, t0)
+        k = getattr(L, "I_GN_REBUILDS", None)  # (None: code before the count)
+        rebuilds.append(-1 if k is None else int(self._ist[k]))
+        return out
+
+    solver_module.Solver.step_raw = step_raw
+    try:
+        log = runner.simulate(gn_config())
+    finally:
+        solver_module.Solver.step_raw = orig
     from mpic.scenarios.metrics import compute_metrics  # noqa: PLC0415
 
     m = compute_metrics(log, gn_config())
@@ -156,6 +169,7 @@ def closed_loop() -> dict:
     return {"solve_ms_median": float(np.median(solve)),
             "solve_ms_p99": float(np.percentile(solve, 99)),
             "solve_ms_max": float(np.max(solve)),
+            "rebuilds_per_step": np.bincount(np.maximum(rebuilds, 0)).tolist(),
             "position_rms_mm": m.get("position_rms_mm"),
             "contact_lost_s": m.get("contact_lost_s"), "force_peak_N": m.get("force_peak_N")}
 

@@ -14,6 +14,7 @@ from test_constrained import N as NL_N
 from test_lq import CASES, dense_lq_optimum
 
 from mpic.solver import Integrator, Solver, SolverOptions, StepMethod
+from mpic.solver import _layout as L
 
 GN = StepMethod.GAUSS_NEWTON
 
@@ -191,6 +192,7 @@ def test_receding_horizon_steps_stay_finite_and_decrease_cost():
     ({"newton_fd_step": 0.0}, "newton_fd_step"),
     ({"newton_fd_step": 0.1}, "newton_fd_step"),
     ({"newton_relinearize": 1}, "newton_relinearize"),
+    ({"newton_reuse_model": 1}, "newton_reuse_model"),
 ])
 def test_newton_options_are_checked(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -231,3 +233,41 @@ def test_lq_with_input_rate_optimum_in_one_iteration():
     u_second = np.linalg.solve(Hl, rhs).reshape(N, 2)
     assert np.max(np.abs(u_second - u_first)) > 1e-3 * scale  # the last input matters
     assert np.max(np.abs(res2.u - u_second)) / scale < 1e-6
+
+
+def test_reused_model_reaches_the_lq_optimum_after_a_shift():
+    """newton_reuse_model: the second receding step starts from the first step's stored model
+    (no rebuild; exact for a time-invariant LQ problem up to the forward differences) and one
+    iteration from the shifted warm start reaches the optimum, as a rebuilt model does;
+    reset() drops the stored model."""
+    A, B, q, r, pT, x0 = CASES["random_4x2"]
+    N, T = 21, 2.0
+    u_ref, P = dense_lq_optimum(A, B, q, r, pT, x0, N, T / (N - 1), "HEUN")
+    scale = np.max(np.abs(u_ref))
+    for reuse in (True, False):
+        s = lq_solver(B, N, T, max_grad_iter=1, newton_reuse_model=reuse)
+        s.step(x0, P)
+        assert s._ist[L.I_GN_REBUILDS] == 1 and s._ist[L.I_GN_MODEL] == 1
+        res = s.step(x0, P)
+        assert res.ok
+        assert s._ist[L.I_GN_REBUILDS] == (0 if reuse else 1)
+        assert np.max(np.abs(res.u - u_ref)) / scale < 1e-6, reuse
+        s.reset()
+        assert s._ist[L.I_GN_MODEL] == 0
+
+
+def test_reused_model_is_rebuilt_when_the_input_rate_terms_change():
+    """The first step has no last applied input, the second the step from it (more curvature):
+    the stored model is not reused across that change; from the third step on it is."""
+    B = CASES["random_4x2"][1]
+    x0 = CASES["random_4x2"][5]
+    N, T = 21, 2.0
+    _, P = dense_lq_optimum(*CASES["random_4x2"], N, T / (N - 1), "HEUN")
+    solver = Solver(dataclasses.replace(sp.lq_problem(*B.shape), input_rate=(0.3, 0.05)),
+                    SolverOptions(horizon=T, dt=0.05, n_hor=N, max_grad_iter=1,
+                                  step_method=GN))
+    rebuilds = []
+    for _ in range(3):
+        assert solver.step(x0, P).ok
+        rebuilds.append(int(solver._ist[L.I_GN_REBUILDS]))
+    assert rebuilds == [1, 1, 0]

@@ -114,6 +114,7 @@ F_GNDX = L.F["gn_dx"]
 F_GNP = L.F["gn_P"]
 F_GNPV = L.F["gn_p"]
 F_GNT = L.F["gn_T"]
+F_GNU = L.F["gn_U"]
 F_GNR = L.F["gn_R"]
 F_GNY = L.F["gn_Y"]
 F_GNG0 = L.F["gn_g0"]
@@ -138,6 +139,7 @@ I_SOLVED = L.I_SOLVED
 I_HAS_LAST = L.I_HAS_LAST
 I_LAST_GIVEN = L.I_LAST_GIVEN
 I_GN_MODEL = L.I_GN_MODEL
+I_GN_REBUILDS = L.I_GN_REBUILDS
 OUT_COST = L.OUT_COST
 OUT_COST_AUG = L.OUT_COST_AUG
 OUT_VIOL = L.OUT_VIOL
@@ -548,11 +550,14 @@ def _alpha_adaptive(u, d, u_trial, x_trial, P, C, CI, w_tmp, y_tmp, k_st, u_tmp,
 # δu_i; δx_0 = 0.
 
 @nb.njit(**_HOT)
-def _rk_step(out, xi, ui, ui1, t, h, i, P, C, CI, wrow, yt, k_st, u_tmp):
+def _rk_step(out, xi, ui, ui1, t, h, i, P, C, CI, wrow, yt, k_st, u_tmp, s0=0):
     """x_{i+1} = Φ_i(x_i, u_i, u_{i+1}): one step of the integrator as in :func:`_forward`
-    (one scratch row ``wrow`` for all stages, stage states in ``yt`` (S, nx))."""
+    (one scratch row ``wrow`` for all stages, stage states in ``yt`` (S, nx)). ``s0 = 1``:
+    the first stage's rate ``k_st[0]`` is kept from the last call at the same (x_i, u_i)
+    (it does not depend on u_{i+1}: an explicit scheme's first node is c_0 = 0)."""
     nx = xi.shape[0]
-    _f(k_st[0], t, xi, ui, P[i], C, CI, wrow)
+    if s0 == 0:
+        _f(k_st[0], t, xi, ui, P[i], C, CI, wrow)
     for s in range(1, S):
         for j in range(nx):
             acc = xi[j]
@@ -580,15 +585,19 @@ def _fd_bump(v, eps):
 @nb.njit(**_HOT)
 def _step_jacobian(jac, xi, ui, ui1, t, h, i, P, C, CI, wrow, yt, k_st, u_tmp, x0, x1, xp, u0,
                    u1, eps):
-    """jac (nx, nx + 2 nu) = [∂Φ_i/∂x_i | ∂Φ_i/∂u_i | ∂Φ_i/∂u_{i+1}] by forward differences."""
+    """jac (nx, nx + 2 nu) = [∂Φ_i/∂x_i | ∂Φ_i/∂u_i | ∂Φ_i/∂u_{i+1}] by forward differences.
+    The u_{i+1} columns come first, right after the unperturbed step: they reuse its first
+    stage (which u_{i+1} does not enter), S - 1 of the S f calls per column."""
     nx = xi.shape[0]
+    nj = nx + 2 * NU
     _rk_step(x0, xi, ui, ui1, t, h, i, P, C, CI, wrow, yt, k_st, u_tmp)
     for j in range(nx):
         xp[j] = xi[j]
     for j in range(NU):
         u0[j] = ui[j]
         u1[j] = ui1[j]
-    for c in range(nx + 2 * NU):
+    for cc in range(nj):
+        c = (cc + nx + NU) % nj  # u_{i+1}'s columns, then x's and u_i's
         if c < nx:
             v = xp[c]
             e = _fd_bump(v, eps)
@@ -601,7 +610,8 @@ def _step_jacobian(jac, xi, ui, ui1, t, h, i, P, C, CI, wrow, yt, k_st, u_tmp, x
             v = u1[c - nx - NU]
             e = _fd_bump(v, eps)
             u1[c - nx - NU] = v + e
-        _rk_step(x1, xp, u0, u1, t, h, i, P, C, CI, wrow, yt, k_st, u_tmp)
+        _rk_step(x1, xp, u0, u1, t, h, i, P, C, CI, wrow, yt, k_st, u_tmp,
+                 1 if c >= nx + NU else 0)
         for r in range(nx):
             jac[r, c] = (x1[r] - x0[r]) / e
         if c < nx:
@@ -776,7 +786,7 @@ def _hold(C, free_row):
 
 
 @nb.njit(**_HOT)
-def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm, rate, rc):
+def _gn_factor(jac, H, chol, qvz, free, Pb, T, U, R, Y, dg, lm, rate, rc):
     """Riccati factorisation of the quadratic model: per interval the Cholesky factor of Q_vv
     (chol[i]) and Q_vz (qvz[i]); chol[N-1] holds the factor of the first input's block of
     the value function at grid point 0. ``lm``: Levenberg-Marquardt damping, the stage
@@ -785,11 +795,14 @@ def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm, rate, rc):
     largest regularising shift used.
 
     Every product runs its innermost loop along contiguous rows (row of the result += scalar
-    times row of a factor), which the compiler vectorises; the (nz, nz) blocks are symmetric
-    and only their upper triangles are computed, then mirrored."""
+    times row of a factor), which the compiler vectorises, and skips the rows whose scalar is
+    a zero of the step Jacobian (two thirds of it in the interaction OCP: the inputs' rows,
+    the force directions without contact); the (nz, nz) blocks are symmetric and only their
+    upper triangles are computed, then mirrored. ``U`` (nx + 2 nu, nx) scratch."""
     N = H.shape[0]
     nx = jac.shape[1]
     nz = nx + NU
+    nj = nz + NU
     big = 0.0
     Pc = Pb[(N - 1) % 2]
     for a in range(nz):
@@ -801,25 +814,29 @@ def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm, rate, rc):
         Pn = Pb[(i + 1) % 2]
         Pc = Pb[i % 2]
         J = jac[i]
-        for a in range(nx):  # T = Pxx M
+        for b in range(nj):  # U = [M | B]ᵀ Pxx (nj, nx), the Jacobian's zeros skipped
+            Ub = U[b]
+            for a in range(nx):
+                Ub[a] = 0.0
+        for k in range(nx):
+            Jk = J[k]
+            Pk = Pn[k]
+            for b in range(nj):
+                jkb = Jk[b]
+                if jkb != 0.0:
+                    Ub = U[b]
+                    for a in range(nx):
+                        Ub[a] += jkb * Pk[a]
+        for a in range(nx):  # T = Pxx M = U[:nz]ᵀ (Pxx symmetric)
             Ta = T[a]
             for b in range(nz):
-                Ta[b] = 0.0
-            for k in range(nx):
-                pak = Pn[a, k]
-                Jk = J[k]
-                for b in range(nz):
-                    Ta[b] += pak * Jk[b]
+                Ta[b] = U[b, a]
         for a in range(NU):  # R = Bᵀ Pxx + Pux
             Ra = R[a]
             Pa = Pn[nx + a]
+            Ua = U[nz + a]
             for b in range(nx):
-                Ra[b] = Pa[b]
-            for k in range(nx):
-                jka = J[k, nz + a]
-                Pk = Pn[k]
-                for b in range(nx):
-                    Ra[b] += jka * Pk[b]
+                Ra[b] = Pa[b] + Ua[b]
         for a in range(nz):  # Q_zz = H + Mᵀ Pxx M (upper triangle)
             Pca = Pc[a]
             Ha = H[i, a]
@@ -829,21 +846,32 @@ def _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, dg, lm, rate, rc):
                 Pca[a] += lm * Ha[a]
             for k in range(nx):
                 jka = J[k, a]
-                Tk = T[k]
-                for b in range(a, nz):
-                    Pca[b] += jka * Tk[b]
+                if jka != 0.0:
+                    Tk = T[k]
+                    for b in range(a, nz):
+                        Pca[b] += jka * Tk[b]
         Q = qvz[i]
-        for a in range(NU):  # Q_vz = R M
+        for a in range(NU):  # Q_vz = R M = Bᵀ T + Pux M
             Qa = Q[a]
             for b in range(nz):
                 Qa[b] = 0.0
-            for k in range(nx):
-                rak = R[a, k]
-                Jk = J[k]
-                for b in range(nz):
-                    Qa[b] += rak * Jk[b]
-            if rate[0]:
-                Qa[nx + a] -= rc[i, a]
+        for k in range(nx):
+            Jk = J[k]
+            Tk = T[k]
+            Pk = Pn[k]
+            for a in range(NU):
+                Qa = Q[a]
+                bka = Jk[nz + a]
+                if bka != 0.0:
+                    for b in range(nz):
+                        Qa[b] += bka * Tk[b]
+                pka = Pk[nx + a]
+                if pka != 0.0:
+                    for b in range(nz):
+                        Qa[b] += pka * Jk[b]
+        if rate[0]:
+            for a in range(NU):
+                Q[a, nx + a] -= rc[i, a]
         C = chol[i]
         for a in range(NU):  # Q_vv = R B + Bᵀ Pxu + Puu
             Ca = C[a]
@@ -1166,6 +1194,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, C, CI, t0, h, rate):
     Pb = _v3(ws, offs, F_GNP, 2, nz, nz)
     pb = _v2(ws, offs, F_GNPV, 2, nz)
     T = _v2(ws, offs, F_GNT, nx, nz)
+    U = _v2(ws, offs, F_GNU, nx + 2 * NU, nx)
     R = _v2(ws, offs, F_GNR, NU, nx)
     Y = _v2(ws, offs, F_GNY, NU, nz)
     g0 = _v1(ws, offs, F_GNG0)
@@ -1187,7 +1216,9 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, C, CI, t0, h, rate):
     J, Ja = _forward(x, u, P, C, CI, w, wst, yst, k_st, u_tmp, xk, t0, h, g_val, h_val, gT_val,
                      hT_val, mu_g, c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, False, nha, rate)
     # the last step's model (its grid one interval off) as the first one, where kept
-    relin = not (ist[I_GN_MODEL] != 0 and iopt[IO_REUSE] != 0)
+    # (built with the same input-rate terms: the step from the last input adds curvature)
+    with_last = rate[0] and rate[5]
+    relin = not (iopt[IO_REUSE] != 0 and ist[I_GN_MODEL] == (2 if with_last else 1))
     refactor = False
     for _j in range(iopt[IO_GRAD]):
         _backward(x, u, P, C, CI, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu, c_vec, t0, h,
@@ -1197,13 +1228,14 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, C, CI, t0, h, rate):
         if _j == 0 and not fresh and not _held_as_stored(u, d, free, umin, umax):
             fresh = True  # the stored model holds other inputs than this iterate's
         if fresh:
+            ist[I_GN_REBUILDS] += 1
             _gn_linearize(x, u, d, P, C, CI, t0, h, jac, H, free, umin, umax, w_tmp, y2, k_st,
                           u_tmp, x0, x1, xp, u0, u1, g0, g1, g_tmp, h_tmp, gT_tmp, hT_tmp, mu_g,
                           c_g, mu_h, c_h, mu_gT, c_gT, mu_hT, c_hT, v_nx, v_nu, c_vec, nha, eps,
                           rate, rc)
         if fresh or refactor:
-            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, rc)
-            ist[I_GN_MODEL] = 1
+            _gn_factor(jac, H, chol, qvz, free, Pb, T, U, R, Y, gv, lmv[0], rate, rc)
+            ist[I_GN_MODEL] = 2 if with_last else 1
         refactor = False
         for i in range(N):
             wt = 0.5 * h if (i == 0 or i == N - 1) else h
@@ -1222,7 +1254,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, C, CI, t0, h, rate):
                         more = True
             if not more:
                 break
-            _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, rc)
+            _gn_factor(jac, H, chol, qvz, free, Pb, T, U, R, Y, gv, lmv[0], rate, rc)
             slope = _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, u0, u1)
         alpha = 1.0
         accepted = False
@@ -1233,7 +1265,7 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, C, CI, t0, h, rate):
         for _b in range((iopt[IO_BACKTRACK] if fresh else 0) + 1):
             if _b > 0:
                 lmv[0] = max(10.0 * lmv[0], LM_MIN)
-                _gn_factor(jac, H, chol, qvz, free, Pb, T, R, Y, gv, lmv[0], rate, rc)
+                _gn_factor(jac, H, chol, qvz, free, Pb, T, U, R, Y, gv, lmv[0], rate, rc)
                 slope = _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, u0, u1)
             for i in range(N):
                 for j in range(NU):
@@ -1386,6 +1418,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
     grad_conv = False
     cons_conv = False
     newton = iopt[IO_STEP] == SM_GAUSS_NEWTON
+    ist[I_GN_REBUILDS] = 0
     for _m in range(iopt[IO_MULT]):
         grad_conv = False
         if newton:

@@ -26,7 +26,7 @@ FIELDS: tuple[tuple[str, str], ...] = (
     # the Riccati factors (Cholesky factor of Q_vv, Q_vz, the affine term k) and the step
     ("gn_jac", "N,nx,nj"), ("gn_hess", "N,nz,nz"), ("gn_chol", "N,nu,nu"),
     ("gn_qvz", "N,nu,nz"), ("gn_k", "N,nu"), ("gn_free", "N,nu"), ("gn_du", "N,nu"),
-    ("gn_dx", "N,nx"), ("gn_P", "2,nz,nz"), ("gn_p", "2,nz"), ("gn_T", "nx,nz"),
+    ("gn_dx", "N,nx"), ("gn_P", "2,nz,nz"), ("gn_p", "2,nz"), ("gn_T", "nx,nz"), ("gn_U", "nj,nx"),
     ("gn_R", "nu,nx"), ("gn_Y", "nu,nz"), ("gn_g0", "nz"), ("gn_g1", "nz"), ("gn_z", "nz"),
     ("gn_x0", "nx"), ("gn_x1", "nx"), ("gn_xp", "nx"), ("gn_u0", "nu"), ("gn_u1", "nu"),
     ("gn_v", "nu"), ("gn_lm", "1"), ("gn_rc", "N,nu"),
@@ -44,9 +44,12 @@ I_STATUS, I_GRAD_ITER, I_MULT_ITER, I_HAS_PREV, I_SOLVED = 0, 1, 2, 3, 4
 # u_last given by the caller for the next step (I_LAST_GIVEN, Solver.set_last_input).
 I_HAS_LAST, I_LAST_GIVEN = 5, 6
 # The Gauss-Newton step's stored model (gn_jac, gn_hess, gn_chol, gn_qvz, gn_free): factorised
-# and usable as the next step's first model (StepMethod.GAUSS_NEWTON, newton_reuse_model).
+# and usable as the next step's first model (StepMethod.GAUSS_NEWTON, newton_reuse_model):
+# 0 none, 1 built without, 2 with the input-rate cost's step from the last applied input.
 I_GN_MODEL = 7
-N_ISTATE = 8
+# Linearisations (rebuilds of the model) in the last step's Gauss-Newton iterations.
+I_GN_REBUILDS = 8
+N_ISTATE = 9
 
 # Float options (float64 array), in this order.
 OPT_FLOATS: tuple[str, ...] = (
