@@ -9,6 +9,7 @@ import pytest
 from mpic.control.controller import ContactModel, InteractionMPC
 from mpic.control.events import SafetyEvent
 from mpic.control.safety import DeadlinePolicy, SafetyConfig
+from mpic.control.workspace import TOL_M
 from mpic.interaction.plane import Plane
 from mpic.ocp.problem import Constraints, Weights
 from mpic.ocp.references import Constant, PoseReference, References
@@ -349,3 +350,32 @@ def test_the_input_rate_cost_starts_from_the_command_actually_sent():
     m.step(0.01, Q_READY, np.zeros(6))
     assert ist[SL.I_HAS_LAST] == 1
     np.testing.assert_array_equal(ws.u_last, sent.dq_d)
+
+
+def test_a_projected_command_settles_on_a_face_it_is_pushed_against():
+    # the reference lies beyond a workspace face 8 cm below the tool: the command is projected
+    # onto the face every period, and the re-limited step (shortened along its own direction,
+    # not clipped joint by joint, which turned it off the face) settles there instead of
+    # cycling around it at the full joint rate
+    chain = panda()
+    pose = forward_kinematics(chain, Q_READY)
+    inf = np.inf
+    z_max = pose.position[2] - 0.08
+    cons = Constraints(p_max=[inf, inf, z_max, inf, inf, inf])
+    refs = References(pose=PoseReference(Constant(pose.position + [0.1, 0.1, 0.0]),
+                                         pose.rotation))
+    mpc = InteractionMPC(chain, KP, KD, Weights(7, p=[1e4, 1e4, 1e4, 10, 10, 10], u=0.1),
+                         cons, refs, ContactModel(kind="none"),
+                         safety=SafetyConfig(deadline=DeadlinePolicy.REPORT))
+    mpc.reset(Q_READY)
+    rate = chain.dq_max * mpc.dt
+    prev, q = Q_READY.copy(), Q_READY.copy()
+    ratio, z = [], []
+    for k in range(400):
+        cmd = mpc.step(0.01 * k, q, np.zeros(6))
+        ratio.append(np.max(np.abs(cmd.q_d - prev) / rate))
+        z.append(forward_kinematics(chain, cmd.q_d).position[2])
+        prev, q = cmd.q_d, cmd.q_d
+    assert max(ratio) <= 1 + 1e-12  # never a jump
+    assert max(z[200:]) <= z_max + TOL_M  # inside the box from 2 s on
+    assert max(ratio[300:]) < 0.1, max(ratio[300:])  # settled, not cycling at the rate limit

@@ -25,7 +25,12 @@ import numpy as np
 
 from mpic._checks import finite_array, number
 from mpic.control.events import SafetyEvent
-from mpic.control.limits import joint_limit_kernel, joints_of, rate_limit_kernel
+from mpic.control.limits import (
+    joint_limit_kernel,
+    joints_of,
+    rate_limit_kernel,
+    scale_step_kernel,
+)
 from mpic.control.safety import DeadlinePolicy, SafetyConfig, default_force_limit
 from mpic.control.step_kernels import (
     REF_F,
@@ -38,7 +43,7 @@ from mpic.control.step_kernels import (
     reference_check_kernel,
 )
 from mpic.control.supervisor import ContactSupervisor
-from mpic.control.workspace import TOL_M, HalfSpaces, project_command
+from mpic.control.workspace import TOL_M, HalfSpaces, project_command, step_inside
 from mpic.estimation.environment import EnvironmentEstimate, EnvironmentEstimator
 from mpic.estimation.plausibility import MeasurementFault, MeasurementGuard
 from mpic.interaction.contact import ThresholdContact
@@ -980,7 +985,7 @@ class InteractionMPC:
                                           / self._along_normal(self.ocp.kd))
         kin = self._kin_cmd
         at_out = False  # kin holds the tool point of ``out``
-        projected = False
+        projected = []  # the sets a projection moved the command into
         for sets, event, what in (
                 (guard, SafetyEvent.GUARDED_APPROACH,
                  "guarded approach: the command's advance along the normal capped"),
@@ -1000,14 +1005,18 @@ class InteractionMPC:
             if changed:
                 reasons.append(what)
                 events |= event
-                projected = True
+                projected.append(sets)
         if projected:
             # a projection moves the command off the rate-limited step (a set that moved onto
             # the command, e.g. the force cap at a touch, would be a jump): limited again, so
-            # the command approaches the set at the rate limit instead
-            over = rate_limit_kernel(self._limited, self.q_d, out, self._rate)
+            # the command approaches the set at the rate limit instead. The step is shortened
+            # along its own direction (a joint-by-joint clip turns it, off the set: a cycle
+            # around a face), and if that point left a set the previous command lies in, the
+            # largest inside fraction of the step is taken (a set the previous command is
+            # outside of, e.g. the force cap at a touch, is approached at the rate limit)
+            over = scale_step_kernel(self._limited, self.q_d, out, self._rate)
             if over:
-                out = self._limited.copy()
+                out = step_inside(kin, self.q_d, self._limited, projected, hold_outside=False)
                 reasons.append(f"rate limit after the projection on joints {joints_of(over, n)}")
                 events |= SafetyEvent.RATE_LIMIT
         bad = joint_limit_kernel(out, self._q_lo, self._q_hi)

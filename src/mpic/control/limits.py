@@ -27,6 +27,24 @@ def rate_limit_kernel(out, q_d, q_next, rate) -> int:
 
 
 @njit(cache=True)
+def scale_step_kernel(out, q_d, q_next, rate) -> int:
+    """``out = q_d + s (q_next - q_d)`` (n,) [rad] with the one factor ``s = min(1, min_i
+    rate_i / |q_next_i - q_d_i|)``: the step shortened along its own direction until every
+    joint is within ``rate`` (n,) [rad per period] (:func:`rate_limit_kernel` clips joint by
+    joint, which turns the step). Returns the mask of the joints whose step was over ``rate``."""
+    mask = 0
+    s = 1.0
+    for i in range(q_d.shape[0]):
+        step = abs(q_next[i] - q_d[i])
+        if step > rate[i]:
+            mask |= 1 << i
+            s = min(s, rate[i] / step)
+    for i in range(q_d.shape[0]):
+        out[i] = q_d[i] + s * (q_next[i] - q_d[i]) if mask else q_next[i]
+    return mask
+
+
+@njit(cache=True)
 def joint_limit_kernel(out, lo, hi) -> int:
     """``out`` (n,) [rad] clipped in place to ``[lo, hi]``; the mask of the joints outside."""
     mask = 0
