@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
 
@@ -11,18 +13,19 @@ def finite_array(name: str, value, shape: tuple[int, ...] | None = None, *,
     """``value`` as a C-contiguous float64 array of ``shape`` (any if None) with finite values
     (and all > 0 with ``positive``, all >= 0 with ``nonnegative``).
 
-    Raises ``ValueError`` naming ``name``, the expected shape or range (with ``unit``) and
-    what was given. With
+    Raises ``ValueError`` naming ``name``, the expected shape (with ``unit``), finiteness or
+    range (with ``unit``) and what was given. With
     ``frozen`` the result is a read-only copy (for immutable parameter objects).
     """
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"{name}: expected an array of numbers, got {value!r}") from None
+    in_unit = f" [{unit}]" if unit else ""
     if shape is not None and arr.shape != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
+        raise ValueError(f"{name}: expected shape {shape}{in_unit}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected finite values, got {arr!r}")
+        raise ValueError(f"{name}: expected finite values{in_unit}, got {arr!r}")
     unit = f" {unit}" if unit else ""
     if positive and not np.all(arr > 0):
         raise ValueError(f"{name}: expected values > 0{unit}, got {arr!r}")
@@ -47,12 +50,15 @@ def rotation_matrix(name: str, value, tol: float = 1e-6) -> np.ndarray:
 
 
 def number(name: str, value, *, lo: float | None = None, lo_open: bool = False,
-           allow_inf: bool = False, unit: str = "") -> float:
+           allow_inf: bool = False, unit: str = "", real_only: bool = False) -> float:
     """``value`` as a float, not NaN, finite unless ``allow_inf``, and ``>= lo`` (``> lo``
-    with ``lo_open``) when ``lo`` is given.
+    with ``lo_open``) when ``lo`` is given. With ``real_only`` only a real number (int, float,
+    numpy scalar) is accepted, not a string or an array that would convert.
 
     Raises ``ValueError`` naming ``name``, the expected range (with ``unit``) and the value.
     """
+    if real_only and not isinstance(value, numbers.Real):
+        raise ValueError(f"{name}: expected a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):

@@ -57,3 +57,12 @@ def test_modified_dh_constructor_takes_rate_limits():
         "one", [0.0], [0.1], [0.0], [0.0], flange_transform=np.eye(4), tool=Tool.flange(),
         q_min=[-1], q_max=[1], dq_max=[1], tau_max=[1], ddq_max=[3], dddq_max=[30])
     np.testing.assert_array_equal(c.rate_limits()[1], [3])
+
+
+@pytest.mark.parametrize("field, bad, unit", [
+    ("mass", -1.0, "kg"), ("mass", np.nan, "kg"), ("tip_radius", -1e-3, "m"),
+    ("tip_radius", np.inf, "m"),
+])
+def test_tool_rejects_a_bad_mass_or_tip_radius_naming_it(field, bad, unit):
+    with pytest.raises(ValueError, match=rf"{field}: expected a finite value >= 0 {unit}, got"):
+        Tool("tip", **{field: bad})

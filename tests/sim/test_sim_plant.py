@@ -241,6 +241,14 @@ def test_config_validation():
         PlantConfig(environment=("table",))
     with pytest.raises(ValueError, match="gain"):
         PlantConfig(observer=ObserverConfig(gain=2000.0))
+    with pytest.raises(ValueError, match=r"gain: expected a finite value > 0 1/s, got 0.0"):
+        ObserverConfig(gain=0.0)
+    with pytest.raises(ValueError, match=r"rcond: expected a finite value >= 0, got -1.0"):
+        ObserverConfig(rcond=-1.0)
+    with pytest.raises(ValueError, match=r"force_noise_std: expected a number, got '0.1'"):
+        ObserverConfig(force_noise_std="0.1")
+    with pytest.raises(ValueError, match=r"physics_dt: expected a finite value > 0 s, got -0.001"):
+        PlantConfig(physics_dt=-1e-3)
     with pytest.raises(ValueError, match="q0"):
         PlantConfig(q0=np.zeros(7))  # joint 4 must be negative
     with pytest.raises(ValueError, match="force_bias"):

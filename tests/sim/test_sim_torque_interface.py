@@ -34,9 +34,9 @@ def test_feed_forward_adds_to_the_commanded_torque():
     want = cfg.kp * (q_d - q0) + p.gravity_torque(q0) + tau_ff  # at rest: no D dq
     assert np.allclose(m.tau_measured, np.clip(want, -p.config.chain.tau_max,
                                                p.config.chain.tau_max), atol=1e-9)
-    with pytest.raises(ValueError, match="tau_ff"):
+    with pytest.raises(ValueError, match=r"tau_ff: expected shape \(7,\) \[N\*m\], got \(6,\)"):
         p.step(q0, tau_ff=np.zeros(6))
-    with pytest.raises(ValueError, match="tau_ff"):
+    with pytest.raises(ValueError, match=r"tau_ff: expected finite values \[N\*m\]"):
         p.step(q0, tau_ff=np.full(7, np.nan))
 
 

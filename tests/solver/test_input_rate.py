@@ -116,8 +116,10 @@ def test_a_given_last_input_replaces_the_solvers_own_once():
     u = solver.workspace.u.copy()
     solver.step(x0, P)  # used once: then the solver's own last command, u at dt = Δτ / 2
     np.testing.assert_allclose(solver.workspace.u_last, 0.5 * (u[0] + u[1]), rtol=1e-12)
-    with pytest.raises(ValueError, match="u_last: expected 2 finite values"):
+    with pytest.raises(ValueError, match="u_last: expected finite values, got"):
         solver.set_last_input([1.0, np.nan])
+    with pytest.raises(ValueError, match=r"u_last: expected shape \(2,\), got \(3,\)"):
+        solver.set_last_input([1.0, 2.0, 3.0])
 
 
 def test_zero_weights_change_nothing():

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from mpic._checks import finite_array as _as_array
-from mpic._checks import rotation_matrix
+from mpic._checks import number, rotation_matrix
 from mpic.robot import panda as _panda
 from mpic.robot.inertia import LinkInertia
 from mpic.so3 import rot_x, rot_z, rpy_to_matrix
@@ -74,10 +74,8 @@ class Tool:
         rotation_matrix("rotation", R, tol=1e-9)
         object.__setattr__(self, "rotation", _frozen(R))
         object.__setattr__(self, "com", _frozen(_as_array("com", self.com, (3,))))
-        if not (np.isfinite(self.mass) and self.mass >= 0):
-            raise ValueError(f"mass: expected a finite value >= 0 kg, got {self.mass!r}")
-        if not (np.isfinite(self.tip_radius) and self.tip_radius >= 0):
-            raise ValueError(f"tip_radius: expected a finite value >= 0 m, got {self.tip_radius!r}")
+        number("mass", self.mass, lo=0.0, unit="kg")
+        number("tip_radius", self.tip_radius, lo=0.0, unit="m")
 
     @property
     def transform(self) -> np.ndarray:

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from mpic._checks import finite_array
+from mpic._checks import finite_array, number
 from mpic.robot.chain import SerialChain, panda
 from mpic.sim import contact as _contact
 from mpic.sim import observer as _obs
@@ -95,11 +95,8 @@ class ObserverConfig:
 
     def __post_init__(self):
         for name in ("gain", "force_noise_std", "torque_noise_std", "rcond"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and np.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}: expected a finite number >= 0, got {v!r}")
-        if self.gain <= 0:
-            raise ValueError(f"gain: expected > 0 1/s, got {self.gain!r}")
+            number(name, getattr(self, name), lo=0.0, real_only=True)
+        number("gain", self.gain, lo=0.0, lo_open=True, unit="1/s")
         object.__setattr__(self, "force_bias", _vec("force_bias", self.force_bias, (6,)))
 
 
@@ -167,9 +164,7 @@ class PlantConfig:
         object.__setattr__(self, "kp", _vec("kp", self.kp, (n,), positive=True))
         object.__setattr__(self, "kd", _vec("kd", self.kd, (n,), positive=True))
         for name in ("physics_dt", "control_dt"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
-                raise ValueError(f"{name}: expected a finite time > 0 s, got {v!r}")
+            number(name, getattr(self, name), lo=0.0, lo_open=True, unit="s", real_only=True)
         ratio = self.control_dt / self.physics_dt
         if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * max(ratio, 1.0):
             raise ValueError(
@@ -503,11 +498,7 @@ class Plant:
         if tau_ff is None:
             self._tau_ff[:] = 0.0
         else:
-            tau_ff = np.asarray(tau_ff, dtype=float)
-            if tau_ff.shape != (self.n,) or not np.all(np.isfinite(tau_ff)):
-                raise ValueError(f"tau_ff: expected a finite array of shape ({self.n},) [N*m], "
-                                 f"got {tau_ff!r}")
-            self._tau_ff[:] = tau_ff
+            self._tau_ff[:] = finite_array("tau_ff", tau_ff, (self.n,), unit="N*m")
         torque_mode = q_d is None
         if torque_mode:  # no ramp: the PD is off; the command in force is where the robot is
             q_d = self._qpos[: self.n].copy()

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mpic._checks import finite_array
 from mpic.solver import _layout as L
 from mpic.solver._build import TABLEAUS, load_kernels
 from mpic.solver.options import SolverOptions, Status
@@ -155,8 +156,7 @@ class Solver:
         if u.shape != self._shape_u:
             raise ValueError(f"u_grid: expected shape ({self.problem.nu},) or {self._shape_u}, "
                              f"got {u.shape}")
-        if not np.all(np.isfinite(u)):
-            raise ValueError("u_grid: expected finite values, got NaN/inf")
+        u = finite_array("u_grid", u, self._shape_u)
         ws = self.workspace
         ws.u_init[:] = np.clip(u, ws.u_min, ws.u_max)
         self.reset()
@@ -170,11 +170,7 @@ class Solver:
         velocity after the caller overrode the plan), for that step's input-rate cost
         (``Problem.input_rate``) in place of this solver's own last command (u at grid point 0
         after the shift). Used once; :meth:`reset` forgets it (set it after a reset)."""
-        u = np.asarray(u_last, dtype=float)
-        if u.shape != (self.problem.nu,) or not np.all(np.isfinite(u)):
-            raise ValueError(f"u_last: expected {self.problem.nu} finite values, got "
-                             f"{u_last!r}")
-        self.workspace.u_last[:] = u
+        self.workspace.u_last[:] = finite_array("u_last", u_last, (self.problem.nu,))
         self._ist[L.I_LAST_GIVEN] = 1
 
     # -- one MPC step -------------------------------------------------------------------------
@@ -210,11 +206,7 @@ class Solver:
         pass, and the multiplier/penalty update of SOLVER.md (only where η <
         ``aug_lag_update_gradient_rel_tol``) }. No allocation happens inside.
         """
-        x_k = np.asarray(x_k, dtype=np.float64)
-        if x_k.shape != (self.problem.nx,):
-            raise ValueError(f"x_k: expected shape ({self.problem.nx},), got {x_k.shape}")
-        if not np.isfinite(x_k).all():
-            raise ValueError(f"x_k: expected finite values, got {x_k}")
+        x_k = finite_array("x_k", x_k, (self.problem.nx,))
         if params is None:
             if self.problem.np:
                 raise ValueError(f"params: expected shape {self._shape_p}, got None")
