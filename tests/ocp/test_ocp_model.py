@@ -383,7 +383,7 @@ def test_lead_wrench_rejects_bad_input():
         (dict(x=np.zeros(nx, dtype=np.float32)), r"x: expected a float64 array .*float32"),
         (dict(x=list(x)), r"x: expected a float64 array .*got a list"),
         (dict(x=np.full(nx, np.nan)), r"x: expected finite values"),
-        (dict(u=np.zeros(n + 1)), rf"u: expected shape \({n},\), got \({n + 1},\)"),
+        (dict(u=np.zeros(n + 1)), rf"u: expected shape \({n},\) \[rad/s\], got \({n + 1},\)"),
         (dict(u=np.full(n, np.inf)), r"u: expected finite values"),
         (dict(lag_s=-0.01), r"lag_s: expected a finite value >= 0 s, got -0.01"),
         (dict(lag_s=np.nan), r"lag_s: expected a finite value >= 0 s, got nan"),
@@ -407,7 +407,7 @@ def test_set_plane_point_moves_the_contact_model_too():
     np.testing.assert_allclose(ocp.contact.normal, plane.normal, rtol=0, atol=1e-15)
     np.testing.assert_allclose(ocp.contact.R_world_obj, plane.R_world_obj, rtol=0, atol=1e-15)
     assert (ocp.contact.margin, ocp.contact.band) == (plane.margin, plane.band)
-    with pytest.raises(ValueError, match=r"point: expected shape \(3,\), got \(2,\)"):
+    with pytest.raises(ValueError, match=r"point: expected shape \(3,\) \[m\], got \(2,\)"):
         ocp.set_plane_point([0.0, 0.0])
     np.testing.assert_array_equal(ocp.contact.point, p)
     with pytest.raises(ValueError, match="has no geometric contact"):
