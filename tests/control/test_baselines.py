@@ -161,6 +161,12 @@ def test_command_limits_and_nonfinite_measurement():
         PIForceController(CHAIN, _refs(), [0, 0, 0])
     with pytest.raises(ValueError, match="k_p"):
         PIForceController(CHAIN, _refs(), N, k_p=-1)
+    with pytest.raises(ValueError, match=r"dt: expected a finite value > 0, got 0"):
+        PIForceController(CHAIN, _refs(), N, dt=0)
+    with pytest.raises(ValueError, match=r"pd_lag: expected values >= 0 s, got"):
+        PIForceController(CHAIN, _refs(), N, pd_lag=-np.ones(7))
+    with pytest.raises(ValueError, match=r"pd_lag: expected shape \(7,\) \[s\], got \(6,\)"):
+        PIForceController(CHAIN, _refs(), N, pd_lag=np.ones(6))
     with pytest.raises(ValueError, match="F_min, F_max"):
         PIForceController(CHAIN, _refs(), N, F_min=np.full(6, 1.0), F_max=np.zeros(6))
 

@@ -203,8 +203,12 @@ def test_reset_and_input_checks():
     assert not e.in_contact and e.updated == "none"
     with pytest.raises(ValueError, match="normal"):
         EnvironmentEstimator([0, 0, 0], C, 500.0)
-    with pytest.raises(ValueError, match="stiffness"):
+    with pytest.raises(ValueError, match=r"stiffness: expected a value > 0 \(inf allowed\), got"):
         EnvironmentEstimator(N, C, -1.0)
+    with pytest.raises(ValueError, match=r"window_m: expected a finite value > 0, got 0.0"):
+        EstimatorConfig(window_m=0.0)
+    with pytest.raises(ValueError, match=r"force_noise_N: expected a finite value >= 0, got"):
+        EstimatorConfig(force_noise_N=-1.0)
     with pytest.raises(ValueError, match="k_min, k_max"):
         EstimatorConfig(k_min=10.0, k_max=5.0)
     with pytest.raises(ValueError, match="forgetting"):

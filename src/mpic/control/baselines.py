@@ -40,6 +40,7 @@ import time
 
 import numpy as np
 
+from mpic._checks import finite_array, number
 from mpic.control.controller import Command
 from mpic.control.events import SafetyEvent
 from mpic.control.protocol import TorqueCommand
@@ -52,11 +53,8 @@ __all__ = ["PIForceController", "AdmittanceController", "ImpedanceController", "
 
 
 def _gain(name: str, value, allow_zero: bool = True) -> float:
-    v = float(value)
-    if not (math.isfinite(v) and (v >= 0 if allow_zero else v > 0)):
-        raise ValueError(f"{name}: expected a finite value {'>=' if allow_zero else '>'} 0, "
-                         f"got {value!r}")
-    return v
+    """``value`` as a finite float >= 0 (> 0 without ``allow_zero``)."""
+    return number(name, value, lo=0.0, lo_open=not allow_zero)
 
 
 class _Baseline:
@@ -106,9 +104,7 @@ class _Baseline:
         self._kin_cmd = KinematicsData(chain)
         self._rate = chain.dq_max * self.dt
         if pd_lag is not None:
-            pd_lag = np.asarray(pd_lag, dtype=float)
-            if pd_lag.shape != (chain.n,) or not np.isfinite(pd_lag).all() or np.any(pd_lag < 0):
-                raise ValueError(f"pd_lag: expected ({chain.n},) values >= 0 s, got {pd_lag!r}")
+            pd_lag = finite_array("pd_lag", pd_lag, (chain.n,), nonnegative=True, unit="s")
         self.pd_lag = pd_lag
         box = []
         for name, v, fill in (("F_min", F_min, -np.inf), ("F_max", F_max, np.inf)):

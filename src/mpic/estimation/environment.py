@@ -68,19 +68,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mpic._checks import finite_array
+from mpic._checks import finite_array, number
 
 __all__ = ["EstimatorConfig", "EnvironmentEstimate", "EnvironmentEstimator"]
 
 
 def _pos(name: str, value, allow_inf: bool = False, allow_zero: bool = False) -> float:
-    v = float(value)
-    ok = (v >= 0 if allow_zero else v > 0) and (allow_inf or math.isfinite(v)) and v == v
-    if not ok:
-        what = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name}: expected a {'' if allow_inf else 'finite '}number {what}, "
-                         f"got {value!r}")
-    return v
+    """``value`` as a float > 0 (>= 0 with ``allow_zero``), finite unless ``allow_inf``."""
+    return number(name, value, lo=0.0, lo_open=not allow_zero, allow_inf=allow_inf)
 
 
 @dataclass(frozen=True)
