@@ -43,7 +43,13 @@ from mpic.control.step_kernels import (
     reference_check_kernel,
 )
 from mpic.control.supervisor import ContactSupervisor
-from mpic.control.workspace import TOL_M, HalfSpaces, project_command, step_inside
+from mpic.control.workspace import (
+    TOL_M,
+    HalfSpaces,
+    all_inside,
+    project_command,
+    step_inside,
+)
 from mpic.estimation.environment import EnvironmentEstimate, EnvironmentEstimator
 from mpic.estimation.plausibility import MeasurementFault, MeasurementGuard
 from mpic.interaction.contact import ThresholdContact
@@ -1009,14 +1015,18 @@ class InteractionMPC:
         if projected:
             # a projection moves the command off the rate-limited step (a set that moved onto
             # the command, e.g. the force cap at a touch, would be a jump): limited again, so
-            # the command approaches the set at the rate limit instead. The step is shortened
-            # along its own direction (a joint-by-joint clip turns it, off the set: a cycle
-            # around a face), and if that point left a set the previous command lies in, the
-            # largest inside fraction of the step is taken (a set the previous command is
-            # outside of, e.g. the force cap at a touch, is approached at the rate limit)
+            # the command approaches the set at the rate limit instead. From a previous
+            # command inside the sets the step is shortened along its own direction and
+            # bisected back into them (a joint-by-joint clip turns it off the set: pushed
+            # against a face, it cycled around it at the full joint rate); from one outside
+            # (the set moved onto it) each joint moves towards it at its rate limit
             over = scale_step_kernel(self._limited, self.q_d, out, self._rate)
             if over:
-                out = step_inside(kin, self.q_d, self._limited, projected, hold_outside=False)
+                if all_inside(kin, self.q_d, projected):
+                    out = step_inside(kin, self.q_d, self._limited, projected)
+                else:
+                    rate_limit_kernel(self._limited, self.q_d, out, self._rate)
+                    out = self._limited.copy()
                 reasons.append(f"rate limit after the projection on joints {joints_of(over, n)}")
                 events |= SafetyEvent.RATE_LIMIT
         bad = joint_limit_kernel(out, self._q_lo, self._q_hi)

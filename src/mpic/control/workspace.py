@@ -20,7 +20,7 @@ from mpic._checks import finite_array
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import KinematicsData
 
-__all__ = ["HalfSpaces", "project_command", "step_inside", "TOL_M"]
+__all__ = ["HalfSpaces", "all_inside", "project_command", "step_inside", "TOL_M"]
 
 #: How far outside the set the command's tool point may be before it is moved [m].
 TOL_M = 1e-5
@@ -150,26 +150,26 @@ def project_command(kin: KinematicsData, chain: SerialChain, q_d_prev: np.ndarra
     return step_inside(kin, q_d_prev, q_d_next, (sets,), tol_m), True
 
 
+def all_inside(kin: KinematicsData, q: np.ndarray, sets: Sequence[HalfSpaces],
+               tol_m: float = TOL_M) -> bool:
+    """Whether the tool point at ``q`` (n,) [rad] lies in every one of ``sets`` (within
+    ``tol_m`` [m]); ``kin`` is a scratch workspace (left at ``q``)."""
+    kin.update(q)
+    return all(s.violation(kin.tool_pos) <= tol_m for s in sets)
+
+
 def step_inside(kin: KinematicsData, q_d_prev: np.ndarray, q_d_next: np.ndarray,
-                sets: Sequence[HalfSpaces], tol_m: float = TOL_M,
-                hold_outside: bool = True) -> np.ndarray:
+                sets: Sequence[HalfSpaces], tol_m: float = TOL_M) -> np.ndarray:
     """The largest fraction of the step from ``q_d_prev`` to ``q_d_next`` (n,) [rad] whose
-    tool point lies in every one of ``sets`` (within ``tol_m`` [m]; bisection). If
-    ``q_d_prev`` itself lies outside one: ``q_d_prev`` (hold), or with ``hold_outside=False``
-    the whole step (a set that moved onto the command is approached, not waited for).
-    ``kin`` is a scratch workspace."""
-
-    def outside(q) -> bool:
-        kin.update(q)
-        return any(s.violation(kin.tool_pos) > tol_m for s in sets)
-
-    if outside(q_d_prev):
-        return q_d_prev.copy() if hold_outside else np.array(q_d_next, dtype=float)
+    tool point lies in every one of ``sets`` (within ``tol_m`` [m]; bisection), or
+    ``q_d_prev`` itself (hold) if that lies outside one. ``kin`` is a scratch workspace."""
+    if not all_inside(kin, q_d_prev, sets, tol_m):
+        return q_d_prev.copy()
     lo, hi = 0.0, 1.0
     for _ in range(30):
         mid = 0.5 * (lo + hi)
-        if outside(q_d_prev + mid * (q_d_next - q_d_prev)):
-            hi = mid
-        else:
+        if all_inside(kin, q_d_prev + mid * (q_d_next - q_d_prev), sets, tol_m):
             lo = mid
+        else:
+            hi = mid
     return q_d_prev + lo * (q_d_next - q_d_prev)
