@@ -289,19 +289,27 @@ def test_force_lag_with_the_desired_force_rate_leads_along_the_previous_plans_in
     np.testing.assert_array_equal(x0[lay.q_d], q_d)
 
 
-def test_a_projected_command_is_rate_limited_again():
-    # a workspace face 3 cm below the tool: its projection would move the command there in
-    # one period; rate-limited again it approaches the face at the rate limit, never jumps
+def _pushed_against_a_face(depth_m, ref_offset_m):
+    """An MPC at Q_READY with a workspace face ``depth_m`` below the tool and a constant pose
+    reference ``ref_offset_m`` (3,) from the tool; returns (chain, mpc, z_max)."""
     chain = panda()
     pose = forward_kinematics(chain, Q_READY)
     inf = np.inf
-    z_max = pose.position[2] - 0.03
+    z_max = pose.position[2] - depth_m
     cons = Constraints(p_max=[inf, inf, z_max, inf, inf, inf])
-    refs = References(pose=PoseReference(Constant(pose.position), pose.rotation))
+    refs = References(pose=PoseReference(Constant(pose.position + np.asarray(ref_offset_m)),
+                                         pose.rotation))
     mpc = InteractionMPC(chain, KP, KD, Weights(7, p=[1e4, 1e4, 1e4, 10, 10, 10], u=0.1),
                          cons, refs, ContactModel(kind="none"),
                          safety=SafetyConfig(deadline=DeadlinePolicy.REPORT))
     mpc.reset(Q_READY)
+    return chain, mpc, z_max
+
+
+def test_a_projected_command_is_rate_limited_again():
+    # a workspace face 3 cm below the tool: its projection would move the command there in
+    # one period; rate-limited again it approaches the face at the rate limit, never jumps
+    chain, mpc, z_max = _pushed_against_a_face(0.03, (0.0, 0.0, 0.0))
     rate = chain.dq_max * mpc.dt
     prev, q = Q_READY.copy(), Q_READY.copy()
     for k in range(60):
@@ -357,17 +365,7 @@ def test_a_projected_command_settles_on_a_face_it_is_pushed_against():
     # onto the face every period, and the re-limited step (shortened along its own direction,
     # not clipped joint by joint, which turned it off the face) settles there instead of
     # cycling around it at the full joint rate
-    chain = panda()
-    pose = forward_kinematics(chain, Q_READY)
-    inf = np.inf
-    z_max = pose.position[2] - 0.08
-    cons = Constraints(p_max=[inf, inf, z_max, inf, inf, inf])
-    refs = References(pose=PoseReference(Constant(pose.position + [0.1, 0.1, 0.0]),
-                                         pose.rotation))
-    mpc = InteractionMPC(chain, KP, KD, Weights(7, p=[1e4, 1e4, 1e4, 10, 10, 10], u=0.1),
-                         cons, refs, ContactModel(kind="none"),
-                         safety=SafetyConfig(deadline=DeadlinePolicy.REPORT))
-    mpc.reset(Q_READY)
+    chain, mpc, z_max = _pushed_against_a_face(0.08, (0.1, 0.1, 0.0))
     rate = chain.dq_max * mpc.dt
     prev, q = Q_READY.copy(), Q_READY.copy()
     ratio, z = [], []
