@@ -377,3 +377,20 @@ def test_a_projected_command_settles_on_a_face_it_is_pushed_against():
     assert max(ratio) <= 1 + 1e-12  # never a jump
     assert max(z[200:]) <= z_max + TOL_M  # inside the box from 2 s on
     assert max(ratio[300:]) < 0.1, max(ratio[300:])  # settled, not cycling at the rate limit
+
+
+def test_the_first_step_compiles_nothing():
+    # construction's warm-up calls every per-step kernel with the argument types step()
+    # passes (the anchor's array layout, the force lead): the first control period loads no
+    # new specialisation from numba's cache (it did: 15 ms for the first force-foam step)
+    from mpic.ocp.state_kernels import initial_state_kernel, lead_kernel
+    from mpic.scenarios.config import apply_overrides
+    from mpic.scenarios.registry import SCENARIOS
+    from mpic.scenarios.runner import build
+
+    setup = build(apply_overrides(SCENARIOS["force-foam"](), ["duration=0.1"]))
+    assert setup.mpc.force_lag_s > 0.0
+    setup.mpc.reset(setup.q0)
+    before = (len(initial_state_kernel.signatures), len(lead_kernel.signatures))
+    setup.mpc.step(0.0, setup.q0, np.zeros(6))
+    assert (len(initial_state_kernel.signatures), len(lead_kernel.signatures)) == before

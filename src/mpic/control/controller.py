@@ -542,12 +542,16 @@ class InteractionMPC:
         the first control period."""
         q = np.clip(np.zeros(self.chain.n), self.chain.q_min, self.chain.q_max)
         self._kin.update(q)
-        x = self.ocp.initial_state(q, q, np.zeros(6), self._kin.rotation, self._kin.T)
+        # the anchor as step() gets it (its array layout selects the compiled specialisation)
+        anchor = self.ocp.anchor(0.0, self._kin.rotation)
+        x = self.ocp.initial_state(q, q, np.zeros(6), anchor, self._kin.T)
         lay = self.ocp.layout
-        self.ocp.write_initial_state(self._x_k, q, q, np.zeros(6), self._kin.rotation,
+        self.ocp.write_initial_state(self._x_k, q, q, np.zeros(6), anchor,
                                      self._kin.T, np.zeros(lay.n) if lay.lag else self._no_dq)
-        P = self.ocp.update(0.0, np.zeros((6, 6)), self._kin.rotation, q, np.zeros(6),
+        P = self.ocp.update(0.0, np.zeros((6, 6)), anchor, q, np.zeros(6),
                             x[self.ocp.layout.p])
+        if self.force_lag_s > 0.0:  # the force lead's kernel, on the throw-away state
+            self.ocp.advance_wrench(x, self._u_zero, self.force_lag_s, 0.0)
         self.solver.step(x, P, 0.0)
         self.solver.reset()
         # the per-step kernels too (each loads from numba's cache at its first call: ~30 ms in
