@@ -172,6 +172,7 @@ def _key_and_dispatchers(problem: Problem, integrator: Integrator) -> tuple[str,
     h.update(_TEMPLATE.read_bytes())
     h.update(Path(__file__).with_name("_layout.py").read_bytes())
     h.update(Path(__file__).with_name("input_rate.py").read_bytes())  # the template inlines it
+    h.update(Path(__file__).with_name("_views.py").read_bytes())  # and this
     h.update(f"numba={nb.__version__};numpy={np.__version__};{integrator.name}".encode())
     # nx is a run-time value of the compiled step (the template reads it from x_k's length)
     h.update(repr(sorted((k, v) for k, v in problem.dims.items() if k != "nx")).encode())

@@ -15,6 +15,7 @@ import numpy as np
 from mpic.solver import _layout as L
 from mpic.solver import input_rate as _rate
 from mpic.solver._build import current_build
+from mpic.solver._views import view as _view
 
 _P, _TAB = current_build()
 
@@ -199,19 +200,19 @@ _JIT = {"cache": True, "error_model": "numpy",
 _HOT = dict(_JIT, _nrt=False)
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline="always", **_JIT)
 def _v1(ws, offs, k):
-    return ws[offs[k]:offs[k + 1]]
+    return _view(ws, offs, k, (offs[k + 1] - offs[k],))
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline="always", **_JIT)
 def _v2(ws, offs, k, a, b):
-    return ws[offs[k]:offs[k + 1]].reshape((a, b))
+    return _view(ws, offs, k, (a, b))
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline="always", **_JIT)
 def _v3(ws, offs, k, a, b, c):
-    return ws[offs[k]:offs[k + 1]].reshape((a, b, c))
+    return _view(ws, offs, k, (a, b, c))
 
 
 @nb.njit(**_HOT)
@@ -400,17 +401,23 @@ def _backward(x, u, P, C, CI, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu
         _rate.add_gradient(d, u, rate[1], rate[2], rate[3], h, rate[4], rate[5])
 
 
+@nb.njit(inline="always", **_HOT)
+def _clip(v, lo, hi):
+    """v clipped to [lo, hi] (lo wins if v < lo, as GRAMPC's projection)."""
+    if v < lo:
+        return lo
+    if v > hi:
+        return hi
+    return v
+
+
 @nb.njit(**_HOT)
 def _project(out, u, alpha, d, umin, umax):
     N = u.shape[0]
     for i in range(N):
         for j in range(NU):
             v = u[i, j] - alpha * d[i, j]
-            if v < umin[j]:
-                v = umin[j]
-            elif v > umax[j]:
-                v = umax[j]
-            out[i, j] = v
+            out[i, j] = _clip(v, umin[j], umax[j])
 
 
 @nb.njit(**_HOT)
@@ -420,11 +427,33 @@ def _project_scaled(out, u, alpha, d, umin, umax, us):
     for i in range(N):
         for j in range(NU):
             v = u[i, j] - alpha * (us[j] * us[j] * d[i, j])
-            if v < umin[j]:
-                v = umin[j]
-            elif v > umax[j]:
-                v = umax[j]
-            out[i, j] = v
+            out[i, j] = _clip(v, umin[j], umax[j])
+
+
+@nb.njit(**_HOT)
+def _gradient_update(u, u_prev, d, d_prev, alpha, umin, umax, scaled, us):
+    """The projected step in one sweep: u_prev <- u, d_prev <- d, u <- clip(u - α d) (with
+    ``scaled``: clip(u - α s² d), as :func:`_project` / :func:`_project_scaled`); returns
+    η = max_i ‖u_i − u_prev,i‖ / max_i ‖u_i‖ (the denominator at least 1e-12)."""
+    N = u.shape[0]
+    du = 0.0
+    un = 0.0
+    for i in range(N):
+        a = 0.0
+        b = 0.0
+        for j in range(NU):
+            up = u[i, j]
+            dij = d[i, j]
+            u_prev[i, j] = up
+            d_prev[i, j] = dij
+            v = up - alpha * (us[j] * us[j] * dij) if scaled else up - alpha * dij
+            v = _clip(v, umin[j], umax[j])
+            u[i, j] = v
+            a += (v - up) ** 2
+            b += v ** 2
+        du = max(du, a)
+        un = max(un, b)
+    return math.sqrt(du) / max(math.sqrt(un), 1e-12)
 
 
 @nb.njit(**_HOT)
@@ -1348,25 +1377,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
             elif alpha <= opt[O_LSMIN]:
                 alpha = opt[O_LSMIN]
                 status |= ST_LS_MIN
-            du = 0.0
-            un = 0.0
-            for i in range(N):
-                for j in range(NU):
-                    u_prev[i, j] = u[i, j]
-                    d_prev[i, j] = d[i, j]
-            if scaled:
-                _project_scaled(u, u_prev, alpha, d, umin, umax, us)
-            else:
-                _project(u, u_prev, alpha, d, umin, umax)
-            for i in range(N):
-                a = 0.0
-                b = 0.0
-                for j in range(NU):
-                    a += (u[i, j] - u_prev[i, j]) ** 2
-                    b += u[i, j] ** 2
-                du = max(du, a)
-                un = max(un, b)
-            eta = math.sqrt(du) / max(math.sqrt(un), 1e-12)
+            eta = _gradient_update(u, u_prev, d, d_prev, alpha, umin, umax, scaled, us)
             ist[I_HAS_PREV] = 1
             n_grad += 1
             if iopt[IO_CONV] != 0 and eta < opt[O_CONV_TOL]:
