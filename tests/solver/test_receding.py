@@ -69,15 +69,28 @@ def test_closed_loop_reaches_setpoint_and_warm_start_beats_cold():
 
 
 def test_shift_kernel_matches_numpy_interpolation():
+    """Every shifted array (inputs, previous iterate and gradient, path μ, c and previous
+    values) is interpolated at t_i + Δt in the one sweep; inequality columns beyond the active
+    count stay as they were."""
     solver = Solver(sp.nl_problem(), options())
+    pb = solver.problem
     h = T / (N - 1)
-    U = np.stack([np.linspace(-1, 1, N) ** 2, np.sin(np.arange(N))], axis=1)
+    rng = np.random.default_rng(3)
+    widths = [pb.nu] * 3 + [pb.ng] * 3 + [pb.nh] * 3
+    arrays = [rng.standard_normal((N, m)) for m in widths]
+    arrays[0][:, 0] = np.linspace(-1, 1, N) ** 2
+    nha = max(pb.nh - 1, 0)
     tq = np.arange(N) * h + DT
-    expected = np.stack([np.interp(tq, np.arange(N) * h, U[:, j]) for j in range(2)], axis=1)
-    A = U.copy()
-    solver._kern._shift_rows(A, DT / h, A.shape[1])
-    np.testing.assert_allclose(A, expected, atol=1e-14)
-    assert np.all(A[-1] == U[-1])
+    shifted = [A.copy() for A in arrays]
+    solver._kern._shift_grid(DT / h, *shifted, nha)
+    for k, (A, B) in enumerate(zip(arrays, shifted, strict=True)):
+        m = nha if k >= 6 else A.shape[1]
+        expected = np.stack([np.interp(tq, np.arange(N) * h, A[:, j]) for j in range(m)],
+                            axis=1).reshape(N, m)
+        np.testing.assert_allclose(B[:, :m], expected, atol=1e-14)
+        assert np.all(B[-1, :m] == A[-1, :m])
+        assert np.array_equal(B[:, m:], A[:, m:])
+    assert pb.nu > 0 and pb.nh > 1  # the test covers inputs and (partly active) inequalities
 
 
 def test_adaptive_line_search_on_nonlinear_problem():

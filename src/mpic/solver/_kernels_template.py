@@ -955,23 +955,41 @@ def _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, qv, sol):
     return slope
 
 
-@nb.njit(**_HOT)
-def _shift_rows(A, sh, m):
-    """A[i, :m] <- A(t_i + sh·Δτ)[:m] by linear interpolation on the grid; the tail repeats
-    A[N-1]."""
+@nb.njit(inline="always", **_HOT)
+def _shift_row(A, i, k, fr, m):
+    """Row i of A (its first m entries) <- A at grid position k + fr (0 <= fr < 1) by linear
+    interpolation; at or beyond the last row, the last row. In place for k >= i."""
     N = A.shape[0]
-    if m == 0:
-        return
+    if k >= N - 1:
+        for j in range(m):
+            A[i, j] = A[N - 1, j]
+    else:
+        for j in range(m):
+            A[i, j] = (1.0 - fr) * A[k, j] + fr * A[k + 1, j]
+
+
+@nb.njit(**_HOT)
+def _shift_grid(sh, u, u_prev, d_prev, mu_g, c_g, g_prev, mu_h, c_h, h_prev, nha):
+    """Every shifted array's row i <- its value at t_i + sh·Δτ (sh > 0), the tail repeating the
+    last row: the inputs, the previous iterate and gradient, the path equalities' μ, c and
+    previous values, and those of the first ``nha`` path inequalities. One sweep over the grid
+    (row i reads rows >= i only, so in place)."""
+    N = u.shape[0]
     for i in range(N):
         pos = i + sh
         k = int(math.floor(pos))
-        if k >= N - 1:
-            for j in range(m):
-                A[i, j] = A[N - 1, j]
-        else:
-            fr = pos - k
-            for j in range(m):
-                A[i, j] = (1.0 - fr) * A[k, j] + fr * A[k + 1, j]
+        fr = pos - k
+        _shift_row(u, i, k, fr, NU)
+        _shift_row(u_prev, i, k, fr, NU)
+        _shift_row(d_prev, i, k, fr, NU)
+        if NG > 0:
+            _shift_row(mu_g, i, k, fr, NG)
+            _shift_row(c_g, i, k, fr, NG)
+            _shift_row(g_prev, i, k, fr, NG)
+        if NH > 0:
+            _shift_row(mu_h, i, k, fr, nha)
+            _shift_row(c_h, i, k, fr, nha)
+            _shift_row(h_prev, i, k, fr, nha)
 
 
 @nb.njit(**_HOT)
@@ -1316,15 +1334,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
     nha = iopt[IO_NHA]
     sh = opt[O_DT] / h
     if iopt[IO_SHIFT] != 0 and ist[I_SOLVED] != 0 and sh > 0.0:
-        _shift_rows(u, sh, u.shape[1])
-        _shift_rows(u_prev, sh, u_prev.shape[1])
-        _shift_rows(d_prev, sh, d_prev.shape[1])
-        _shift_rows(mu_g, sh, mu_g.shape[1])
-        _shift_rows(c_g, sh, c_g.shape[1])
-        _shift_rows(g_prev, sh, g_prev.shape[1])
-        _shift_rows(mu_h, sh, nha)
-        _shift_rows(c_h, sh, nha)
-        _shift_rows(h_prev, sh, nha)
+        _shift_grid(sh, u, u_prev, d_prev, mu_g, c_g, g_prev, mu_h, c_h, h_prev, nha)
     # the input-rate cost's last applied input: the caller's (Solver.set_last_input), else
     # this solver's own command -- u at grid point 0 after the shift, i.e. the last step's u
     # at Δt (the interaction controller's q̇_d command), or its u_0 without the shift
@@ -1345,6 +1355,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
     n_mult = 0
     J = 0.0
     Ja = 0.0
+    viol = 0.0
     alpha = 0.0
     grad_conv = False
     cons_conv = False
@@ -1409,7 +1420,8 @@ def step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
         status |= ST_GRAD_CONV
     else:
         status &= ~ST_GRAD_CONV
-    viol = _violation(g_val, h_val, gT_val, hT_val, nha)
+    if n_mult == 0:  # (else the last multiplier iteration's: the update leaves the values)
+        viol = _violation(g_val, h_val, gT_val, hT_val, nha)
     if viol <= opt[O_EPS]:
         status |= ST_CONS_CONV
     elif status & ST_PEN_MAX:
