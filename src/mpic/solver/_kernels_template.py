@@ -15,6 +15,7 @@ import numpy as np
 from mpic.solver import _layout as L
 from mpic.solver import input_rate as _rate
 from mpic.solver._build import current_build
+from mpic.solver._views import view as _view
 
 _P, _TAB = current_build()
 
@@ -203,19 +204,19 @@ _JIT = {"cache": True, "error_model": "numpy",
 _HOT = dict(_JIT, _nrt=False)
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline="always", **_JIT)
 def _v1(ws, offs, k):
-    return ws[offs[k]:offs[k + 1]]
+    return _view(ws, offs, k, (offs[k + 1] - offs[k],))
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline="always", **_JIT)
 def _v2(ws, offs, k, a, b):
-    return ws[offs[k]:offs[k + 1]].reshape((a, b))
+    return _view(ws, offs, k, (a, b))
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline="always", **_JIT)
 def _v3(ws, offs, k, a, b, c):
-    return ws[offs[k]:offs[k + 1]].reshape((a, b, c))
+    return _view(ws, offs, k, (a, b, c))
 
 
 @nb.njit(**_HOT)
@@ -404,17 +405,23 @@ def _backward(x, u, P, C, CI, w, yst, wst, lam, d, kap, nu_st, u_tmp, v_nx, v_nu
         _rate.add_gradient(d, u, rate[1], rate[2], rate[3], h, rate[4], rate[5])
 
 
+@nb.njit(inline="always", **_HOT)
+def _clip(v, lo, hi):
+    """v clipped to [lo, hi] (lo wins if v < lo, as GRAMPC's projection)."""
+    if v < lo:
+        return lo
+    if v > hi:
+        return hi
+    return v
+
+
 @nb.njit(**_HOT)
 def _project(out, u, alpha, d, umin, umax):
     N = u.shape[0]
     for i in range(N):
         for j in range(NU):
             v = u[i, j] - alpha * d[i, j]
-            if v < umin[j]:
-                v = umin[j]
-            elif v > umax[j]:
-                v = umax[j]
-            out[i, j] = v
+            out[i, j] = _clip(v, umin[j], umax[j])
 
 
 @nb.njit(**_HOT)
@@ -424,11 +431,33 @@ def _project_scaled(out, u, alpha, d, umin, umax, us):
     for i in range(N):
         for j in range(NU):
             v = u[i, j] - alpha * (us[j] * us[j] * d[i, j])
-            if v < umin[j]:
-                v = umin[j]
-            elif v > umax[j]:
-                v = umax[j]
-            out[i, j] = v
+            out[i, j] = _clip(v, umin[j], umax[j])
+
+
+@nb.njit(**_HOT)
+def _gradient_update(u, u_prev, d, d_prev, alpha, umin, umax, scaled, us):
+    """The projected step in one sweep: u_prev <- u, d_prev <- d, u <- clip(u - α d) (with
+    ``scaled``: clip(u - α s² d), as :func:`_project` / :func:`_project_scaled`); returns
+    η = max_i ‖u_i − u_prev,i‖ / max_i ‖u_i‖ (the denominator at least 1e-12)."""
+    N = u.shape[0]
+    du = 0.0
+    un = 0.0
+    for i in range(N):
+        a = 0.0
+        b = 0.0
+        for j in range(NU):
+            up = u[i, j]
+            dij = d[i, j]
+            u_prev[i, j] = up
+            d_prev[i, j] = dij
+            v = up - alpha * (us[j] * us[j] * dij) if scaled else up - alpha * dij
+            v = _clip(v, umin[j], umax[j])
+            u[i, j] = v
+            a += (v - up) ** 2
+            b += v ** 2
+        du = max(du, a)
+        un = max(un, b)
+    return math.sqrt(du) / max(math.sqrt(un), 1e-12)
 
 
 @nb.njit(**_HOT)
@@ -1001,23 +1030,41 @@ def _gn_solve(jac, chol, qvz, gk, free, r, du, dx, pb, qv, sol):
     return slope
 
 
-@nb.njit(**_HOT)
-def _shift_rows(A, sh, m):
-    """A[i, :m] <- A(t_i + sh·Δτ)[:m] by linear interpolation on the grid; the tail repeats
-    A[N-1]."""
+@nb.njit(inline="always", **_HOT)
+def _shift_row(A, i, k, fr, m):
+    """Row i of A (its first m entries) <- A at grid position k + fr (0 <= fr < 1) by linear
+    interpolation; at or beyond the last row, the last row. In place for k >= i."""
     N = A.shape[0]
-    if m == 0:
-        return
+    if k >= N - 1:
+        for j in range(m):
+            A[i, j] = A[N - 1, j]
+    else:
+        for j in range(m):
+            A[i, j] = (1.0 - fr) * A[k, j] + fr * A[k + 1, j]
+
+
+@nb.njit(**_HOT)
+def _shift_grid(sh, u, u_prev, d_prev, mu_g, c_g, g_prev, mu_h, c_h, h_prev, nha):
+    """Every shifted array's row i <- its value at t_i + sh·Δτ (sh > 0), the tail repeating the
+    last row: the inputs, the previous iterate and gradient, the path equalities' μ, c and
+    previous values, and those of the first ``nha`` path inequalities. One sweep over the grid
+    (row i reads rows >= i only, so in place)."""
+    N = u.shape[0]
     for i in range(N):
         pos = i + sh
         k = int(math.floor(pos))
-        if k >= N - 1:
-            for j in range(m):
-                A[i, j] = A[N - 1, j]
-        else:
-            fr = pos - k
-            for j in range(m):
-                A[i, j] = (1.0 - fr) * A[k, j] + fr * A[k + 1, j]
+        fr = pos - k
+        _shift_row(u, i, k, fr, NU)
+        _shift_row(u_prev, i, k, fr, NU)
+        _shift_row(d_prev, i, k, fr, NU)
+        if NG > 0:
+            _shift_row(mu_g, i, k, fr, NG)
+            _shift_row(c_g, i, k, fr, NG)
+            _shift_row(g_prev, i, k, fr, NG)
+        if NH > 0:
+            _shift_row(mu_h, i, k, fr, nha)
+            _shift_row(c_h, i, k, fr, nha)
+            _shift_row(h_prev, i, k, fr, nha)
 
 
 @nb.njit(**_HOT)
@@ -1385,15 +1432,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
     nha = iopt[IO_NHA]
     sh = opt[O_DT] / h
     if iopt[IO_SHIFT] != 0 and ist[I_SOLVED] != 0 and sh > 0.0:
-        _shift_rows(u, sh, u.shape[1])
-        _shift_rows(u_prev, sh, u_prev.shape[1])
-        _shift_rows(d_prev, sh, d_prev.shape[1])
-        _shift_rows(mu_g, sh, mu_g.shape[1])
-        _shift_rows(c_g, sh, c_g.shape[1])
-        _shift_rows(g_prev, sh, g_prev.shape[1])
-        _shift_rows(mu_h, sh, nha)
-        _shift_rows(c_h, sh, nha)
-        _shift_rows(h_prev, sh, nha)
+        _shift_grid(sh, u, u_prev, d_prev, mu_g, c_g, g_prev, mu_h, c_h, h_prev, nha)
     # the input-rate cost's last applied input: the caller's (Solver.set_last_input), else
     # this solver's own command -- u at grid point 0 after the shift, i.e. the last step's u
     # at Δt (the interaction controller's q̇_d command), or its u_0 without the shift
@@ -1414,6 +1453,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
     n_mult = 0
     J = 0.0
     Ja = 0.0
+    viol = 0.0
     alpha = 0.0
     grad_conv = False
     cons_conv = False
@@ -1447,25 +1487,7 @@ def step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
             elif alpha <= opt[O_LSMIN]:
                 alpha = opt[O_LSMIN]
                 status |= ST_LS_MIN
-            du = 0.0
-            un = 0.0
-            for i in range(N):
-                for j in range(NU):
-                    u_prev[i, j] = u[i, j]
-                    d_prev[i, j] = d[i, j]
-            if scaled:
-                _project_scaled(u, u_prev, alpha, d, umin, umax, us)
-            else:
-                _project(u, u_prev, alpha, d, umin, umax)
-            for i in range(N):
-                a = 0.0
-                b = 0.0
-                for j in range(NU):
-                    a += (u[i, j] - u_prev[i, j]) ** 2
-                    b += u[i, j] ** 2
-                du = max(du, a)
-                un = max(un, b)
-            eta = math.sqrt(du) / max(math.sqrt(un), 1e-12)
+            eta = _gradient_update(u, u_prev, d, d_prev, alpha, umin, umax, scaled, us)
             ist[I_HAS_PREV] = 1
             n_grad += 1
             if iopt[IO_CONV] != 0 and eta < opt[O_CONV_TOL]:
@@ -1497,7 +1519,8 @@ def step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
         status |= ST_GRAD_CONV
     else:
         status &= ~ST_GRAD_CONV
-    viol = _violation(g_val, h_val, gT_val, hT_val, nha)
+    if n_mult == 0:  # (else the last multiplier iteration's: the update leaves the values)
+        viol = _violation(g_val, h_val, gT_val, hT_val, nha)
     if viol <= opt[O_EPS]:
         status |= ST_CONS_CONV
     elif status & ST_PEN_MAX:
