@@ -87,3 +87,32 @@ def test_bad_input_scale_is_named(value):
     with pytest.raises(ValueError, match="input_scale"):
         A, B, *_ = ill_scaled_lq()
         Solver(sp.lq_problem(*B.shape), SolverOptions(horizon=1.0, dt=0.1, input_scale=value))
+
+
+@pytest.mark.parametrize("scale", [None, (1.0, 1.0), (0.7, 1.3), (1.0, 1.0 / GAIN)])
+def test_the_fused_update_is_the_line_search_projection_bit_for_bit(scale):
+    """The step's fused update (u_prev, d_prev and η in the same sweep) computes u as the line
+    search's projection does, scaled or not: one arithmetic path, the same bits."""
+    kern = Solver(sp.nl_problem(), SolverOptions(horizon=0.3, dt=0.01, n_hor=30))._kern
+    rng = np.random.default_rng(7)
+    u, d = rng.standard_normal((30, 2)), rng.standard_normal((30, 2)) * 3.0
+    umin, umax = np.array([-1.5, -1.2]), np.array([1.5, 1.2])
+    us = np.ones(2) if scale is None else np.array(scale)
+    for alpha in (0.37, 1e-3, 0.1 / 3.0):
+        expected = np.empty_like(u)
+        if scale is None:
+            kern._project(expected, u, alpha, d, umin, umax)
+        else:
+            kern._project_scaled(expected, u, alpha, d, umin, umax, us)
+        got, u_prev, d_prev = u.copy(), np.empty_like(u), np.empty_like(d)
+        eta = kern._gradient_update(got, u_prev, d, d_prev, alpha, umin, umax,
+                                    scale is not None, us)
+        assert np.array_equal(got, expected)
+        assert np.array_equal(u_prev, u) and np.array_equal(d_prev, d)
+        rows = np.sqrt(((got - u) ** 2).sum(axis=1)).max() / np.sqrt((got**2).sum(axis=1)).max()
+        assert eta == pytest.approx(rows, rel=1e-14)
+    if scale is not None and scale[1] == 1.0:  # a unit scale is the unscaled step
+        plain = np.empty_like(u)
+        kern._project(plain, u, 0.37, d, umin, umax)
+        kern._project_scaled(expected, u, 0.37, d, umin, umax, us)
+        assert np.array_equal(plain, expected)

@@ -15,7 +15,10 @@ import numpy as np
 from mpic.solver import _layout as L
 from mpic.solver import input_rate as _rate
 from mpic.solver._build import current_build
-from mpic.solver._views import view as _view
+from mpic.solver._views import compiled_only
+from mpic.solver._views import v1 as _v1
+from mpic.solver._views import v2 as _v2
+from mpic.solver._views import v3 as _v3
 
 _P, _TAB = current_build()
 
@@ -202,21 +205,6 @@ _JIT = {"cache": True, "error_model": "numpy",
 # without numba's reference counting (each array argument or view otherwise costs an atomic
 # increment and decrement per call, ~1000 per pass).
 _HOT = dict(_JIT, _nrt=False)
-
-
-@nb.njit(inline="always", **_JIT)
-def _v1(ws, offs, k):
-    return _view(ws, offs, k, (offs[k + 1] - offs[k],))
-
-
-@nb.njit(inline="always", **_JIT)
-def _v2(ws, offs, k, a, b):
-    return _view(ws, offs, k, (a, b))
-
-
-@nb.njit(inline="always", **_JIT)
-def _v3(ws, offs, k, a, b, c):
-    return _view(ws, offs, k, (a, b, c))
 
 
 @nb.njit(**_HOT)
@@ -434,10 +422,21 @@ def _project_scaled(out, u, alpha, d, umin, umax, us):
             out[i, j] = _clip(v, umin[j], umax[j])
 
 
+@nb.njit(**dict(_HOT, fastmath={"contract", "arcp", "nsz"}))
+def _descent(u, alpha, s, d, lo, hi):
+    """clip(u - (α s²) d) in one order of operations: s² first, then α s², then one fused
+    multiply-subtract with d. Compiled without ``reassoc`` (fast-math flags are per instruction,
+    so they stay so where LLVM inlines this), which would otherwise regroup the product by
+    context -- (α d) s² rounds α d first. So s = 1 gives fma(-α, d, u) exactly, the unscaled
+    step, and the whole is what :func:`_project` / :func:`_project_scaled` compute."""
+    return _clip(u - (alpha * (s * s)) * d, lo, hi)
+
+
 @nb.njit(**_HOT)
 def _gradient_update(u, u_prev, d, d_prev, alpha, umin, umax, scaled, us):
     """The projected step in one sweep: u_prev <- u, d_prev <- d, u <- clip(u - α d) (with
-    ``scaled``: clip(u - α s² d), as :func:`_project` / :func:`_project_scaled`); returns
+    ``scaled``: clip(u - α s² d)), bit for bit as :func:`_project` / :func:`_project_scaled`
+    (one arithmetic path, :func:`_descent`, with s = 1 unscaled); returns
     η = max_i ‖u_i − u_prev,i‖ / max_i ‖u_i‖ (the denominator at least 1e-12)."""
     N = u.shape[0]
     du = 0.0
@@ -450,8 +449,7 @@ def _gradient_update(u, u_prev, d, d_prev, alpha, umin, umax, scaled, us):
             dij = d[i, j]
             u_prev[i, j] = up
             d_prev[i, j] = dij
-            v = up - alpha * (us[j] * us[j] * dij) if scaled else up - alpha * dij
-            v = _clip(v, umin[j], umax[j])
+            v = _descent(up, alpha, us[j] if scaled else 1.0, dij, umin[j], umax[j])
             u[i, j] = v
             a += (v - up) ** 2
             b += v ** 2
@@ -1140,7 +1138,7 @@ def _violation(gv, hv, gTv, hTv, nha):
     return v
 
 
-@nb.njit(inline="always", **_JIT)
+@compiled_only  # (it returns views of ws)
 def _rate_args(ws, offs, ist, opt, iopt):
     """The input-rate cost's arguments: (on, W, free band a, u_last, Δt, has_last)."""
     return (iopt[IO_RATE] != 0, _v1(ws, offs, F_WDU), _v1(ws, offs, F_ADU),
