@@ -55,3 +55,21 @@ def test_checker_validates_input():
         check_derivatives(pb, np.zeros(3), np.zeros(2), np.zeros(5))
     with pytest.raises(ValueError, match="p: expected no NaN"):
         check_derivatives(pb, np.zeros(2), np.zeros(2), np.full(5, np.nan))
+
+
+def test_checker_input_errors_name_the_value_and_what_was_expected():
+    pb = sp.nl_problem()
+    x, u, p = np.zeros(2), np.zeros(2), np.zeros(5)
+    with pytest.raises(ValueError, match=r"^u: expected finite values, got array\(\[nan"):
+        check_derivatives(pb, x, np.array([np.nan, 0.0]), p)
+    with pytest.raises(ValueError, match=r"^p: expected shape \(5,\) \(\+-inf: no bound\), "
+                                         r"got \(4,\)$"):
+        check_derivatives(pb, x, u, np.zeros(4))
+    with pytest.raises(ValueError, match=r"^n_directions: expected an int >= 1, got 0$"):
+        check_derivatives(pb, x, u, p, n_directions=0)
+    with pytest.raises(ValueError, match=r"^n_directions: expected an int >= 1, got 2.0$"):
+        check_derivatives(pb, x, u, p, n_directions=2.0)
+    with pytest.raises(ValueError, match=r"^step: expected a finite value > 0 .*, got -1e-06$"):
+        check_derivatives(pb, x, u, p, step=-1e-6)
+    with pytest.raises(ValueError, match=r"^t: expected a finite value s, got nan$"):
+        check_derivatives(pb, x, u, p, t=float("nan"))

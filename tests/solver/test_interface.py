@@ -79,9 +79,12 @@ def test_bad_problem_and_bounds_raise():
     with pytest.raises(ValueError, match="dldu: expected a numba.njit dispatcher"):
         Problem(nx=1, nu=1, f=sp.lq_f, dfdx_vec=sp.lq_dfdx_vec, dfdu_vec=sp.lq_dfdu_vec,
                 l=sp.lq_l, dldx=sp.lq_dldx, dldu=lambda out, t, x, u, p, c, ci, w: None)
-    with pytest.raises(ValueError, match="u_min: expected length nu=2"):
+    with pytest.raises(ValueError, match=r"^options.u_min: expected shape \(2,\) \(one per input, "
+                                         r"nu = 2\), got \(1,\)$"):
         Solver(sp.lq_problem(4, 2), SolverOptions(horizon=1.0, dt=0.1, u_min=(0,),
                                                   u_max=(1,)))
+    with pytest.raises(ValueError, match=r"^options.input_scale: expected shape \(2,\) "):
+        Solver(sp.lq_problem(4, 2), SolverOptions(horizon=1.0, dt=0.1, input_scale=(1.0,)))
 
 
 def test_bad_step_input_raises():
@@ -96,6 +99,26 @@ def test_bad_step_input_raises():
         solver.step(np.zeros(4), None)
     with pytest.raises(ValueError, match="u_grid: expected shape"):
         solver.set_u(np.zeros((N, 3)))
+
+
+def test_bad_evaluate_input_raises_naming_the_value():
+    solver, P = lq_setup()
+    with pytest.raises(ValueError, match=r"^x_k: expected shape \(4,\), got \(3,\)$"):
+        solver.evaluate(np.zeros(3), P)
+    with pytest.raises(ValueError, match=r"^x_k: expected finite values, got array\(\[nan"):
+        solver.evaluate(np.array([np.nan, 0.0, 0.0, 0.0]), P)
+    with pytest.raises(ValueError, match=r"^params: expected shape \(21, \d+\), got None$"):
+        solver.evaluate(X0, None)
+    with pytest.raises(ValueError, match=r"^params: expected shape \(21, \d+\), got \(20, "):
+        solver.evaluate(X0, P[:-1])
+    P_nan = P.copy()
+    P_nan[3, 0] = np.nan
+    with pytest.raises(ValueError, match=r"^params: expected no NaN \(\+-inf allowed\)"):
+        solver.evaluate(X0, P_nan)
+    with pytest.raises(ValueError, match=r"^u: expected shape \(21, 2\), got \(21, 3\)$"):
+        solver.evaluate(X0, P, np.zeros((N, 3)))
+    with pytest.raises(ValueError, match=r"^u: expected finite values, got "):
+        solver.evaluate(X0, P, np.full((N, 2), np.inf))
 
 
 def test_nan_inside_solve_is_reported_not_returned():
@@ -166,3 +189,22 @@ def test_kernel_signatures_are_pinned():
     assert len(FUNCTION_NAMES) == 18
     for default in (problem_mod.zero_path, problem_mod.zero_terminal_vec):
         assert isinstance(default, nb.core.registry.CPUDispatcher)
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"n_hor": 1}, r"^n_hor: expected an int >= 2, got 1$"),
+    ({"max_mult_iter": 2.0}, r"^max_mult_iter: expected an int >= 1, got 2.0$"),
+    ({"convergence_check": 1}, r"^convergence_check: expected a bool, got 1$"),
+    ({"penalty_max": True}, r"^penalty_max: expected a number, got True$"),
+    ({"dt": 0.5}, r"^dt: expected a finite value in \[0, 0.3\] s \(at most the horizon\), "
+                  r"got 0.5$"),
+    ({"horizon": float("inf")}, r"^horizon: expected a finite value, got inf$"),
+    ({"line_search_interval_tol": 0.5},
+     r"^line_search_interval_tol: expected a finite value in \[0, 0.5\), got 0.5$"),
+    ({"u_max": (1.0, float("nan"))}, r"^u_max: expected no NaN \(\+-inf allowed\)"),
+    ({"u_max": ()}, r"^u_max: expected a non-empty sequence of numbers or None, got \(\)$"),
+    ({"input_scale": (1.0, float("inf"))}, r"^input_scale: expected finite values \(one per "),
+])
+def test_option_errors_name_the_value_and_the_expected_range(kw, message):
+    with pytest.raises(ValueError, match=message):
+        SolverOptions(**{"horizon": 0.3, "dt": 0.01, **kw})

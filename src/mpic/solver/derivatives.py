@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mpic._checks import finite_array, integer, number
 from mpic.solver import input_rate
 from mpic.solver.problem import Problem
 
@@ -43,16 +44,6 @@ class DerivativeReport:
         return "derivative check (worst relative error)\n" + "\n".join(rows)
 
 
-def _vec(x, n, name, allow_inf: bool = False) -> np.ndarray:
-    a = np.ascontiguousarray(x, dtype=np.float64)
-    if a.shape != (n,):
-        raise ValueError(f"{name}: expected shape ({n},), got {a.shape}")
-    if np.any(np.isnan(a)) or not (allow_inf or np.all(np.isfinite(a))):
-        raise ValueError(f"{name}: expected {'no NaN' if allow_inf else 'finite values'}, "
-                         f"got {a}")
-    return a
-
-
 def check_derivatives(problem: Problem, x, u, p=None, t: float = 0.0, step: float = 1e-6,
                       n_directions: int = 3, seed: int = 0) -> DerivativeReport:
     """Compare every derivative product of ``problem`` with central differences at (t, x, u, p).
@@ -79,16 +70,15 @@ def check_derivatives(problem: Problem, x, u, p=None, t: float = 0.0, step: floa
     DerivativeReport
     """
     pb = problem
-    x = _vec(x, pb.nx, "x")
-    u = _vec(u, pb.nu, "u")
-    p = np.zeros(pb.np) if p is None else _vec(p, pb.np, "p", allow_inf=True)  # +-inf: no bound
+    x = finite_array("x", x, (pb.nx,))
+    u = finite_array("u", u, (pb.nu,))
+    p = np.zeros(pb.np) if p is None else finite_array("p", p, (pb.np,), allow_inf=True,
+                                                       why="+-inf: no bound")
     c, ci = pb.constants, pb.int_constants  # the problem's constant data, as the solver passes it
-    if not (isinstance(n_directions, int) and n_directions >= 1):
-        raise ValueError(f"n_directions: expected an int >= 1, got {n_directions!r}")
-    if not step > 0:
-        raise ValueError(f"step: expected > 0, got {step}")
+    n_directions = integer("n_directions", n_directions, lo=1)
+    step = number("step", step, lo=0.0, lo_open=True, why="relative to max(1, |z_j|)")
     rng = np.random.default_rng(seed)
-    t = float(t)
+    t = number("t", t, unit="s")
 
     def scratch(xx, uu):
         w = np.zeros(pb.nw)

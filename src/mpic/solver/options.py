@@ -7,8 +7,9 @@ Notation: N = ``n_hor`` grid points on the horizon [0, T], Δτ = T / (N - 1) th
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass
+
+from mpic._checks import finite_array, flag, integer, number
 
 __all__ = ["Integrator", "LineSearchType", "SolverOptions", "Status", "StepMethod"]
 
@@ -94,15 +95,14 @@ class Status(enum.IntFlag):
 
 
 def _bounds(name: str, value) -> tuple[float, ...] | None:
+    """None, or a non-empty sequence of numbers without NaN (±inf: unbounded) as a tuple."""
     if value is None:
         return None
-    try:
-        vals = tuple(float(v) for v in value)
-    except TypeError as exc:
-        raise ValueError(f"{name}: expected a sequence of floats or None, got {value!r}") from exc
-    if len(vals) == 0 or any(math.isnan(v) for v in vals):
-        raise ValueError(f"{name}: expected a non-empty sequence without NaN, got {value!r}")
-    return vals
+    arr = finite_array(name, value, allow_inf=True, why="a sequence, or None")
+    if arr.ndim != 1 or arr.size == 0:  # inline: any length >= 1 (the Solver checks nu)
+        raise ValueError(f"{name}: expected a non-empty sequence of numbers or None, got "
+                         f"{value!r}")
+    return tuple(float(v) for v in arr)
 
 
 @dataclass(frozen=True)
@@ -224,78 +224,51 @@ class SolverOptions:
     newton_fd_step: float = 1e-7
 
     def __post_init__(self) -> None:
-        def bad(name: str, expected: str) -> None:
-            raise ValueError(f"{name}: expected {expected}, got {getattr(self, name)!r}")
+        def num(name: str, **kw) -> float:
+            return number(name, getattr(self, name), real_only=True, **kw)
 
-        for name in ("n_hor", "max_grad_iter", "max_mult_iter", "newton_max_backtrack"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int):
-                bad(name, "an int")
-        if self.n_hor < 2:
-            bad("n_hor", "n_hor >= 2")
-        if self.max_grad_iter < 1:
-            bad("max_grad_iter", ">= 1")
-        if self.max_mult_iter < 1:
-            bad("max_mult_iter", ">= 1")
-        if self.newton_max_backtrack < 0:
-            bad("newton_max_backtrack", ">= 0")
+        for name, lo in (("n_hor", 2), ("max_grad_iter", 1), ("max_mult_iter", 1),
+                         ("newton_max_backtrack", 0)):
+            object.__setattr__(self, name, integer(name, getattr(self, name), lo=lo))
         for name in ("shift_control", "convergence_check", "newton_relinearize",
                      "newton_reuse_model"):
-            if not isinstance(getattr(self, name), bool):
-                bad(name, "a bool")
-        if not isinstance(self.integrator, Integrator):
-            bad("integrator", "an Integrator member")
-        if not isinstance(self.line_search_type, LineSearchType):
-            bad("line_search_type", "a LineSearchType member")
-        if not isinstance(self.step_method, StepMethod):
-            bad("step_method", "a StepMethod member")
+            flag(name, getattr(self, name))
+        for name, kind in (("integrator", Integrator), ("line_search_type", LineSearchType),
+                           ("step_method", StepMethod)):
+            if not isinstance(getattr(self, name), kind):  # inline: a type, not a value range
+                raise ValueError(f"{name}: expected a {kind.__name__} member, got "
+                                 f"{getattr(self, name)!r}")
         floats = [f for f in self.__dataclass_fields__ if f not in (
             "n_hor", "max_grad_iter", "max_mult_iter", "shift_control", "convergence_check",
             "integrator", "line_search_type", "u_min", "u_max", "input_scale", "step_method",
             "newton_relinearize", "newton_reuse_model", "newton_max_backtrack")]
         for name in floats:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                bad(name, "a finite float")
-        if not self.horizon > 0:
-            bad("horizon", "horizon T > 0 [s]")
-        if not 0 <= self.dt <= self.horizon:
-            bad("dt", f"0 <= dt <= horizon ({self.horizon})")
-        if not 0 < self.line_search_min <= self.line_search_init <= self.line_search_max:
-            bad("line_search_init", "0 < line_search_min <= line_search_init <= line_search_max")
-        for name in ("line_search_adapt_abs_tol", "constraints_abs_tol",
-                     "convergence_gradient_rel_tol", "aug_lag_update_gradient_rel_tol",
-                     "penalty_increase_threshold"):
-            if getattr(self, name) < 0:
-                bad(name, ">= 0")
-        if not 0 < self.newton_fd_step <= 1e-2:
-            bad("newton_fd_step", "in (0, 1e-2]")
-        if self.constraints_abs_tol == 0:
-            bad("constraints_abs_tol", "> 0")
-        if not self.line_search_adapt_factor > 1:
-            bad("line_search_adapt_factor", "> 1")
-        if not 0 <= self.line_search_interval_tol < 0.5:
-            bad("line_search_interval_tol", "in [0, 0.5)")
-        if not 0 < self.line_search_interval_factor < 1:
-            bad("line_search_interval_factor", "in (0, 1)")
-        if not 0 < self.penalty_min <= self.penalty_max:
-            bad("penalty_min", "0 < penalty_min <= penalty_max")
-        if self.penalty_increase_factor < 1:
-            bad("penalty_increase_factor", ">= 1")
-        if not 0 < self.penalty_decrease_factor <= 1:
-            bad("penalty_decrease_factor", "in (0, 1]")
-        if not self.multiplier_max > 0:
-            bad("multiplier_max", "> 0")
-        if not 0 <= self.multiplier_damping_factor < 1:
-            bad("multiplier_damping_factor", "in [0, 1)")
+            num(name)
+        num("horizon", lo=0.0, lo_open=True, unit="s", why="the horizon T")
+        num("dt", lo=0.0, hi=self.horizon, unit="s", why="at most the horizon")
+        num("line_search_min", lo=0.0, lo_open=True, why="<= line_search_init")
+        num("line_search_init", lo=self.line_search_min, hi=self.line_search_max,
+            why="line_search_min <= line_search_init <= line_search_max")
+        for name in ("line_search_adapt_abs_tol", "convergence_gradient_rel_tol",
+                     "aug_lag_update_gradient_rel_tol", "penalty_increase_threshold"):
+            num(name, lo=0.0)
+        num("constraints_abs_tol", lo=0.0, lo_open=True)
+        num("newton_fd_step", lo=0.0, lo_open=True, hi=1e-2)
+        num("line_search_adapt_factor", lo=1.0, lo_open=True)
+        num("line_search_interval_tol", lo=0.0, hi=0.5, hi_open=True)
+        num("line_search_interval_factor", lo=0.0, lo_open=True, hi=1.0, hi_open=True)
+        num("penalty_min", lo=0.0, lo_open=True, hi=self.penalty_max, why="<= penalty_max")
+        num("penalty_increase_factor", lo=1.0)
+        num("penalty_decrease_factor", lo=0.0, lo_open=True, hi=1.0)
+        num("multiplier_max", lo=0.0, lo_open=True)
+        num("multiplier_damping_factor", lo=0.0, hi=1.0, hi_open=True)
         object.__setattr__(self, "u_min", _bounds("u_min", self.u_min))
         object.__setattr__(self, "u_max", _bounds("u_max", self.u_max))
         scale = _bounds("input_scale", self.input_scale)
-        if scale is not None and not all(math.isfinite(v) and v > 0 for v in scale):
-            raise ValueError(f"input_scale: expected finite values > 0 (one per input), got "
-                             f"{self.input_scale!r}")
+        if scale is not None:
+            finite_array("input_scale", scale, positive=True, why="one per input")
         object.__setattr__(self, "input_scale", scale)
-        if self.u_min is not None and self.u_max is not None:
+        if self.u_min is not None and self.u_max is not None:  # inline: cross-field
             if len(self.u_min) != len(self.u_max):
                 raise ValueError(f"u_min, u_max: expected equal lengths, got {len(self.u_min)} "
                                  f"and {len(self.u_max)}")

@@ -104,12 +104,11 @@ class Solver:
         self.problem = problem
         self.options = options
         N, nu = options.n_hor, problem.nu
-        umin = np.full(nu, -np.inf) if options.u_min is None else np.asarray(options.u_min)
-        umax = np.full(nu, np.inf) if options.u_max is None else np.asarray(options.u_max)
-        for name, b in (("options.u_min", umin), ("options.u_max", umax)):
-            if b.shape != (nu,):
-                raise ValueError(f"{name}: expected length nu={nu}, got {b.shape[0]}")
-        if np.any(umin > umax):
+        umin, umax = (np.full(nu, fill) if b is None else finite_array(
+            name, b, (nu,), allow_inf=True, why=f"one per input, nu = {nu}")
+            for name, b, fill in (("options.u_min", options.u_min, -np.inf),
+                                  ("options.u_max", options.u_max, np.inf)))
+        if np.any(umin > umax):  # cross-field (each side is checked above)
             raise ValueError(f"options.u_min: expected <= u_max, got {umin} > {umax}")
         self._kern = load_kernels(problem, options.integrator)
         S = TABLEAUS[options.integrator][1].shape[0]
@@ -125,8 +124,9 @@ class Solver:
         self._ist = np.zeros(L.N_ISTATE, dtype=np.int64)
         self._opt = np.array([float(getattr(options, n)) for n in L.OPT_FLOATS])
         scale = options.input_scale
-        if scale is not None and len(scale) != nu:
-            raise ValueError(f"options.input_scale: expected length nu={nu}, got {len(scale)}")
+        if scale is not None:  # its values are checked by SolverOptions, its length here
+            scale = finite_array("options.input_scale", scale, (nu,), positive=True,
+                                 why=f"one per input, nu = {nu}")
         rate = problem.input_rate
         self._iopt = np.array([int(getattr(options, n)) for n in L.OPT_INTS]
                               + [problem.nh if problem.nh_active is None else problem.nh_active,
@@ -136,7 +136,7 @@ class Solver:
         self._ws_out = self.workspace.out
         self.workspace.u_min[:] = umin
         self.workspace.u_max[:] = umax
-        self.workspace.u_scale[:] = 1.0 if scale is None else np.asarray(scale)
+        self.workspace.u_scale[:] = 1.0 if scale is None else scale
         self.workspace.w_du[:] = 0.0 if rate is None else np.asarray(rate)
         free = problem.input_rate_free
         self.workspace.a_du[:] = 0.0 if free is None else np.asarray(free)
@@ -150,13 +150,12 @@ class Solver:
     # -- state ------------------------------------------------------------------------------
     def set_u(self, u_grid) -> None:
         """Set the initial guess (and cold-start): ``u_grid`` (nu,) or (n_hor, nu), clipped."""
-        u = np.asarray(u_grid, dtype=float)
+        u = finite_array("u_grid", u_grid)
         if u.shape == (self.problem.nu,):
             u = np.broadcast_to(u, self._shape_u)
-        if u.shape != self._shape_u:
+        if u.shape != self._shape_u:  # inline: two accepted shapes
             raise ValueError(f"u_grid: expected shape ({self.problem.nu},) or {self._shape_u}, "
                              f"got {u.shape}")
-        u = finite_array("u_grid", u, self._shape_u)
         ws = self.workspace
         ws.u_init[:] = np.clip(u, ws.u_min, ws.u_max)
         self.reset()
@@ -207,6 +206,8 @@ class Solver:
         ``aug_lag_update_gradient_rel_tol``) }. No allocation happens inside.
         """
         x_k = finite_array("x_k", x_k, (self.problem.nx,))
+        # params: shape only, inline and skipped for a ready array (the per-step path; a NaN in
+        # them is the solver's to report, Status.NONFINITE, as one arising inside the solve)
         if params is None:
             if self.problem.np:
                 raise ValueError(f"params: expected shape {self._shape_p}, got None")
@@ -266,18 +267,14 @@ class Solver:
         grad : (n_hor, nu) array or None
             ∂J_aug/∂u_i (the raw gradient, i.e. d_i times the trapezoidal weight).
         """
-        x_k = np.ascontiguousarray(x_k, dtype=np.float64)
-        if x_k.shape != (self.problem.nx,):
-            raise ValueError(f"x_k: expected shape ({self.problem.nx},), got {x_k.shape}")
-        params = self._zero_params if params is None else np.ascontiguousarray(params, float)
-        if params.shape != self._shape_p:
-            raise ValueError(f"params: expected shape {self._shape_p}, got {params.shape}")
+        x_k = finite_array("x_k", x_k, (self.problem.nx,))
+        if params is None and self.problem.np:
+            raise ValueError(f"params: expected shape {self._shape_p}, got None")
+        params = self._zero_params if params is None else finite_array(
+            "params", params, self._shape_p, allow_inf=True)  # +-inf: no bound
         ws = self.workspace
         if u is not None:
-            u = np.asarray(u, dtype=float)
-            if u.shape != self._shape_u:
-                raise ValueError(f"u: expected shape {self._shape_u}, got {u.shape}")
-            ws.u[:] = u
+            ws.u[:] = finite_array("u", u, self._shape_u)
         self._kern.evaluate(self._ws, self._offs, self._ist, self._opt, self._iopt, x_k,
                             params, self._c, self._ci, float(t0), gradient)
         grad = None
