@@ -47,6 +47,7 @@ from mpic.control.protocol import TorqueCommand
 from mpic.ocp.references import References
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import KinematicsData, orientation_error
+from mpic.robot.pseudo_inverse import damped_gram_solve, damped_pinv
 from mpic.solver.options import Status
 
 __all__ = ["PIForceController", "AdmittanceController", "ImpedanceController", "BASELINES"]
@@ -155,7 +156,7 @@ class _Baseline:
         kin.update(q)
         e = np.concatenate([p_target - kin.position, orientation_error(R_target, kin.rotation)])
         J = kin.J
-        J_pinv = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), np.eye(6))
+        J_pinv = damped_pinv(J)
         N = np.eye(self.chain.n) - J_pinv @ J
         q = np.clip(q + J_pinv @ e + self.nullspace_gain * N @ (self.q0 - q), self.chain.q_min,
                     self.chain.q_max)
@@ -403,7 +404,7 @@ class ImpedanceController(_Baseline):
         e_r = orientation_error(R_ref, kin.rotation)
         vel = J @ dq
         W = self.wrench(e_p, e_r, vel[:3] - v_ref, vel[3:], F_ref)
-        JT_pinv = np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), J)  # (J^T)^+ = (J J^T)^-1 J
+        JT_pinv = damped_gram_solve(J, J)  # (J^T)^+ = (J J^T + λ² I)^-1 J
         N = np.eye(self.chain.n) - J.T @ JT_pinv
         tau = J.T @ W + N @ (self.k_ns * (self.q0 - q) - self.d_ns * dq)
         return self._command(t, q.copy(), t_start, tau_ff=tau, position=False)

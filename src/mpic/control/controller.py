@@ -56,6 +56,7 @@ from mpic.interaction.contact import ThresholdContact
 from mpic.interaction.modes import (
     DEFAULT_CONTACT_KIND,
     DEFAULT_FORCE_RATE,
+    THRESHOLD_N,
     ContactKind,
     ForceRate,
     contact_kind,
@@ -74,6 +75,7 @@ from mpic.ocp.problem import (
 from mpic.ocp.references import References
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import KinematicsData
+from mpic.robot.pseudo_inverse import damped_pinv
 from mpic.so3 import unit_normal
 from mpic.solver.options import SolverOptions, Status
 from mpic.solver.solver import Solver
@@ -105,9 +107,6 @@ def threshold_levels(epsilon_N: float) -> tuple[np.ndarray, np.ndarray]:
     return eps, 0.4 * eps
 
 
-#: The threshold model's default force level [N] (:func:`threshold_levels`).
-THRESHOLD_N = 0.5
-
 
 @dataclass(frozen=True)
 class ContactModel:
@@ -127,7 +126,7 @@ class ContactModel:
         K_P,cart, eq. (12)) and the geometric indicator's margin and band.
     epsilon, hysteresis : (6,) arrays
         Threshold model thresholds [N, N*m] and hysteresis widths (task frame); default
-        :func:`threshold_levels` of :data:`THRESHOLD_N`.
+        :func:`threshold_levels` of :data:`~mpic.interaction.modes.THRESHOLD_N`.
     force_rate : ForceRate
         Force model: ``ACTUAL`` (default, tuned on the paper's scenarios) Ḟ = K̄ J q̇ with q̇
         the prediction's joint velocity (7), which includes the PD loop's lag; ``DESIRED`` the
@@ -546,6 +545,9 @@ class InteractionMPC:
         anchor = self.ocp.anchor(0.0, self._kin.rotation)
         x = self.ocp.initial_state(q, q, np.zeros(6), anchor, self._kin.T)
         lay = self.ocp.layout
+        # a dead write (step() overwrites x_k before its solve; the throw-away solve below uses
+        # x): here for its kernel, with the arrays step() passes it (x_k, the lag's dq or the
+        # empty one), so its first call in a control period finds the specialisation loaded
         self.ocp.write_initial_state(self._x_k, q, q, np.zeros(6), anchor,
                                      self._kin.T, np.zeros(lay.n) if lay.lag else self._no_dq)
         P = self.ocp.update(0.0, np.zeros((6, 6)), anchor, q, np.zeros(6),
@@ -864,7 +866,7 @@ class InteractionMPC:
             n_out = f / max(float(np.linalg.norm(f)), 1e-9)
         J = self._kin.J
         dx = np.concatenate([n_out * self.safety.retract_m, np.zeros(3)])
-        return q + J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), dx)
+        return q + damped_pinv(J, dx)
 
     def _solve(self, t, q, F, dq, events, measured: bool = True):
         """References, K̄, x_k, the solve and its checks. Returns ``(fallback, events, q_d_next,

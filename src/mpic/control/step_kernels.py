@@ -17,6 +17,8 @@ import math
 import numpy as np
 from numba import njit
 
+from mpic.robot.pseudo_inverse import DAMPING  # (numba freezes it into the cached kernel)
+
 __all__ = ["along_normal_kernel", "brake_along_normal_kernel", "capped_stiffness_kernel",
            "reference_check_kernel", "REF_OK", "REF_Q", "REF_POSE", "REF_F"]
 
@@ -111,12 +113,13 @@ def along_normal_kernel(normal, J, gains, Jn, scaled) -> float:
 def brake_along_normal_kernel(J, normal, ddq_max, A, y) -> float:
     """The largest deceleration along the contact normal [m/s²] that joint accelerations within
     ``ddq_max`` (n,) [rad/s²] give, the orientation kept: ``min_i ddq_max_i / |(J⁺ n)_i|`` with
-    ``J⁺ = J^T (J J^T + 1e-6 I)^-1`` the damped right pseudo-inverse of the tool Jacobian ``J``
+    ``J⁺ = J^T (J J^T + λ² I)^-1`` the damped right pseudo-inverse of the tool Jacobian ``J``
     (6, n) (world frame) and ``n`` = ``normal`` (3,) with zero rotation. A joint the normal
     motion does not use (``(J⁺ n)_i = 0``) bounds nothing (inf); NaN propagates.
 
-    ``A`` (6, 6) and ``y`` (6,) scratch: ``J J^T + 1e-6 I`` is factored by Cholesky in ``A``
-    (symmetric positive definite: the damping keeps it so)."""
+    λ² = :data:`~mpic.robot.pseudo_inverse.DAMPING` (the library's one damping). ``A`` (6, 6) and
+    ``y`` (6,) scratch: ``J J^T + λ² I`` is factored by Cholesky in ``A`` (symmetric positive
+    definite: the damping keeps it so)."""
     n = J.shape[1]
     for r in range(6):
         for c in range(r + 1):
@@ -124,7 +127,7 @@ def brake_along_normal_kernel(J, normal, ddq_max, A, y) -> float:
             for k in range(n):
                 s += J[r, k] * J[c, k]
             A[r, c] = s
-        A[r, r] += 1e-6
+        A[r, r] += DAMPING
     for j in range(6):  # A = L L^T, L in the lower triangle
         d = A[j, j]
         for k in range(j):

@@ -19,6 +19,7 @@ from numba import njit
 from mpic._checks import finite_array
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import KinematicsData
+from mpic.robot.pseudo_inverse import damped_pinv
 
 __all__ = ["HalfSpaces", "all_inside", "project_command", "step_inside", "TOL_M"]
 
@@ -134,12 +135,11 @@ def project_command(kin: KinematicsData, chain: SerialChain, q_d_prev: np.ndarra
         return q_d_next, False
     target = sets.project(p)
     q = q_d_next.copy()
-    lam2 = 1e-6
     err = np.zeros(6)  # position error; zero angular error keeps the orientation
     for _ in range(iters):
         err[:3] = target - kin.tool_pos
         J = kin.J
-        q = q + J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), err)
+        q = q + damped_pinv(J, err)
         q = np.clip(q, chain.q_min, chain.q_max)
         kin.update(q)
         if sets.violation(kin.tool_pos) <= tol_m and np.linalg.norm(

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from enum import StrEnum
 
-__all__ = ["DEFAULT_CONTACT_KIND", "DEFAULT_FORCE_RATE", "ContactKind", "ForceRate",
-           "contact_kind", "force_rate"]
+__all__ = ["DEFAULT_CONTACT_KIND", "DEFAULT_FORCE_RATE", "THRESHOLD_N", "ContactKind",
+           "ForceRate", "contact_kind", "force_rate"]
 
 
 class ContactKind(StrEnum):
@@ -43,6 +43,10 @@ class ForceRate(StrEnum):
 #: foam by 200-400 %, README "How mpic differs from the paper").
 DEFAULT_CONTACT_KIND = ContactKind.GEOMETRIC
 DEFAULT_FORCE_RATE = ForceRate.ACTUAL
+#: The threshold model's (16) default switch force level [N]: :class:`mpic.control.ContactModel`'s
+#: (spread over the six directions by :func:`mpic.control.controller.threshold_levels`) and the
+#: scenario configuration's ``model.epsilon``.
+THRESHOLD_N = 0.5
 
 
 def _member(enum: type[StrEnum], name: str, value) -> StrEnum:

@@ -14,6 +14,7 @@ import numpy as np
 from mpic._checks import finite_array, rotation_matrix
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import KinematicsData, orientation_error
+from mpic.robot.pseudo_inverse import damped_pinv
 
 
 class IKError(ValueError):
@@ -62,8 +63,7 @@ def inverse_kinematics(chain: SerialChain, position, rotation, q_init, *, tol: f
         if err < tol:
             return q
         J = data.J
-        A = J @ J.T + damping**2 * np.eye(6)
-        J_pinv = J.T @ np.linalg.solve(A, np.eye(6))
+        J_pinv = damped_pinv(J, damping=damping**2)
         N = np.eye(n) - np.linalg.pinv(J) @ J  # exact null space: the pull moves no pose
         q = np.clip(q + J_pinv @ e + nullspace_gain * N @ (q0 - q), chain.q_min, chain.q_max)
     raise IKError(

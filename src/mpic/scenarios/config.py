@@ -32,7 +32,13 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from mpic.interaction.modes import DEFAULT_CONTACT_KIND, DEFAULT_FORCE_RATE, ContactKind, ForceRate
+from mpic.interaction.modes import (
+    DEFAULT_CONTACT_KIND,
+    DEFAULT_FORCE_RATE,
+    THRESHOLD_N,
+    ContactKind,
+    ForceRate,
+)
 from mpic.interaction.plane import Plane
 
 __all__ = [
@@ -420,7 +426,7 @@ class ModelConfig(_Section):
     The defaults of ``contact``, ``stiffness``, ``margin``, ``band`` and ``force_rate`` are the
     library's (:class:`mpic.interaction.plane.Plane`, :mod:`mpic.interaction.modes`), read
     from there: the tuned values of the paper's force scenarios; ``epsilon`` is
-    :data:`mpic.control.controller.THRESHOLD_N`, spread over the six directions and their
+    :data:`mpic.interaction.modes.THRESHOLD_N`, spread over the six directions and their
     hysteresis by :func:`mpic.control.controller.threshold_levels` as the library does. The
     robot- and sensor-dependent ones default to None, derived by the library's own rules from
     the domain sections: ``lag_s`` is
@@ -484,7 +490,7 @@ class ModelConfig(_Section):
                          "geometric contact margin (>= -band)")
     band: float = _fld(_default(Plane, "band"), "float", "m", "geometric contact band", lo=0.0,
                        lo_open=True)
-    epsilon: float = _fld(0.5, "float", "N", "threshold model switch force", lo=0.0,
+    epsilon: float = _fld(THRESHOLD_N, "float", "N", "threshold model switch force", lo=0.0,
                           lo_open=True)
     force_rate: str = _fld(DEFAULT_FORCE_RATE.value, "str",
                            doc="force model driven by q_d or by q",
