@@ -379,6 +379,79 @@ def test_a_projected_command_settles_on_a_face_it_is_pushed_against():
     assert max(ratio[300:]) < 0.1, max(ratio[300:])  # settled, not cycling at the rate limit
 
 
+#: Run in a fresh interpreter by the test below (a dispatcher keeps what an earlier test in this
+#: process compiled or loaded): each scenario's closed loop for 1 s, through the landing ramp's
+#: end (the reference kernels take over from the closures), the first touch and the force
+#: ramp's end, recording every specialisation a numba dispatcher adds inside the controller's
+#: steps (a compile or a load from the cache both add one) and whether each reference's kernel
+#: both declined and accepted there.
+_LOADS_AFTER_WARM_UP = """
+import json, sys
+from dataclasses import replace
+from numba.core.dispatcher import Dispatcher
+from mpic.ocp.references import Kernel
+from mpic.scenarios.registry import SCENARIOS
+from mpic.scenarios.runner import simulate
+
+added, accepted, on = [], {}, [False]
+add = Dispatcher.add_overload
+def recording(self, cres):
+    if on[0]:
+        added.append(self.py_func.__module__ + "." + self.py_func.__qualname__)
+    return add(self, cres)
+Dispatcher.add_overload = recording
+write = Kernel.write
+def write_seen(self, out, t):
+    if on[0]:
+        accepted.setdefault(self.name, set()).add(bool(self.kernel(out, t, *self.args)))
+    write(self, out, t)
+Kernel.write = write_seen
+
+def recorded(step):
+    def wrapped(*args, **kw):
+        on[0] = True
+        try:
+            return step(*args, **kw)
+        finally:
+            on[0] = False
+    return wrapped
+
+class Probe:
+    def controller_kw(self): return {}
+    def attach(self, setup): setup.mpc.step = recorded(setup.mpc.step)
+    def sense(self, k, t, q, dq, F): return t, q, dq, F
+    def act(self, k, plant): pass
+
+result = {}
+for name in sys.argv[1:]:
+    added.clear(); accepted.clear()
+    cfg = replace(SCENARIOS[name](), duration=1.0)
+    log = simulate(cfg, faults=Probe())
+    touched = bool((log["F_true"][:, :3] ** 2).sum(axis=1).max() > 0.0)
+    result[name] = {"added": added[:], "touched": touched,
+                    "accepted": {k: sorted(v) for k, v in accepted.items()}}
+print(json.dumps(result))
+"""
+
+
+def test_no_compiled_path_loads_after_the_warm_up():
+    # construction's warm-up runs every compiled path a step takes later too: the first step
+    # after the landing ramp (reference kernels instead of closures) and the first touch (the
+    # supervisor's depth of the held command: a ~4-12 ms load of its kernel at step 46-58,
+    # bench's step max) add no specialisation in the control loop
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _LOADS_AFTER_WARM_UP, "chalk", "force-foam"],
+                         capture_output=True, text=True, check=True)
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    for name, r in result.items():
+        assert r["touched"], name
+        assert r["accepted"] == {"force": [False, True], "position": [False, True]}, (name, r)
+        assert r["added"] == [], (name, r["added"])
+
+
 def test_the_first_step_compiles_nothing():
     # construction's warm-up calls every per-step kernel with the argument types step()
     # passes (the anchor's array layout, the force lead): the first control period loads no

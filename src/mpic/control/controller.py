@@ -566,6 +566,9 @@ class InteractionMPC:
         self._workspace.violation(self._kin.tool_pos)
         if self._normal is not None:
             self.supervisor.no_deeper_than(0.0).violation(self._kin.tool_pos)
+            # the held command's depth (_force_depth_args, from the first touch on: a 4-12 ms
+            # load of its kernel at step 46-58 of chalk and the force tasks, bench's step max)
+            self.supervisor.depth(self._kin_cmd.tool_pos)
             self._along_normal(self.ocp.kp)
             if self.chain.ddq_max is not None:
                 self._brake_along_normal()
