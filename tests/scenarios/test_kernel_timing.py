@@ -32,4 +32,27 @@ def test_bench_reports_a_per_kernel_breakdown():
 
 
 def test_bench_without_the_breakdown():
-    assert "kernels" not in run_bench(2, kernels=False)
+    assert "kernels" not in run_bench(2, kernels=False, methods=("gradient",))
+
+
+def test_bench_times_both_step_methods_the_scenarios_own_first():
+    """`mpic bench` times GRAMPC's gradient step (the scenario's) and the Gauss-Newton step with
+    its input-rate weight, each in its own closed-loop run; the top level is the scenario's."""
+    from mpic.scenarios.bench import GAUSS_NEWTON_W_DU, bench_config
+
+    r = run_bench(3, kernels=False)
+    assert r["settings"]["step_method"] == "gradient"
+    grad, gn = r["step_methods"]["gradient"], r["step_methods"]["gauss_newton"]
+    for key in ("solve_ms_median", "solve_ms_p99", "solve_ms_max", "step_ms_median",
+                "step_ms_p99", "step_ms_max"):
+        assert r[key] == grad[key] and math.isfinite(gn[key]) and gn[key] > 0
+    assert grad["rebuild_steps_pct"] == 0.0  # the gradient step builds no model
+    assert gn["rebuild_steps_pct"] > 0.0  # the first step has none to reuse
+    assert math.isfinite(gn["solve_ms_median_rebuilt"])
+    cfg = bench_config(3, "gauss_newton")
+    assert cfg.mpc.step_method == "gauss_newton" and cfg.mpc.w_du == (GAUSS_NEWTON_W_DU,) * 7
+    assert bench_config(3, "gradient").mpc == bench_config(3).mpc
+    with pytest.raises(ValueError, match="step_method"):
+        bench_config(3, "newton")
+    with pytest.raises(ValueError, match="methods"):
+        run_bench(3, methods=("gauss_newton",))

@@ -24,3 +24,21 @@ def test_step_raw_and_last_cost_match_step():
         assert np.array_equal(b.workspace.xnext, res.xnext)
         xa = res.xnext.copy()
     assert len(costs) > 10  # the steps did move
+
+
+def test_last_rebuilds_counts_the_gauss_newton_linearisations():
+    from dataclasses import replace
+
+    from mpic.solver import StepMethod
+    from mpic.solver import _layout as L
+
+    opts = SolverOptions(horizon=0.5, dt=0.02, n_hor=11, max_grad_iter=4, max_mult_iter=1,
+                         u_min=(-1.2, -1.2), u_max=(1.2, 1.2), line_search_max=10.0)
+    P = sp.nl_params(11, theta_ref=1.0, omega_max=0.6, gate_T=0.0)
+    grad = Solver(sp.nl_problem(), opts)
+    grad.step(np.array([0.1, 0.0]), P, 0.0)
+    assert grad.last_rebuilds == 0  # the gradient step builds no model
+    gn = Solver(sp.nl_problem(), replace(opts, step_method=StepMethod.GAUSS_NEWTON))
+    gn.step(np.array([0.1, 0.0]), P, 0.0)
+    assert gn.last_rebuilds >= 1  # the first step has no model to reuse
+    assert gn.last_rebuilds == int(gn._ist[L.I_GN_REBUILDS])

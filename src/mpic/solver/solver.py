@@ -237,6 +237,12 @@ class Solver:
         """J of the last step (as ``SolverResult.cost``), read from the workspace."""
         return float(self._ws_out[L.OUT_COST])
 
+    @property
+    def last_rebuilds(self) -> int:
+        """Linearisations (rebuilds of the quadratic model) in the last step's Gauss-Newton
+        iterations; 0 for the gradient step (see :class:`StepMethod`)."""
+        return int(self._ist[L.I_GN_REBUILDS])
+
     def _result(self, solve_time: float) -> SolverResult:
         ws = self.workspace
         status = Status(int(self._ist[L.I_STATUS]))
