@@ -57,7 +57,7 @@ def bench_config(steps: int, step_method: str | None = None):
     return replace(cfg, duration=steps * cfg.mpc.dt, mpc=mpc)
 
 
-class _SetupProbe:
+class StepProbe:
     """Keeps the closed loop's setup (the :func:`~mpic.scenarios.runner.simulate` fault-injector
     hooks, injecting nothing), so the kernels can be timed at the run's last solved grid, and
     counts each step's Gauss-Newton rebuilds (:attr:`~mpic.solver.Solver.last_rebuilds`)."""
@@ -91,9 +91,9 @@ def _timings(solve: np.ndarray, step: np.ndarray, dt_s: float) -> dict:
     }
 
 
-def _timed(cfg, progress) -> tuple[dict, _SetupProbe]:
+def _timed(cfg, progress) -> tuple[dict, StepProbe]:
     """One closed-loop run of ``cfg``: its timings, fallbacks and Gauss-Newton rebuilds."""
-    probe = _SetupProbe()
+    probe = StepProbe()
     log = simulate(cfg, progress, faults=probe)
     solve, step = log["solve_ms"], log["step_ms"]
     out = _timings(solve, step, cfg.mpc.dt)

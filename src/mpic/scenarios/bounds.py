@@ -203,7 +203,10 @@ KNOWN_UNMET: dict[tuple[str, str, Variant], KnownUnmet] = {
         "on the rigid table the tool barely penetrates, so the contact indicator rests at "
         "s ~ 0.5 and the out-of-contact z weight pulls against the force term; 4 gradient "
         "iterations per step do not reach that balance (0.028 N; 20 iterations: 0.012 N, "
-        "benchmarks/convergence_study.md)",
+        "benchmarks/convergence_study.md); the Gauss-Newton step with mpc.w_du = 0.01 per "
+        "joint meets it at 4 (0.0135 N) but is not the default: its model rebuilds put "
+        "solve_ms_p99 over 1 ms and it loses contact on chalk-iiwa14 "
+        "(benchmarks/gn_default_study.md)",
         ceiling=0.0355, measured=0.02848),
     ("chalk", "position_rms_mm <= 2 mm", ()): KnownUnmet(
         "with Table I's 4 gradient iterations the solve lags the Lissajous (3.4 mm; the "
@@ -214,7 +217,10 @@ KNOWN_UNMET: dict[tuple[str, str, Variant], KnownUnmet] = {
         "20: 0.66 mm, 0.03 s lost); with the input-rate term mpc.w_du = 0.01 per joint 8 and "
         "20 iterations track at 1.04 and 0.39 mm with no contact loss and an 8 N touch, but at "
         "4 iterations the same weight slows the solve (4.5 mm, touch peak 10.8 N), so it is "
-        "not the default (benchmarks/input_rate_study.md)",
+        "not the default (benchmarks/input_rate_study.md); the Gauss-Newton step with that "
+        "weight meets it at 4 (0.38 mm) but is not the default: its model rebuilds put "
+        "solve_ms_p99 over 1 ms and it loses contact on chalk-iiwa14 "
+        "(benchmarks/gn_default_study.md)",
         ceiling=4.23, measured=3.384),  # force lag made up for
 }
 # Met since (kept here as the record): the foam overshoot, 2.46 % along the normal on
