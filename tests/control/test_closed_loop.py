@@ -13,7 +13,9 @@ a force reference that ramps in over ``force_ramp_s``).
 import numpy as np
 import pytest
 
+from mpic.control.events import SafetyEvent
 from mpic.scenarios.config import apply_overrides
+from mpic.scenarios.metrics import compute_metrics
 from mpic.scenarios.registry import SCENARIOS
 from mpic.scenarios.runner import build, model_lag, simulate
 
@@ -116,3 +118,57 @@ def test_geometric_model_anticipates_the_contact():
     # measured: 28 mm/s vs 150 mm/s; peaks 0.45 N vs 4.43 N
     assert v_g < 0.5 * v_t
     assert np.max(-F_g) < 0.5 * np.max(-F_t)
+
+
+@pytest.mark.parametrize("offset_m", [-0.01, 0.01])
+def test_a_surface_found_away_from_the_model_becomes_the_mpcs_plane(offset_m):
+    """The foam 10 mm earlier (-) or later (+) than modelled, declared uncertain by 10 mm, no
+    estimator: at the first touch the contact model's plane moves to the touch, so the MPC
+    plans the force on the surface it met. Before, on the early surface, it planned out of
+    contact and drove on towards its modelled plane against the force cap: 1 kHz peak 5.40 N
+    against the 5 N limit, overshoot 170 %, never settled, 104 fallback steps. A reset puts
+    the modelled plane back."""
+    over = [f"model.surface_offset_m={offset_m}", "safety.surface_uncertainty_m=0.01",
+            f"duration={2.0 if offset_m < 0 else 2.6}"]
+    cfg = apply_overrides(SCENARIOS["force-foam"](), over)
+    setup = build(cfg)
+    modelled = setup.mpc.ocp.plane_point.copy()
+    log = simulate(cfg)
+    m = compute_metrics(log, cfg)
+    F1k = -np.asarray(log["F_true_1k"])[:, 2]
+    assert F1k.max() <= 0.9 * setup.mpc.force_limit_N, F1k.max()  # 0.9 x the 5 N limit
+    assert m["overshoot_pct"] <= 2.0 and m["settling_time_after_contact_s"] <= 0.6, m
+    assert not np.any(np.asarray(log["fallback"]))
+    assert not np.any(np.asarray(log["events"]) & int(SafetyEvent.CONTACT_LOST))
+    # the same controller stepped through the run's measurements moves its plane to within
+    # the 1 mm indicator band of the real surface (the tool point's plane: the model's shifted
+    # back by the offset), and back at a reset
+    mpc = setup.mpc
+    mpc.reset(setup.q0, 0.0)
+    for k in range(len(log["t"])):
+        mpc.step(log["t"][k], log["q"][k], log["F_est"][k], dq=None, q_d=log["q_d"][k - 1]
+                 if k else setup.q0)
+        if mpc.supervisor.touched:
+            break
+    real = modelled - offset_m * np.array([0.0, 0.0, 1.0])
+    assert abs(mpc.ocp.plane_point[2] - real[2]) <= 1e-3, (mpc.ocp.plane_point, real)
+    assert np.array_equal(mpc.contact.point, mpc.ocp.plane_point)
+    mpc.reset(setup.q0, 0.0)
+    assert np.array_equal(mpc.ocp.plane_point, modelled)
+    assert np.array_equal(mpc.contact.point, modelled)
+
+
+def test_without_declared_uncertainty_the_plane_stays_the_models():
+    """The plane moves only after a guarded approach (an uncertain surface): a model the user
+    declared certain is not second-guessed by a touch (a late surface stops as a loss)."""
+    cfg = apply_overrides(SCENARIOS["force-foam"](), ["model.surface_offset_m=-0.01",
+                                                      "duration=0.8"])
+    setup = build(cfg)
+    modelled = setup.mpc.ocp.plane_point.copy()
+    log = simulate(cfg)
+    mpc = setup.mpc
+    for k in range(len(log["t"])):
+        mpc.step(log["t"][k], log["q"][k], log["F_est"][k], q_d=log["q_d"][k - 1]
+                 if k else setup.q0)
+    assert mpc.supervisor.touched
+    assert np.array_equal(mpc.ocp.plane_point, modelled)

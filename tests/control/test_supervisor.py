@@ -230,6 +230,28 @@ def test_force_depth_limit_from_the_found_surface():
     assert _cap(hs) == pytest.approx(4.5 * (1 / 5000 + 1 / 4000), abs=1e-9)
 
 
+def test_surface_found_is_the_first_touch_away_from_the_model():
+    """surface_found_m: the first contact's depth when a guarded approach met the surface more
+    than the travel from where modelled (the depth limit's d0), else None; the reset forgets
+    it, a later contact does not replace it."""
+    s = guarded()
+    assert s.surface_found_m is None  # no touch yet
+    s.observe(at(-0.008), 0.0)
+    assert s.surface_found_m is None  # out of contact
+    s.observe(at(-0.0078), 1.0)  # met 7.8 mm early
+    assert s.surface_found_m == pytest.approx(-0.0078, abs=1e-15)
+    s.observe(at(-0.001), 2.0)  # pressed on: still the first touch
+    assert s.surface_found_m == pytest.approx(-0.0078, abs=1e-15)
+    s.reset()
+    assert s.surface_found_m is None
+    near = guarded()
+    near.observe(at(0.0015), 1.0)  # within the travel: where modelled
+    assert near.surface_found_m is None
+    plain = sup()  # no guarded approach: the model is trusted (a deep touch is not a find)
+    plain.observe(at(0.008), 1.0)
+    assert plain.surface_found_m is None
+
+
 def test_approaching_zone_covers_the_uncertainty_before_a_touch():
     s = guarded()
     s.observe(at(-0.008), 0.0)

@@ -440,6 +440,7 @@ class InteractionMPC:
         self._prev_u: np.ndarray | None = None  # last good input trajectory (n_hor, nu)
         self._u_zero = np.zeros(n)
         self._prev_t = 0.0
+        self._contact_at_touch: ContactModel | None = None
         self._init_safety(SafetyConfig() if safety is None else safety, clock, constraints)
         self._init_estimator(estimator)  # [estimation]
         self._warm_up()
@@ -478,6 +479,26 @@ class InteractionMPC:
         self.contact = replace(self.contact, plane=plane)
         self.ocp.set_plane_point(est.point)
         self.estimate = est
+
+    def _move_plane_to_touch(self, t: float) -> None:
+        """A guarded approach's first contact away from the modelled surface
+        (:attr:`ContactSupervisor.surface_found_m`): the surface is where it was touched, so
+        the contact model's plane (the OCP's constant data, as an estimate would move it) goes
+        there, once per reset. The force-depth limit already measures from the touch; without
+        this the MPC would go on planning with its plane, which on a surface met early means
+        out of contact: it drives on towards the modelled surface against the depth limit,
+        backs off and comes back (force-foam 10 mm early: 1 kHz peak 5.40 N against the 5 N
+        limit, never settled). With an estimator the estimate moves the plane instead."""
+        d = self.supervisor.surface_found_m
+        if d is None or self.estimator is not None:
+            return
+        point = self.contact.point - d * self._normal  # the touch's depth is 0 there
+        self._contact_at_touch = self.contact
+        self.contact = replace(self.contact, plane=replace(self.contact.plane, point=point))
+        self.ocp.set_plane_point(point)
+        log.warning("t = %.3f s: first contact %.1f mm %s the modelled surface: the contact "
+                    "model's plane moved to the touch", t, abs(d) * 1e3,
+                    "before" if d < 0 else "beyond")
 
     def _init_safety(self, safety: SafetyConfig, clock, constraints: Constraints) -> None:
         if not isinstance(safety, SafetyConfig):
@@ -521,6 +542,12 @@ class InteractionMPC:
         self._reset_safety_state()
 
     def _reset_safety_state(self) -> None:
+        if self._contact_at_touch is not None:  # back to the modelled plane
+            self.contact = self._contact_at_touch
+            self.ocp.set_plane_point(self.contact.point)
+        #: The contact model before a touch moved its plane (:meth:`_move_plane_to_touch`);
+        #: None while the plane is the modelled one.
+        self._contact_at_touch = None
         self._q_hold = None
         self._x_pred: np.ndarray | None = None  # the last solve's state at t + dt
         self._late: tuple[np.ndarray, float] | None = None  # a late solution and its time
@@ -711,6 +738,8 @@ class InteractionMPC:
             lost, force_cap = sup.step(kin.tool_pos, pressing,
                                        t - t_prev if t_prev is not None else 0.0,
                                        *self._force_depth_args(pressing))
+            if self._contact_at_touch is None and sup.uncertainty_m > 0.0:
+                self._move_plane_to_touch(t)
             if self._q_hold is not None and sup.in_contact:
                 log.warning("t = %.3f s: contact returned (%.2f N): resuming", t, pressing)
                 self._q_hold = None

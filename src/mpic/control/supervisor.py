@@ -303,6 +303,18 @@ class ContactSupervisor:
         v = self._s[_S_D_FIRST]
         return None if math.isnan(v) else float(v)
 
+    @property
+    def surface_found_m(self) -> float | None:
+        """The depth [m] of the first contact since the reset when it showed that the surface
+        is not where modelled: with a guarded approach (``uncertainty_m`` > 0) and a modelled
+        surface, a first contact more than ``travel_m`` from it (negative: the surface came
+        early). The force-depth limit then measures from there (:func:`depth_limit_kernel`'s
+        d0); None otherwise (no touch yet, a touch where modelled, no guarded approach)."""
+        d = self._s[_S_D_FIRST]
+        if self._c[_C_HAS_P] == 0.0 or self._c[_C_UNC] <= 0.0 or math.isnan(d):
+            return None
+        return float(d) if abs(d) > self._c[_C_TRAVEL] else None
+
     def reset(self) -> None:
         """Forget the contact history (back to the modelled surface)."""
         self._f[:] = False
