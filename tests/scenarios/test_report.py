@@ -168,7 +168,8 @@ def test_write_report_marks_bounds_and_links_figures(tmp_path):
     fig.write_bytes(b"\x89PNG")
     results = {n: (copy.deepcopy(v), ScenarioConfig(name=n), {}) for n, v in m.items()}
     results["chalk"] = (m["chalk"], chalk_cfg, {"chalk_path": fig})
-    bench = {"solve_ms": {"mean": 0.21, "max": 0.9}, "steps": 1000, "machine": "x86_64"}
+    bench = {"solve_ms": {"mean": 0.21, "max": 0.9}, "steps": 1000, "machine": "x86_64",
+             "step_methods": {"gauss_newton": {"solve_ms_p99": 1.5, "rebuild_steps_pct": 16.2}}}
     out = tmp_path / "runs" / "report.md"
     brs = R.write_report(results, bench, out, errors={"extra": "RuntimeError: boom"})
     text = out.read_text()
@@ -184,6 +185,10 @@ def test_write_report_marks_bounds_and_links_figures(tmp_path):
     assert "](chalk/chalk_path.png)" in text  # relative to the report
     assert "chalk on a board" in text
     assert R.PAPER_TIMING in text and "solve_ms.mean | 0.21" in text
+    # each method's figures under step_methods with the meaning of their own key
+    p99 = R.BENCH_GLOSSARY["solve_ms_p99"]
+    assert f"| step_methods.gauss_newton.solve_ms_p99 | 1.5 | {p99} |" in text
+    assert "| step_methods.gauss_newton.rebuild_steps_pct | 16.2 | steps whose" in text
     assert "no overshoot" in text and "significant" in text  # paper's results
     assert "`extra`: RuntimeError: boom" in text
     assert "`force-rigid-wrong`: a note" in text

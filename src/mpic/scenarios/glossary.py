@@ -102,6 +102,14 @@ BENCH_GLOSSARY: dict[str, str] = {
     "deadline_overruns": "steps whose solve took longer than the 10 ms MPC period [steps]",
     "fallbacks": "steps whose command came from a fallback [steps]",
     "steps": "MPC steps timed",
+    "rebuild_steps_pct": "steps whose Gauss-Newton iterations rebuilt the model (~1.2 ms each "
+                         "quiet; 0 for the gradient step) [%]",
+    "solve_ms_median_kept_model": "median solve time of the steps that kept the last model [ms]",
+    "solve_ms_median_rebuilt": "median solve time of the steps that rebuilt it [ms]",
+    "settings.step_method": "the scenario's iteration, the top-level figures' (step_methods.*: "
+                            "each method's own run)",
+    "settings.gauss_newton_w_du": "the input-rate weight the Gauss-Newton run uses on every "
+                                  "joint [s^3/rad^2]",
 }
 
 

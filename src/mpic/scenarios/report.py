@@ -238,6 +238,15 @@ def _glossary(results: Mapping[str, tuple]) -> list[str]:
     return L
 
 
+def _bench_meaning(key: str) -> str:
+    """The benchmark key's meaning: its own entry, else (``step_methods.METHOD.KEY``) that of
+    its last part."""
+    if key in BENCH_GLOSSARY:
+        return BENCH_GLOSSARY[key]
+    head, _, last = key.rpartition(".")
+    return BENCH_GLOSSARY.get(last, "") if head.startswith("step_methods.") else ""
+
+
 def write_report(results: Mapping[str, tuple], bench: Mapping | None, path,
                  errors: Mapping[str, str] | None = None) -> list[BoundResult]:
     """Write ``report.md``: a summary, each acceptance bound (:data:`BOUNDS`) marked met / not met
@@ -313,8 +322,7 @@ def write_report(results: Mapping[str, tuple], bench: Mapping | None, path,
     L += ["", "## Computation time", "", f"Paper: {PAPER_TIMING}.", ""]
     if bench:
         L += ["| benchmark | value | meaning |", "|---|---|---|"]
-        L += [f"| {k} | {format_value(v)} | {BENCH_GLOSSARY.get(k, '')} |"
-              for k, v in _flatten(bench)]
+        L += [f"| {k} | {format_value(v)} | {_bench_meaning(k)} |" for k, v in _flatten(bench)]
     else:
         L.append("Benchmark not run.")
     L += ["", "## Metric definitions", ""] + _glossary(results)
