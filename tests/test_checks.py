@@ -17,6 +17,9 @@ def test_finite_array_names_the_unit_in_shape_and_finiteness_errors():
         finite_array("x", np.zeros(3), (2,))  # no unit: no brackets
     out = finite_array("x", [1, 2], (2,), unit="m")
     assert out.dtype == np.float64 and out.tolist() == [1.0, 2.0]
+    assert finite_array("x", 2.0).shape == () and finite_array("x", 2.0, ()).shape == ()
+    out = finite_array("x", np.zeros((3, 4))[:, 1])  # a strided view: a contiguous copy
+    assert out.flags.c_contiguous and out.shape == (3,)
 
 
 @pytest.mark.parametrize("bad", ["1.0", np.array([1.0]), None, [1.0]])

@@ -59,7 +59,7 @@ def finite_array(name: str, value, shape: tuple[int, ...] | None = None, *,
         arr = np.array(arr, dtype=np.float64, order="C", copy=True)
         arr.setflags(write=False)
         return arr
-    return np.ascontiguousarray(arr)
+    return arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)  # keeps a 0-d shape
 
 
 def rotation_matrix(name: str, value, tol: float = 1e-6) -> np.ndarray:
