@@ -200,7 +200,7 @@ def test_grid_step_gains_and_lag_are_checked_naming_the_options():
         mpc(n_hor=2)
     with pytest.raises(ValueError, match=r"kd: expected values > 0"):
         mpc(kd=np.where(np.arange(7) == 0, 0.0, KD))
-    with pytest.raises(ValueError, match=r"lag_s: expected 0 .* got nan"):
+    with pytest.raises(ValueError, match=r"lag_s: expected a finite value >= 0 s .* got nan"):
         mpc(lag_s=np.nan)
     mpc(spring, horizon=2.0, n_hor=11)  # 0.2 s: at the limit, accepted
 

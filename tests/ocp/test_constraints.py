@@ -12,6 +12,7 @@ from mpic.ocp.constraints import (
     Row,
     StateBox,
     WrenchBox,
+    bound_vector,
     input_box,
     row_data,
 )
@@ -113,12 +114,33 @@ def test_bad_constraints_are_named():
         PoseBox(1.0, 0.0).rows(lay)
     with pytest.raises(ValueError, match="frame: expected a rotation"):
         WrenchBox(-1.0, 1.0, frame=np.ones((3, 3))).rows(lay)
-    with pytest.raises(ValueError, match="normal: expected a finite non-zero"):
+    with pytest.raises(ValueError, match=r"^half_space.normal: expected a non-zero vector of "
+                                         r"finite length, got array\(\[0., 0., 0.\]\)$"):
         HalfSpace([0, 0, 0], [0, 0, 0]).rows(lay)
+    with pytest.raises(ValueError, match=r"^wall.normal: expected finite values, got "):
+        HalfSpace([0, 0, 0], [0, 0, np.nan], name="wall").rows(lay)
+    with pytest.raises(ValueError, match=r"^wall.point: expected shape \(3,\) \[m\], got \(2,\)$"):
+        HalfSpace([0, 0], [0, 0, 1.0], name="wall").rows(lay)
+    with pytest.raises(ValueError, match=r"^wall.point: expected finite values \[m\], got "):
+        HalfSpace([0, 0, np.inf], [0, 0, 1.0], name="wall").rows(lay)
     with pytest.raises(ValueError, match="expected at most"):
         row_data([Row(0, (1.0,), 0.0, "r")] * (lay.nh + 1), lay.nh)
     with pytest.raises(ValueError, match=r"expected at most 46 rows"):
         _ocp(terms=[HalfSpace([0.5, 0, 0.2], [0, 0, -1.0])] * 32)  # 15 box rows + 32 > 46
+
+
+def test_bound_vector_takes_none_a_scalar_or_dim_values_and_names_a_bad_one():
+    np.testing.assert_array_equal(bound_vector("b", None, 3, -np.inf), [-np.inf] * 3)
+    np.testing.assert_array_equal(bound_vector("b", 2.0, 3, 0.0), [2.0] * 3)
+    np.testing.assert_array_equal(bound_vector("b", [1, np.inf, -np.inf], 3, 0.0),
+                                  [1.0, np.inf, -np.inf])
+    with pytest.raises(ValueError, match=r"^b: expected shape \(3,\) \(\+-inf: no bound\), "
+                                         r"got \(2,\)$"):
+        bound_vector("b", [1.0, 2.0], 3, 0.0)
+    with pytest.raises(ValueError, match=r"^b: expected no NaN \(\+-inf allowed\)"):
+        bound_vector("b", np.nan, 3, 0.0)
+    with pytest.raises(ValueError, match=r"^b: expected an array of numbers .*got 'x'$"):
+        bound_vector("b", "x", 3, 0.0)
 
 
 def test_the_input_box_is_a_constraint_term_of_the_solvers_projection():

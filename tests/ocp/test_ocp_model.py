@@ -188,7 +188,14 @@ def test_bad_weights(kwargs, match):
         ({"F_min": [0, 0, 5, 0, 0, 0], "F_max": [0, 0, 1, 0, 0, 0]}, r"F_min\[2\] = 5 > F_max"),
         ({"p_min": [np.nan] * 6}, "NaN"),
         ({"u_max": -np.ones(7)}, "u_max"),
-        ({"u_scale": 2.0}, "u_scale"),
+        ({"u_scale": 2.0}, r"^u_scale: expected a finite value in \(0, 1\] \(of the joint speed "
+                           r"limits\), got 2.0$"),
+        ({"u_scale": np.nan}, r"^u_scale: expected a finite value in \(0, 1\]"),
+        ({"q_margin": -0.1}, r"^q_margin: expected a finite value in \[0, \d\.\d+\) rad \(below "
+                             r"half the narrowest joint range\), got -0.1$"),
+        ({"q_margin": 2.0}, r"^q_margin: expected a finite value in \[0, "),
+        ({"u_max": np.inf}, r"^u_max: expected finite values \[rad/s\], got "),
+        ({"u_max": np.r_[1.0, 0.0, np.ones(5)]}, r"^u_max: expected values > 0 rad/s, got "),
     ],
 )
 def test_bad_constraints(kwargs, match):
@@ -243,6 +250,21 @@ def test_an_unstable_grid_step_is_refused_naming_the_arguments():
     with pytest.raises(ValueError, match=r"n_hor: expected an int >= 3"):
         InteractionOCP(chain, KP, KD, Weights(7), Constraints(), References(), 0.3, 2,
                        lag_s=0.2)
+    with pytest.raises(ValueError, match=r"^n_hor: expected an int >= 3 \(at least two grid "
+                                         r"intervals\), got 30.0$"):
+        InteractionOCP(chain, KP, KD, Weights(7), Constraints(), References(), 0.3, 30.0)
+    for bad in (0.0, np.nan, np.inf, "x"):
+        with pytest.raises(ValueError, match=r"^horizon: expected (a finite value > 0 s|a "
+                                             r"number), got "):
+            InteractionOCP(chain, KP, KD, Weights(7), Constraints(), References(), bad, 30)
+    for bad in (-0.01, np.nan):
+        with pytest.raises(ValueError, match=r"^lag_s: expected a finite value >= 0 s \(0: the "
+                                             r"first-order model \(7\), > 0: the lagged one\), "
+                                             r"got "):
+            InteractionOCP(chain, KP, KD, Weights(7), Constraints(), References(), 0.3, 30,
+                           lag_s=bad)
+    with pytest.raises(ValueError, match=r"^n: expected an int >= 1, got 7.0$"):
+        Weights(7.0)
     # at the limit itself (2 D/K_P = 0.4 s) it is accepted
     InteractionOCP(chain, KP, KD, Weights(7), Constraints(), References(), 4.0, 11)
 
@@ -260,9 +282,9 @@ def test_references_are_evaluated_on_the_horizon_grid_at_construction():
     def ocp(refs):
         return InteractionOCP(panda(), KP, KD, Weights(7), Constraints(), refs, 0.3, 30)
 
-    with pytest.raises(ValueError, match=r"references.F: expected an array of shape "
-                                         r"\(30, 6\) \[N, N\*m\] on the horizon grid, got "
-                                         r"\(30, 3\)"):
+    with pytest.raises(ValueError, match=r"^references.F: expected shape \(30, 6\) "
+                                         r"\[N, N\*m\] \(on the horizon grid\), got "
+                                         r"\(30, 3\)$"):
         ocp(References(F=_WrongShape()))
     # right for Function's own 2-point check, wrong for the 30-point grid
     with pytest.raises(ValueError, match=r"references.F: .*\(30, 6\).*got \(2, 6\)"):

@@ -25,8 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mpic._checks import rotation_matrix
+from mpic._checks import finite_array, rotation_matrix
 from mpic.ocp import layout as L
+from mpic.so3 import unit_normal
 
 __all__ = ["Row", "ConstraintTerm", "StateBox", "JointBox", "PoseBox", "WrenchBox",
            "HalfSpace", "InputBox", "input_box"]
@@ -61,14 +62,10 @@ def bound_vector(name: str, value, dim: int, default: float) -> np.ndarray:
     array; ±inf = no bound, NaN rejected naming ``name``."""
     if value is None:
         return np.full(dim, default)
-    arr = np.asarray(value, dtype=float)
+    arr = finite_array(name, value, allow_inf=True, why="+-inf: no bound")
     if arr.ndim == 0:
         arr = np.full(dim, float(arr))
-    if arr.shape != (dim,):
-        raise ValueError(f"{name}: expected shape ({dim},), got {arr.shape}")
-    if np.any(np.isnan(arr)):
-        raise ValueError(f"{name}: expected no NaN (use +-inf for no bound), got {arr!r}")
-    return arr
+    return finite_array(name, arr, (dim,), allow_inf=True, why="+-inf: no bound")
 
 
 def box_bounds(name: str, lower: tuple[str, object], upper: tuple[str, object], dim: int,
@@ -161,15 +158,8 @@ class HalfSpace(ConstraintTerm):
     name: str = "half_space"
 
     def rows(self, lay):
-        c = np.asarray(self.point, dtype=float)
-        n = np.asarray(self.normal, dtype=float)
-        if c.shape != (3,) or not np.all(np.isfinite(c)):
-            raise ValueError(f"{self.name}.point: expected a finite (3,) array [m], got "
-                             f"{self.point!r}")
-        if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) < 1e-9:
-            raise ValueError(f"{self.name}.normal: expected a finite non-zero (3,) array, got "
-                             f"{self.normal!r}")
-        n = n / np.linalg.norm(n)
+        c = finite_array(f"{self.name}.point", self.point, (3,), unit="m")
+        n = unit_normal(f"{self.name}.normal", self.normal)
         return [Row(lay.p.start, tuple(float(v) for v in n), float(n @ c),
                     f"{self.name}: n.p <= {_fmt(float(n @ c))} (n = {np.round(n, 4).tolist()})")]
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from mpic._checks import finite_array, number, rotation_matrix
+from mpic._checks import finite_array, integer, number, rotation_matrix
 from mpic.interaction.modes import DEFAULT_FORCE_RATE, ForceRate
 from mpic.interaction.modes import force_rate as as_force_rate
 from mpic.interaction.plane import Plane
@@ -60,11 +60,8 @@ N_HOR_MIN = 3
 
 def lag_time(lag_s) -> float:
     """``lag_s`` [s] checked: 0 (the paper's first-order model (7)) or a finite value > 0."""
-    lag_s = float(lag_s)
-    if not (np.isfinite(lag_s) and lag_s >= 0.0):
-        raise ValueError(f"lag_s: expected 0 (first-order model) or a finite value > 0 s, "
-                         f"got {lag_s!r}")
-    return lag_s
+    return number("lag_s", lag_s, lo=0.0, unit="s",
+                  why="0: the first-order model (7), > 0: the lagged one")
 
 
 def grid_step_limit(kp, kd, lag_s: float = 0.0, integrator: Integrator = Integrator.HEUN,
@@ -168,10 +165,7 @@ def _grid_values(name: str, ref, t: np.ndarray, dim: int, unit: str) -> np.ndarr
     except Exception as e:
         raise ValueError(f"{name}: evaluating the reference on the horizon grid (t = 0 .. "
                          f"{t[-1]:.6g} s) raised {type(e).__name__}: {e}") from e
-    if y.shape != (t.shape[0], dim):
-        raise ValueError(f"{name}: expected an array of shape {(t.shape[0], dim)} [{unit}] "
-                         f"on the horizon grid, got {y.shape}")
-    return finite_array(name, y)
+    return finite_array(name, y, (t.shape[0], dim), unit=unit, why="on the horizon grid")
 
 
 def _check_references(refs: References, n: int, t: np.ndarray) -> None:
@@ -189,10 +183,8 @@ def _check_references(refs: References, n: int, t: np.ndarray) -> None:
             except Exception as e:
                 raise ValueError(f"{name}: evaluating the reference on the horizon grid raised "
                                  f"{type(e).__name__}: {e}") from e
-            if R.shape != (t.shape[0], 3, 3):
-                raise ValueError(f"{name}: expected an array of shape {(t.shape[0], 3, 3)} "
-                                 f"(rotation matrices) on the horizon grid, got {R.shape}")
-            finite_array(name, R)
+            finite_array(name, R, (t.shape[0], 3, 3),
+                         why="rotation matrices on the horizon grid")
             err = np.abs(np.einsum("kji,kjl->kil", R, R) - np.eye(3)).max(axis=(1, 2))
             bad = np.flatnonzero((err > 1e-6) | (np.linalg.det(R) < 0))
             if bad.size:
@@ -262,8 +254,7 @@ class Weights:
     frame: np.ndarray | None = None
 
     def __post_init__(self):
-        if not isinstance(self.n, int) or self.n < 1:
-            raise ValueError(f"n: expected an int >= 1, got {self.n!r}")
+        object.__setattr__(self, "n", integer("n", self.n, lo=1))
         for name, dim in (("q", self.n), ("p", 6), ("F", 6), ("u", self.n), ("du", self.n),
                           ("q_T", self.n), ("p_T", 6), ("F_T", 6), ("p_free", 6)):
             object.__setattr__(self, name, _diag_weight(name, getattr(self, name), dim))
@@ -329,15 +320,15 @@ class Constraints:
     def resolve(self, chain: SerialChain) -> dict[str, np.ndarray]:
         """Bounds for ``chain`` with defaults filled in and every lower <= upper checked."""
         n = chain.n
-        if not (0 < self.u_scale <= 1):
-            raise ValueError(f"u_scale: expected a value in (0, 1], got {self.u_scale!r}")
-        if not (0 <= self.q_margin < 0.5 * np.min(chain.q_max - chain.q_min)):
-            raise ValueError(f"q_margin: expected a value in [0, half the joint range) rad, "
-                             f"got {self.q_margin!r}")
+        u_scale = number("u_scale", self.u_scale, lo=0.0, lo_open=True, hi=1.0,
+                         why="of the joint speed limits")
+        q_margin = number("q_margin", self.q_margin, lo=0.0,
+                          hi=0.5 * float(np.min(chain.q_max - chain.q_min)), hi_open=True,
+                          unit="rad", why="below half the narrowest joint range")
         q_min = bound_vector("q_min", self.q_min, n, 0.0) if self.q_min is not None else (
-            chain.q_min + self.q_margin)
+            chain.q_min + q_margin)
         q_max = bound_vector("q_max", self.q_max, n, 0.0) if self.q_max is not None else (
-            chain.q_max - self.q_margin)
+            chain.q_max - q_margin)
         if not self.joint_limits:
             q_min, q_max = np.full(n, -np.inf), np.full(n, np.inf)
         out = {
@@ -347,11 +338,9 @@ class Constraints:
             "F_min": bound_vector("F_min", self.F_min, 6, -np.inf),
             "F_max": bound_vector("F_max", self.F_max, 6, np.inf),
         }
-        u_max = (chain.dq_max * self.u_scale if self.u_max is None
-                 else bound_vector("u_max", self.u_max, n, 0.0))
-        if not np.all(np.isfinite(u_max)) or np.any(u_max <= 0):
-            raise ValueError(f"u_max: expected finite values > 0 rad/s, got {u_max!r}")
-        out["u_max"] = u_max
+        out["u_max"] = finite_array(
+            "u_max", chain.dq_max * u_scale if self.u_max is None
+            else bound_vector("u_max", self.u_max, n, 0.0), (n,), positive=True, unit="rad/s")
         for lo, hi in (("q_min", "q_max"), ("p_min", "p_max"), ("F_min", "F_max")):
             # an infinite bound on the wrong side is no "no bound" but an infeasible one
             for name, wrong in ((lo, np.inf), (hi, -np.inf)):
@@ -438,11 +427,8 @@ class InteractionOCP:
             raise ValueError(f"references.q: expected dimension {n}, got {references.q.dim}")
         if references.F is not None and references.F.dim != 6:
             raise ValueError(f"references.F: expected dimension 6, got {references.F.dim}")
-        if not (np.isfinite(horizon) and horizon > 0):
-            raise ValueError(f"horizon: expected a finite value > 0 s, got {horizon!r}")
-        if isinstance(n_hor, bool) or not isinstance(n_hor, int) or n_hor < N_HOR_MIN:
-            raise ValueError(f"n_hor: expected an int >= {N_HOR_MIN} (at least two grid "
-                             f"intervals), got {n_hor!r}")
+        horizon = number("horizon", horizon, lo=0.0, lo_open=True, unit="s")
+        n_hor = integer("n_hor", n_hor, lo=N_HOR_MIN, why="at least two grid intervals")
         lag_s = lag_time(lag_s)
         if not isinstance(integrator, Integrator):
             raise ValueError(f"integrator: expected an Integrator member, got {integrator!r}")
@@ -694,7 +680,7 @@ class InteractionOCP:
                 J = jacobian(self.chain, q)
                 dq = (self.kp * (np.asarray(q_d) - q) - J.T @ np.asarray(F_ext)) / self.kd
             dq_x = np.asarray(dq, dtype=float)
-            if dq_x.shape != (lay.n,):
+            if dq_x.shape != (lay.n,):  # inline, shape only: the controller's per-step path
                 raise ValueError(f"dq: expected shape ({lay.n},), got {dq_x.shape}")
         x = np.empty(lay.nx)
         self.write_initial_state(x, q, np.asarray(q_d, dtype=float),
