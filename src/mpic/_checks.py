@@ -16,9 +16,13 @@ Options, the same in each function where they apply:
 
 from __future__ import annotations
 
+import enum
 import numbers
+from typing import TypeVar
 
 import numpy as np
+
+E = TypeVar("E", bound=enum.Enum)
 
 
 def _why(why: str) -> str:
@@ -139,3 +143,13 @@ def flag(name: str, value, *, error: type[Exception] = ValueError) -> bool:
     if not isinstance(value, bool):
         raise error(f"{name}: expected a bool, got {value!r}")
     return bool(value)
+
+
+def member(name: str, value, enum: type[E], *, error: type[Exception] = ValueError) -> E:
+    """``value`` as a member of ``enum``: a member itself or its value (e.g. the string of a
+    string enum); else ``error`` naming ``name`` and the choices."""
+    try:
+        return enum(value)
+    except ValueError:
+        choices = ", ".join(repr(m.value) for m in enum)
+        raise error(f"{name}: expected one of {choices}, got {value!r}") from None

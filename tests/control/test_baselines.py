@@ -169,6 +169,18 @@ def test_command_limits_and_nonfinite_measurement():
         PIForceController(CHAIN, _refs(), N, pd_lag=np.ones(6))
     with pytest.raises(ValueError, match="F_min, F_max"):
         PIForceController(CHAIN, _refs(), N, F_min=np.full(6, 1.0), F_max=np.zeros(6))
+    with pytest.raises(ValueError, match=r"^normal: expected a non-zero vector of finite length, "
+                                         r"got array\(\[0., 0., 0.\]\)$"):
+        PIForceController(CHAIN, _refs(), [0, 0, 0])
+    with pytest.raises(ValueError, match=r"^normal: expected shape \(3,\), got \(2,\)$"):
+        PIForceController(CHAIN, _refs(), [0, 1.0])
+    with pytest.raises(ValueError, match=r"^F_max: expected no NaN \[N, N\*m\] \(\+-inf allowed\) "
+                                         r"\(\+-inf: no bound\), got "):
+        PIForceController(CHAIN, _refs(), N, F_max=np.r_[np.nan, np.full(5, np.inf)])
+    with pytest.raises(ValueError, match=r"^F_min: expected shape \(6,\) \[N, N\*m\] "):
+        PIForceController(CHAIN, _refs(), N, F_min=np.zeros(3))
+    box = PIForceController(CHAIN, _refs(), N, F_min=np.full(6, -np.inf), F_max=[5.0] * 6)
+    assert box.F_min.tolist() == [-np.inf] * 6 and box.F_max.tolist() == [5.0] * 6
 
 
 @pytest.mark.parametrize("kind", sorted(BASELINES))

@@ -66,6 +66,31 @@ def test_bad_safety_config(kw, name):
         SafetyConfig(**kw)
 
 
+@pytest.mark.parametrize("kw, message", [
+    ({"force_limit_N": np.inf}, r"^force_limit_N: expected a finite value > 0 N, got inf$"),
+    ({"trip_ratio": 0.0}, r"^trip_ratio: expected a finite value in \(0, 1\], got 0.0$"),
+    ({"backoff_ratio": 0.9}, r"^backoff_ratio: expected a finite value in \(0, 0.9\) \(below "
+                             r"trip_ratio\), got 0.9$"),
+    ({"coast_s": -0.1}, r"^coast_s: expected a finite value >= 0 s, got -0.1$"),
+    ({"retract_m": 0.0}, r"^retract_m: expected a finite value > 0 m, got 0.0$"),
+    ({"loss_speed_m_s": "fast"}, r"^loss_speed_m_s: expected a number, got 'fast'$"),
+    ({"deadline": "sometimes"}, r"^deadline: expected one of 'enforce', 'report', got "
+                                r"'sometimes'$"),
+])
+def test_bad_safety_config_names_the_value_and_what_was_expected(kw, message):
+    with pytest.raises(ValueError, match=message):
+        SafetyConfig(**kw)
+
+
+def test_safety_config_stores_floats_and_the_policy_member():
+    cfg = SafetyConfig(force_limit_N=5, trip_ratio=1, deadline="report")
+    assert type(cfg.force_limit_N) is float and type(cfg.trip_ratio) is float
+    assert cfg.deadline is DeadlinePolicy.REPORT
+    with pytest.raises(ValueError, match=r"^pressing_ref_max_N: expected a finite value N, "
+                                         r"got nan$"):
+        default_force_limit(float("nan"))
+
+
 def test_reference_beyond_an_explicit_limit_refused_at_construction():
     with pytest.raises(ValueError, match=r"references.F.*safety.force_limit_N = 5"):
         make(F_ref=np.array([0, 0, -8.0, 0, 0, 0]), safety=SafetyConfig(force_limit_N=5.0))

@@ -255,6 +255,35 @@ def test_bad_construction_raises(kw, match):
         CommandStream("panda")
 
 
+@pytest.mark.parametrize(("kw", "message"), [
+    ({"servo_dt": np.nan}, r"^servo_dt: expected a finite value > 0 s, got nan$"),
+    ({"period": "0.01"}, r"^period: expected a number, got '0.01'$"),
+    ({"period": 0.0105}, r"^period: expected an integer multiple of servo_dt = 0.001 s, "
+                         r"got 0.0105 s$"),
+    ({"margin": 1.5}, r"^margin: expected a finite value in \(0, 1\] \(of the joint rate "
+                      r"limits\), got 1.5$"),
+    ({"margin": True}, r"^margin: expected a number .*, got True$"),
+])
+def test_bad_construction_names_the_value_and_what_was_expected(kw, message):
+    with pytest.raises(ValueError, match=message):
+        CommandStream(CHAIN, **kw)
+
+
+def test_bad_period_length_and_target_messages():
+    stream = CommandStream(CHAIN)
+    stream.reset(Q_READY)
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ValueError, match=rf"^N: expected an int >= 0, got {bad!r}$"):
+            stream.period(bad)
+    assert stream.period(np.int64(2)).shape == (2, 7)
+    with pytest.raises(ValueError, match=r"^q_d: expected shape \(7,\), got \(6,\)$"):
+        stream.set_target(np.zeros(6))
+    with pytest.raises(ValueError, match=r"^q_d: expected an array of numbers, got 'garbage'$"):
+        stream.set_target("garbage")
+    with pytest.raises(ValueError, match=r"^dq_d: expected finite values, got "):
+        stream.set_target(Q_READY, np.r_[np.zeros(6), np.inf])
+
+
 def test_use_before_reset_and_reset_outside_limits():
     stream = CommandStream(CHAIN)
     with pytest.raises(RuntimeError, match="reset"):

@@ -47,6 +47,7 @@ from mpic.control.protocol import TorqueCommand
 from mpic.ocp.references import References
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import KinematicsData, orientation_error
+from mpic.so3 import unit_normal
 from mpic.solver.options import Status
 
 __all__ = ["PIForceController", "AdmittanceController", "ImpedanceController", "BASELINES"]
@@ -92,11 +93,8 @@ class _Baseline:
             raise ValueError(f"chain: expected a SerialChain, got {type(chain).__name__}")
         if not isinstance(references, References) or references.pose is None:
             raise ValueError("references: expected References with a pose reference")
-        n = np.asarray(normal, dtype=float)
-        if n.shape != (3,) or not np.isfinite(n).all() or not np.linalg.norm(n) > 1e-9:
-            raise ValueError(f"normal: expected a finite non-zero (3,) array, got {normal!r}")
         self.chain, self.references = chain, references
-        self.normal = n / np.linalg.norm(n)
+        self.normal = unit_normal("normal", normal)
         self.dt = _gain("dt", dt, allow_zero=False)
         self.contact_force_N = _gain("contact_force_N", contact_force_N, allow_zero=False)
         self.nullspace_gain = _gain("nullspace_gain", nullspace_gain)
@@ -106,13 +104,10 @@ class _Baseline:
         if pd_lag is not None:
             pd_lag = finite_array("pd_lag", pd_lag, (chain.n,), nonnegative=True, unit="s")
         self.pd_lag = pd_lag
-        box = []
-        for name, v, fill in (("F_min", F_min, -np.inf), ("F_max", F_max, np.inf)):
-            v = np.full(6, fill) if v is None else np.asarray(v, dtype=float)
-            if v.shape != (6,) or np.isnan(v).any():
-                raise ValueError(f"{name}: expected a (6,) array without NaN, got {v!r}")
-            box.append(v)
-        if np.any(box[0] > box[1]):
+        box = [np.full(6, fill) if v is None else finite_array(
+            name, v, (6,), allow_inf=True, unit="N, N*m", why="+-inf: no bound")
+            for name, v, fill in (("F_min", F_min, -np.inf), ("F_max", F_max, np.inf))]
+        if np.any(box[0] > box[1]):  # inline: cross-field (each side is checked above)
             raise ValueError(f"F_min, F_max: expected F_min <= F_max, got {box[0]!r}, {box[1]!r}")
         self.F_min, self.F_max = box
         self.q_d: np.ndarray | None = None
@@ -201,7 +196,7 @@ class _Baseline:
         n = self.chain.n
         q = np.asarray(q, dtype=float)
         F = np.asarray(F_ext, dtype=float)
-        if q.shape != (n,) or F.shape != (6,):
+        if q.shape != (n,) or F.shape != (6,):  # inline, shape only: non-finite = a hold below
             raise ValueError(f"q, F_ext: expected shapes ({n},), (6,), got {q.shape}, {F.shape}")
         dq = np.zeros(n) if dq is None else np.asarray(dq, dtype=float)
         if q_d is not None:

@@ -7,9 +7,9 @@ the solver every step (see the controller's module docstring for the order of th
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass, field
 
+from mpic._checks import member, number
 from mpic.estimation.plausibility import PlausibilityLimits
 
 __all__ = ["DeadlinePolicy", "SafetyConfig", "default_force_limit"]
@@ -32,10 +32,7 @@ class DeadlinePolicy(enum.Enum):
 def default_force_limit(pressing_ref_max_N: float) -> float:
     """The force limit a task gets by default [N]: ``max(2 |F_ref|, |F_ref| + 3 N)`` for the
     largest pressing force ``pressing_ref_max_N`` its reference asks for."""
-    f = abs(float(pressing_ref_max_N))
-    if not math.isfinite(f):
-        raise ValueError(f"pressing_ref_max_N: expected a finite force [N], got "
-                         f"{pressing_ref_max_N!r}")
+    f = abs(number("pressing_ref_max_N", pressing_ref_max_N, unit="N"))
     return max(2.0 * f, f + 3.0)
 
 
@@ -124,43 +121,25 @@ class SafetyConfig:
     plausibility: PlausibilityLimits = field(default_factory=PlausibilityLimits)
 
     def __post_init__(self):
+        def positive(name: str, unit: str) -> None:
+            object.__setattr__(self, name, number(name, getattr(self, name), lo=0.0,
+                                                  lo_open=True, unit=unit))
+
         if self.force_limit_N is not None:
-            v = float(self.force_limit_N)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"force_limit_N: expected a finite force > 0 N or None, got "
-                                 f"{self.force_limit_N!r}")
-            object.__setattr__(self, "force_limit_N", v)
-        trip = float(self.trip_ratio)
-        if not (0.0 < trip <= 1.0):
-            raise ValueError(f"trip_ratio: expected a value in (0, 1], got {self.trip_ratio!r}")
-        r = float(self.backoff_ratio)
-        if not (0.0 < r < trip):
-            raise ValueError(f"backoff_ratio: expected a value in (0, trip_ratio = {trip:g}), "
-                             f"got {self.backoff_ratio!r}")
+            positive("force_limit_N", "N")
+        trip = number("trip_ratio", self.trip_ratio, lo=0.0, lo_open=True, hi=1.0)
+        object.__setattr__(self, "trip_ratio", trip)
+        object.__setattr__(self, "backoff_ratio", number(
+            "backoff_ratio", self.backoff_ratio, lo=0.0, lo_open=True, hi=trip, hi_open=True,
+            why="below trip_ratio"))
         for name, unit in (("force_lookahead_s", "s"), ("release_s", "s"), ("coast_s", "s"),
                            ("approach_zone_m", "m"), ("surface_uncertainty_m", "m")):
-            v = float(getattr(self, name))
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}: expected a finite value >= 0 {unit}, got "
-                                 f"{getattr(self, name)!r}")
-            object.__setattr__(self, name, v)
-        v = float(self.retract_m)
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"retract_m: expected a finite value > 0 m, got {self.retract_m!r}")
-        for name, unit in (("contact_force_N", "N"), ("contact_travel_m", "m"),
-                           ("loss_speed_m_s", "m/s"), ("guard_speed_m_s", "m/s"),
-                           ("search_speed_m_s", "m/s")):
-            v = float(getattr(self, name))
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name}: expected a finite value > 0 {unit}, got "
-                                 f"{getattr(self, name)!r}")
-            object.__setattr__(self, name, v)
-        if not isinstance(self.deadline, DeadlinePolicy):
-            try:
-                object.__setattr__(self, "deadline", DeadlinePolicy(self.deadline))
-            except ValueError:
-                raise ValueError(f"deadline: expected 'enforce' or 'report', got "
-                                 f"{self.deadline!r}") from None
+            object.__setattr__(self, name, number(name, getattr(self, name), lo=0.0, unit=unit))
+        for name, unit in (("retract_m", "m"), ("contact_force_N", "N"),
+                           ("contact_travel_m", "m"), ("loss_speed_m_s", "m/s"),
+                           ("guard_speed_m_s", "m/s"), ("search_speed_m_s", "m/s")):
+            positive(name, unit)
+        object.__setattr__(self, "deadline", member("deadline", self.deadline, DeadlinePolicy))
         if not isinstance(self.plausibility, PlausibilityLimits):
             raise ValueError(f"plausibility: expected PlausibilityLimits, got "
                              f"{type(self.plausibility).__name__}")

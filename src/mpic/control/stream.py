@@ -53,7 +53,7 @@ import numpy as np
 import ruckig
 from numba import njit
 
-from mpic._checks import finite_array
+from mpic._checks import finite_array, integer, number
 from mpic.control.events import SafetyEvent
 from mpic.robot.chain import SerialChain
 
@@ -132,15 +132,14 @@ class CommandStream:
                  margin: float = 0.95):
         if not isinstance(chain, SerialChain):
             raise ValueError(f"chain: expected a SerialChain, got {type(chain).__name__}")
-        for name, v in (("servo_dt", servo_dt), ("period", period)):
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name}: expected a finite time > 0 s, got {v!r}")
+        servo_dt, period = (number(name, v, lo=0.0, lo_open=True, unit="s", real_only=True)
+                            for name, v in (("servo_dt", servo_dt), ("period", period)))
         ratio = period / servo_dt
-        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:  # inline: a relation
             raise ValueError(f"period: expected an integer multiple of servo_dt = {servo_dt} s, "
                              f"got {period} s")
-        if not (isinstance(margin, int | float) and 0 < margin <= 1):
-            raise ValueError(f"margin: expected a value in (0, 1], got {margin!r}")
+        margin = number("margin", margin, lo=0.0, lo_open=True, hi=1.0, real_only=True,
+                        why="of the joint rate limits")
         dq_max, ddq_max, dddq_max = chain.rate_limits()
         self.chain = chain
         self.n = n = chain.n
@@ -392,11 +391,9 @@ class CommandStream:
     def period(self, N: int | None = None) -> np.ndarray:
         """The next ``N`` samples (N, n) [rad] (default: one MPC period,
         ``samples_per_period``), the command for each servo tick; ``N = 0`` gives (0, n)."""
-        N = self.samples_per_period if N is None else N
-        if not isinstance(N, int | np.integer) or isinstance(N, bool) or N < 0:
-            raise ValueError(f"N: expected an int >= 0, got {N!r}")
-        out = np.empty((int(N), self.n))
-        for k in range(int(N)):
+        N = self.samples_per_period if N is None else integer("N", N, lo=0)
+        out = np.empty((N, self.n))
+        for k in range(N):
             out[k] = self.next()
         return out
 
@@ -469,12 +466,7 @@ def _range_kernel(P, V, A, J, T, pf, lo, hi):
 
 def _vector(name: str, value, n: int) -> np.ndarray:
     """``value`` as a finite float (n,) array (a copy), or ValueError naming ``name``."""
-    try:
-        return finite_array(name, value, (n,)).copy()
-    except (TypeError, ValueError) as e:
-        if str(e).startswith(f"{name}:"):
-            raise
-        raise ValueError(f"{name}: expected a finite array of shape ({n},), got {value!r}") from e
+    return finite_array(name, value, (n,)).copy()
 
 
 def _idx(mask: np.ndarray) -> list[int]:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from enum import StrEnum
 
+from mpic._checks import member
+
 __all__ = ["DEFAULT_CONTACT_KIND", "DEFAULT_FORCE_RATE", "ContactKind", "ForceRate",
            "contact_kind", "force_rate"]
 
@@ -45,21 +47,13 @@ DEFAULT_CONTACT_KIND = ContactKind.GEOMETRIC
 DEFAULT_FORCE_RATE = ForceRate.ACTUAL
 
 
-def _member(enum: type[StrEnum], name: str, value) -> StrEnum:
-    try:
-        return enum(value)
-    except ValueError:
-        choices = ", ".join(repr(m.value) for m in enum)
-        raise ValueError(f"{name}: expected one of {choices}, got {value!r}") from None
-
-
 def contact_kind(value, name: str = "kind") -> ContactKind:
     """``value`` (a :class:`ContactKind` or its string) as a ContactKind; ValueError naming
     ``name`` and the choices otherwise."""
-    return _member(ContactKind, name, value)
+    return member(name, value, ContactKind)
 
 
 def force_rate(value, name: str = "force_rate") -> ForceRate:
     """``value`` (a :class:`ForceRate` or its string) as a ForceRate; ValueError naming
     ``name`` and the choices otherwise."""
-    return _member(ForceRate, name, value)
+    return member(name, value, ForceRate)
