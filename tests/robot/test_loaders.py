@@ -221,10 +221,24 @@ def test_good_two_link_file_with_fixed_joints(tmp_path):
         ("\n".join([_link("base"), _link("l1"), _joint("j1", "base", "l1", limit=False)]),
          "base", "l1", 'joint "j1": a revolute joint needs <limit'),
         ("\n".join([_link("base"), _link("l1"), _joint("j1", "base", "l1", xyz="0 0")]),
-         "base", "l1", 'joint "j1" <origin xyz>: expected 3 finite numbers'),
+         "base", "l1", 'joint "j1" <origin xyz>: expected shape (3,) (3 numbers in \'0 0\'), '
+                       'got (2,)'),
+        ("\n".join([_link("base"), _link("l1"), _joint("j1", "base", "l1", xyz="0 a 0")]),
+         "base", "l1", 'joint "j1" <origin xyz>: expected an array of numbers (3 numbers in '
+                       '\'0 a 0\'), got [\'0\', \'a\', \'0\']'),
+        ("\n".join([_link("base"), _link("l1"), _joint("j1", "base", "l1", xyz="0 nan 0")]),
+         "base", "l1", 'joint "j1" <origin xyz>: expected finite values (3 numbers in '
+                       '\'0 nan 0\'), got array([ 0., nan,  0.])'),
+        ("\n".join([_link("base"), _link("l1"), _joint("j1", "base", "l1").replace(
+            'velocity="1"', 'velocity="fast"')]),
+         "base", "l1", 'joint "j1" <limit velocity>: expected a number, got \'fast\''),
+        ("\n".join([_link("base"), _link("l1"), _joint("j1", "base", "l1").replace(
+            'upper="1"', 'upper="inf"')]),
+         "base", "l1", 'joint "j1" <limit upper>: expected a finite value, got \'inf\''),
     ],
     ids=["missing-link", "missing-tip", "typo-base", "loop", "prismatic", "continuous",
-         "floating", "no-inertia", "tip-above-base", "only-fixed", "no-limit", "bad-origin"],
+         "floating", "no-inertia", "tip-above-base", "only-fixed", "no-limit", "bad-origin",
+         "origin-not-numbers", "origin-nan", "velocity-not-a-number", "upper-inf"],
 )
 def test_bad_urdf_names_the_element(tmp_path, body, base, tip, message):
     path = _urdf(tmp_path, body)

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mpic._checks import finite_array, number
 from mpic.robot.chain import SerialChain, Tool, _align_z_to, homogeneous
 from mpic.robot.inertia import LinkInertia, combine, inertia_six, inertia_tensor
 from mpic.so3 import quat_to_matrix, rpy_to_matrix
@@ -68,13 +69,8 @@ def _check_overrides(limits: dict) -> None:
 def _floats(src: str, what: str, text: str | None, n: int, default) -> np.ndarray:
     if text is None:
         return np.asarray(default, dtype=float)
-    try:
-        v = np.array([float(x) for x in text.split()])
-    except ValueError:
-        raise RobotFileError(f"{src}: {what}: expected {n} numbers, got {text!r}") from None
-    if v.shape != (n,) or not np.all(np.isfinite(v)):
-        raise RobotFileError(f"{src}: {what}: expected {n} finite numbers, got {text!r}")
-    return v
+    return finite_array(f"{src}: {what}", text.split(), (n,), why=f"{n} numbers in {text!r}",
+                        error=RobotFileError)
 
 
 def _origin(src: str, what: str, el) -> np.ndarray:
@@ -91,13 +87,7 @@ def _attr_float(src: str, what: str, el, attr: str) -> float | None:
     text = el.get(attr) if el is not None else None
     if text is None:
         return None
-    try:
-        v = float(text)
-    except ValueError:
-        raise RobotFileError(f"{src}: {what}: expected a number, got {text!r}") from None
-    if not np.isfinite(v):
-        raise RobotFileError(f"{src}: {what}: expected a finite number, got {text!r}")
-    return v
+    return number(f"{src}: {what}", text, error=RobotFileError)
 
 
 def _urdf_inertial(src: str, link) -> tuple[float, np.ndarray, np.ndarray]:
