@@ -165,7 +165,8 @@ def test_the_constraints_input_box_holds_with_the_users_own_options():
     m2 = InteractionMPC(chain, KP, KD, w, Constraints(u_scale=0.1), refs,
                         ContactModel(kind="none"), options=tight)
     np.testing.assert_array_equal(m2.options.u_max, 0.5 * box)
-    with pytest.raises(ValueError, match=r"options.u_max: expected 7 values"):
+    with pytest.raises(ValueError, match=r"^options.u_max: expected shape \(7,\) \[rad/s\] \(one "
+                                         r"per joint\), got \(2,\)$"):
         InteractionMPC(chain, KP, KD, w, Constraints(), refs, ContactModel(kind="none"),
                        options=replace(opts, u_min=None, u_max=(1.0, 1.0)))
 
@@ -178,10 +179,10 @@ def test_grid_step_gains_and_lag_are_checked_naming_the_options():
                                                         margin=1e-3, band=0.02),
                           force_rate="actual")
 
-    def mpc(contact=free, kd=KD, lag_s=0.0, **opt):
+    def mpc(contact=free, kd=KD, lag_s=0.0, deadline_s=None, **opt):
         o = SolverOptions(**{"horizon": 0.3, "dt": 0.01, "n_hor": 30, **opt})
         return InteractionMPC(chain, KP, kd, w, Constraints(), refs, contact, options=o,
-                              lag_s=lag_s)
+                              lag_s=lag_s, deadline_s=deadline_s)
 
     with pytest.raises(ValueError, match=r"options.horizon, options.n_hor: expected a grid "
                                          r"step options.horizon / \(options.n_hor - 1\) <= "
@@ -202,6 +203,13 @@ def test_grid_step_gains_and_lag_are_checked_naming_the_options():
         mpc(kd=np.where(np.arange(7) == 0, 0.0, KD))
     with pytest.raises(ValueError, match=r"lag_s: expected a finite value >= 0 s .* got nan"):
         mpc(lag_s=np.nan)
+    with pytest.raises(ValueError, match=r"^options.dt: expected a finite value > 0 s \(the MPC "
+                                         r"period\), got 0.0$"):
+        mpc(dt=0.0)
+    for bad in (0.0, np.nan, "soon"):
+        with pytest.raises(ValueError, match=r"^deadline_s: expected (a value > 0 s \(inf "
+                                             r"allowed\)|a number), got "):
+            mpc(deadline_s=bad)
     mpc(spring, horizon=2.0, n_hor=11)  # 0.2 s: at the limit, accepted
 
 

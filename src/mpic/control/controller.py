@@ -23,7 +23,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from mpic._checks import finite_array, number
+from mpic._checks import finite_array, integer, number
 from mpic.control.events import SafetyEvent
 from mpic.control.limits import (
     joint_limit_kernel,
@@ -226,10 +226,8 @@ def _with_input_box(options: SolverOptions, u_lo: np.ndarray, u_hi: np.ndarray
         if given is None:
             box[name] = tuple(float(v) for v in limit)
             continue
-        arr = np.asarray(given, dtype=float)
-        if arr.shape != (n,):
-            raise ValueError(f"options.{name}: expected {n} values (one per joint) [rad/s], "
-                             f"got {arr.shape[0]}")
+        arr = finite_array(f"options.{name}", given, (n,), allow_inf=True, unit="rad/s",
+                           why="one per joint")
         bad = np.flatnonzero(sign * arr > sign * limit + 1e-12 * np.abs(limit))
         if bad.size:
             i = int(bad[0])
@@ -375,9 +373,7 @@ class InteractionMPC:
         n = chain.n
         kp = finite_array("kp", kp, (n,), positive=True)
         kd = finite_array("kd", kd, (n,), positive=True)
-        if options.n_hor < N_HOR_MIN:
-            raise ValueError(f"options.n_hor: expected an int >= {N_HOR_MIN} (at least two "
-                             f"grid intervals), got {options.n_hor!r}")
+        integer("options.n_hor", options.n_hor, lo=N_HOR_MIN, why="at least two grid intervals")
         lag_s = lag_time(lag_s)
         #: The measured wrench's lag [s] the initial state compensates (``force_lag_s``).
         self.force_lag_s = number("force_lag_s", force_lag_s, lo=0.0, unit="s")
@@ -399,12 +395,10 @@ class InteractionMPC:
         # the input box is a constraint term of the OCP; the solver projects onto it
         options = _with_input_box(options, *self.ocp.input_box)
         self.chain, self.contact, self.options = chain, contact, options
-        self.dt = float(options.dt)
-        if not self.dt > 0:
-            raise ValueError(f"options.dt: expected the MPC period > 0 s, got {options.dt!r}")
-        self.deadline_s = self.dt if deadline_s is None else float(deadline_s)
-        if not self.deadline_s > 0:
-            raise ValueError(f"deadline_s: expected a value > 0 s, got {deadline_s!r}")
+        self.dt = number("options.dt", options.dt, lo=0.0, lo_open=True, unit="s",
+                         why="the MPC period")
+        self.deadline_s = self.dt if deadline_s is None else number(
+            "deadline_s", deadline_s, lo=0.0, lo_open=True, allow_inf=True, unit="s")
         self.solver = Solver(self.ocp.problem, options)
         self._kin = KinematicsData(chain)
         self._threshold = (ThresholdContact(contact.epsilon, contact.hysteresis)
