@@ -32,8 +32,11 @@ def test_bad_half_spaces():
         HalfSpaces(np.zeros((1, 3)), [0.0])
     with pytest.raises(ValueError, match="A: expected finite values"):
         HalfSpaces([[0.0, np.nan, 1.0]], [0.0])
-    with pytest.raises(ValueError, match=r"b: expected offsets \[m\] without NaN"):
+    with pytest.raises(ValueError, match=r"^b: expected no NaN \[m\] \(\+-inf allowed\), got "
+                                         r"array\(\[nan\]\)$"):
         HalfSpaces([[0.0, 0.0, 1.0]], [np.nan])
+    with pytest.raises(ValueError, match=r"^b: expected an array of numbers, got 'x'$"):
+        HalfSpaces([[0.0, 0.0, 1.0]], "x")
     assert len(HalfSpaces([[0.0, 0.0, 1.0]], [np.inf])) == 1  # an inf offset never binds
     with pytest.raises(ValueError, match="rows"):
         HalfSpaces(np.eye(3), [0.0, 1.0])

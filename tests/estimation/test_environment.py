@@ -211,7 +211,15 @@ def test_reset_and_input_checks():
         EstimatorConfig(force_noise_N=-1.0)
     with pytest.raises(ValueError, match="k_min, k_max"):
         EstimatorConfig(k_min=10.0, k_max=5.0)
-    with pytest.raises(ValueError, match="forgetting"):
+    with pytest.raises(ValueError, match=r"^forgetting: expected a finite value in \(0, 1\], "
+                                         r"got 1.5$"):
         EstimatorConfig(forgetting=1.5)
-    with pytest.raises(ValueError, match="outlier_reaccept"):
+    with pytest.raises(ValueError, match=r"^outlier_reaccept: expected an int >= 1, got 0$"):
         EstimatorConfig(outlier_reaccept=0)
+    with pytest.raises(ValueError, match=r"^outlier_reaccept: expected an int >= 1, got 2.0$"):
+        EstimatorConfig(outlier_reaccept=2.0)
+    with pytest.raises(ValueError, match=r"^normal: expected a non-zero vector of finite length, "
+                                         r"got array\(\[0., 0., 0.\]\)$"):
+        EnvironmentEstimator([0, 0, 0], C, 500.0)
+    with pytest.raises(ValueError, match=r"^normal: expected shape \(3,\), got \(2,\)$"):
+        EnvironmentEstimator([0, 1.0], C, 500.0)

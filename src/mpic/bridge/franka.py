@@ -34,6 +34,7 @@ import time
 
 import numpy as np
 
+from mpic._checks import integer, number
 from mpic.bridge.loop import RobotError, Sample
 from mpic.robot.chain import SerialChain
 from mpic.robot.kinematics import KinematicsData
@@ -84,9 +85,8 @@ class FrankaRobot:
         self.host, self.chain = host, chain
         self.kp = np.asarray(kp, dtype=float)
         self.kd = np.asarray(kd, dtype=float)
-        self.dt, self.substeps = float(dt), int(substeps)
-        if self.substeps < 1:
-            raise ValueError(f"substeps: expected an integer >= 1, got {substeps!r}")
+        self.dt = number("dt", dt, lo=0.0, lo_open=True, unit="s")
+        self.substeps = integer("substeps", substeps, lo=1)
         #: the period of the references send() plays [s]
         self.servo_dt = self.dt / self.substeps
         self.realtime, self.approach_speed = realtime, float(approach_speed)

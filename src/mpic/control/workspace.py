@@ -59,14 +59,12 @@ class HalfSpaces:
 
     def __init__(self, A, b):
         A = finite_array("A", A).reshape(-1, 3)
-        b = np.asarray(b, dtype=float).reshape(-1)
+        b = finite_array("b", b, allow_inf=True, unit="m").reshape(-1)
         if A.shape[0] != b.shape[0]:
             raise ValueError(f"A, b: expected as many rows, got {A.shape[0]} and {b.shape[0]}")
         norms = np.linalg.norm(A, axis=1)
         if np.any(norms < 1e-12):
             raise ValueError(f"A: expected non-zero face normals, got {A!r}")
-        if np.any(np.isnan(b)):
-            raise ValueError(f"b: expected offsets [m] without NaN (inf allowed), got {b!r}")
         self.A = A / norms[:, None]
         self.b = b / norms
 
@@ -75,7 +73,7 @@ class HalfSpaces:
         """The set of rows already normalised as the constructor normalises them (``A_unit``
         (m, 3) unit rows, ``b_unit`` (m,) offsets [m] divided by the rows' norms, no NaN): no
         copy, no re-check beyond NaN (for a limit that changes every step)."""
-        if not (b_unit == b_unit).all():  # NaN
+        if not (b_unit == b_unit).all():  # NaN; inline: the per-step path, one comparison
             raise ValueError(f"b: expected offsets [m] without NaN (inf allowed), got {b_unit!r}")
         out = cls.__new__(cls)
         out.A, out.b = A_unit, b_unit

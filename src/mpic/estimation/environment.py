@@ -68,7 +68,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mpic._checks import finite_array, number
+from mpic._checks import finite_array, integer, number
+from mpic.so3 import unit_normal
 
 __all__ = ["EstimatorConfig", "EnvironmentEstimate", "EnvironmentEstimator"]
 
@@ -160,9 +161,7 @@ class EstimatorConfig:
         if not k_min < k_max:
             raise ValueError(f"k_min, k_max: expected k_min < k_max, got {k_min!r}, {k_max!r}")
         _pos("window_m", self.window_m)
-        lam = float(self.forgetting)
-        if not 0.0 < lam <= 1.0:
-            raise ValueError(f"forgetting: expected a value in (0, 1], got {self.forgetting!r}")
+        number("forgetting", self.forgetting, lo=0.0, lo_open=True, hi=1.0)
         _pos("depth_noise_m", self.depth_noise_m)
         _pos("force_noise_N", self.force_noise_N, allow_zero=True)
         _pos("d0_prior_std_m", self.d0_prior_std_m)
@@ -171,9 +170,7 @@ class EstimatorConfig:
         _pos("contact_force_N", self.contact_force_N)
         _pos("excitation_N", self.excitation_N, allow_zero=True)
         _pos("outlier_gate", self.outlier_gate)
-        if not (isinstance(self.outlier_reaccept, int) and self.outlier_reaccept >= 1):
-            raise ValueError(f"outlier_reaccept: expected an int >= 1, got "
-                             f"{self.outlier_reaccept!r}")
+        integer("outlier_reaccept", self.outlier_reaccept, lo=1)
         _pos("force_lag_s", self.force_lag_s, allow_zero=True)
         _pos("excitation_speed_m_s", self.excitation_speed_m_s)
         if not float(self.speed_max_m_s) > self.excitation_speed_m_s:
@@ -248,11 +245,7 @@ class EnvironmentEstimator:
     """
 
     def __init__(self, normal, point, stiffness: float, config: EstimatorConfig | None = None):
-        n = finite_array("normal", normal, (3,))
-        norm = float(np.linalg.norm(n))
-        if not norm > 1e-9:
-            raise ValueError(f"normal: expected a non-zero (3,) array, got {normal!r}")
-        self.normal = n / norm
+        self.normal = unit_normal("normal", normal)
         self.point = finite_array("point", point, (3,)).copy()
         k0 = _pos("stiffness", stiffness, allow_inf=True)
         self.config = EstimatorConfig() if config is None else config
