@@ -9,10 +9,10 @@ from mpic.robot.chain import SerialChain, Tool, homogeneous, panda
 
 
 def _two_link(**kw):
+    limits = {"q_min": [-2, -2], "q_max": [2, 2], "dq_max": [1, 1], "tau_max": [10, 10]} | kw
     return SerialChain.from_joint_origins(
         "two", [[0, 0, 0], [0.3, 0, 0]], [[0, 0, 0], [0, 0, 0]], [[0, 0, 1], [0, 0, 1]],
-        flange_transform=homogeneous(t=[0.3, 0, 0]), tool=Tool.flange(), q_min=[-2, -2],
-        q_max=[2, 2], dq_max=[1, 1], tau_max=[10, 10], **kw)
+        flange_transform=homogeneous(t=[0.3, 0, 0]), tool=Tool.flange(), **limits)
 
 
 def test_panda_rate_limits_are_libfrankas():
@@ -50,6 +50,22 @@ def test_rate_limits_are_optional_and_named_when_missing():
 def test_bad_rate_limits_raise(name, bad):
     with pytest.raises(ValueError, match=name):
         _two_link(**{name: bad})
+
+
+@pytest.mark.parametrize("name, bad, message", [
+    ("dq_max", [1.0, 0.0], r"^dq_max: expected values > 0 rad/s, got array\(\[1., 0.\]\)$"),
+    ("tau_max", [1.0, -1.0], r"^tau_max: expected values > 0 N\*m, got "),
+    ("tau_max", None, r"^tau_max: expected shape \(2,\) \[N\*m\], got \(\)$"),
+    ("default_kp", [1.0, np.nan], r"^default_kp: expected finite values \[N\*m/rad\], got "),
+    ("dddq_max", [1.0], r"^dddq_max: expected shape \(2,\) \[rad/s\^3\], got \(1,\)$"),
+    ("q_min", [0.0], r"^q_min: expected shape \(2,\) \[rad\], got \(1,\)$"),
+])
+def test_bad_limits_and_gains_name_the_value_and_unit(name, bad, message):
+    kw = {name: bad}
+    if name == "default_kp":
+        kw["default_kd"] = [1.0, 1.0]
+    with pytest.raises(ValueError, match=message):
+        _two_link(**kw)
 
 
 def test_modified_dh_constructor_takes_rate_limits():

@@ -191,21 +191,19 @@ class SerialChain:
             object.__setattr__(self, name, _frozen(T))
         if not isinstance(self.tool, Tool):
             raise ValueError(f"tool: expected a Tool, got {type(self.tool).__name__}")
-        for name in ("q_min", "q_max", "dq_max", "tau_max"):
-            object.__setattr__(self, name, _frozen(_as_array(name, getattr(self, name), (n,))))
-        if np.any(self.q_min >= self.q_max):
+        for name, unit in (("q_min", "rad"), ("q_max", "rad")):
+            object.__setattr__(self, name, _frozen(_as_array(name, getattr(self, name), (n,),
+                                                             unit=unit)))
+        if np.any(self.q_min >= self.q_max):  # inline: cross-field
             raise ValueError(
                 f"q_min, q_max: expected q_min < q_max, got {self.q_min} and {self.q_max}"
             )
-        for name in ("ddq_max", "dddq_max", "default_kp", "default_kd"):
-            if getattr(self, name) is not None:
-                object.__setattr__(
-                    self, name, _frozen(_as_array(name, getattr(self, name), (n,)))
-                )
-        for name in ("dq_max", "tau_max", "ddq_max", "dddq_max", "default_kp", "default_kd"):
-            v = getattr(self, name)
-            if v is not None and np.any(v <= 0):
-                raise ValueError(f"{name}: expected values > 0, got {v}")
+        for name, unit in (("dq_max", "rad/s"), ("tau_max", "N*m"), ("ddq_max", "rad/s^2"),
+                           ("dddq_max", "rad/s^3"), ("default_kp", "N*m/rad"),
+                           ("default_kd", "N*m*s/rad")):
+            if getattr(self, name) is not None or name in ("dq_max", "tau_max"):  # required
+                object.__setattr__(self, name, _frozen(_as_array(
+                    name, getattr(self, name), (n,), positive=True, unit=unit)))
         if (self.default_kp is None) != (self.default_kd is None):
             raise ValueError("default_kp, default_kd: expected both or neither")
         if self.inertia is not None:
