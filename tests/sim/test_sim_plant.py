@@ -231,6 +231,11 @@ def test_bad_commands_are_rejected_before_mujoco(bad, match):
 def test_config_validation():
     with pytest.raises(ValueError, match="integer multiple"):
         PlantConfig(control_dt=2.5e-3)
+    with pytest.raises(ValueError, match=r"^ft_sensor: expected a bool, got 1$"):
+        PlantConfig(ft_sensor=1)
+    for bad in (1.0, True, "3"):
+        with pytest.raises(ValueError, match=rf"^seed: expected an int, got {bad!r}$"):
+            PlantConfig(seed=bad)
     with pytest.raises(ValueError, match="kp"):
         PlantConfig(kp=np.ones(6))
     with pytest.raises(ValueError, match="kd"):

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from mpic._checks import finite_array, number
+from mpic._checks import finite_array, flag, integer, number
 from mpic.robot.chain import SerialChain, panda
 from mpic.sim import contact as _contact
 from mpic.sim import observer as _obs
@@ -200,10 +200,8 @@ class PlantConfig:
             raise ValueError(
                 f"observer.gain: expected gain * physics_dt < 1, got {self.observer.gain} 1/s"
             )
-        if not isinstance(self.ft_sensor, bool):
-            raise ValueError(f"ft_sensor: expected a bool, got {self.ft_sensor!r}")
-        if not isinstance(self.seed, int | np.integer) or isinstance(self.seed, bool):
-            raise ValueError(f"seed: expected an int, got {self.seed!r}")
+        flag("ft_sensor", self.ft_sensor)
+        integer("seed", self.seed)
         inertia = self.inertia
         if inertia is None:
             inertia = self.chain.inertia
