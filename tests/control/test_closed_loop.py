@@ -172,3 +172,19 @@ def test_without_declared_uncertainty_the_plane_stays_the_models():
                  if k else setup.q0)
     assert mpc.supervisor.touched
     assert np.array_equal(mpc.ocp.plane_point, modelled)
+
+
+def test_with_an_estimator_its_estimate_moves_the_plane_not_the_touch():
+    """The surface 10 mm early and uncertain, with the online estimate: the estimate, not the
+    guarded approach's touch, places the MPC's plane at every step."""
+    cfg = apply_overrides(SCENARIOS["force-foam"](), [
+        "model.surface_offset_m=-0.01", "safety.surface_uncertainty_m=0.01",
+        "model.estimate=true", "duration=0.8"])
+    setup = build(cfg)
+    mpc, plant, meas = setup.mpc, setup.plant, setup.meas
+    for _ in range(80):
+        cmd = mpc.step(meas.t, meas.q, meas.F_ext, dq=meas.dq)
+        meas = plant.step(cmd.q_d)
+        assert mpc._contact_at_touch is None
+        assert np.array_equal(mpc.ocp.plane_point, mpc.estimate.point)
+    assert mpc.supervisor.surface_found_m is not None  # the touch was away from the model

@@ -56,3 +56,18 @@ def test_bench_times_both_step_methods_the_scenarios_own_first():
         bench_config(3, "newton")
     with pytest.raises(ValueError, match="methods"):
         run_bench(3, methods=("gauss_newton",))
+
+
+def test_rebuild_stats_count_only_the_steps_that_solved():
+    """A step without a solve (0 ms: a fallback, hold, back-off) repeats the solver's last
+    rebuild count; it is neither a rebuilt nor a kept-model step."""
+    from mpic.scenarios.bench import rebuild_stats
+
+    solve = [0.3, 1.4, 0.0, 0.0, 0.25, 1.5]
+    rebuilds = [0, 2, 2, 2, 0, 1]  # steps 2 and 3 did not solve: the count of step 1 stays
+    out = rebuild_stats(solve, rebuilds, gauss_newton=True)
+    assert out["rebuild_steps_pct"] == pytest.approx(50.0)  # 2 of the 4 solved steps
+    assert out["solve_ms_median_rebuilt"] == pytest.approx(1.45)
+    assert out["solve_ms_median_kept_model"] == pytest.approx(0.275)
+    assert rebuild_stats([0.0, 0.0], [1, 1], True)["rebuild_steps_pct"] is None
+    assert rebuild_stats(solve, [0] * 6, False) == {"rebuild_steps_pct": 0.0}

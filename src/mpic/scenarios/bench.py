@@ -98,13 +98,26 @@ def _timed(cfg, progress) -> tuple[dict, StepProbe]:
     solve, step = log["solve_ms"], log["step_ms"]
     out = _timings(solve, step, cfg.mpc.dt)
     out["fallbacks"] = int(np.sum(log["fallback"]))
-    rebuilt = np.asarray(probe.rebuilds) > 0
-    out["rebuild_steps_pct"] = float(100.0 * np.mean(rebuilt))
-    if cfg.mpc.step_method == "gauss_newton":  # the two populations of its solve times
-        for key, sel in (("kept_model", ~rebuilt), ("rebuilt", rebuilt)):
+    out.update(rebuild_stats(solve, probe.rebuilds, cfg.mpc.step_method == "gauss_newton"))
+    return out, probe
+
+
+def rebuild_stats(solve_ms, rebuilds, gauss_newton: bool) -> dict:
+    """``rebuild_steps_pct``: the share [%] of the steps that solved (``solve_ms`` > 0) whose
+    solve rebuilt the Gauss-Newton model (``rebuilds`` > 0, per step); with ``gauss_newton``
+    also ``solve_ms_median_kept_model`` / ``solve_ms_median_rebuilt`` (None without such a
+    step). A fallback, hold or back-off step runs no solve (0 ms) and leaves the solver's
+    ``last_rebuilds`` at the previous solve's count: it is in neither population."""
+    solve = np.asarray(solve_ms, dtype=float)
+    solved = solve > 0.0
+    rebuilt = solved & (np.asarray(rebuilds) > 0)
+    out = {"rebuild_steps_pct": (float(100.0 * np.sum(rebuilt) / np.sum(solved))
+                                 if np.any(solved) else None)}
+    if gauss_newton:  # the two populations of its solve times
+        for key, sel in (("kept_model", solved & ~rebuilt), ("rebuilt", rebuilt)):
             out[f"solve_ms_median_{key}"] = (float(np.median(solve[sel])) if np.any(sel)
                                             else None)
-    return out, probe
+    return out
 
 
 def run_bench(steps: int = 2000, json_path=None, progress=None, kernels: bool = True,
