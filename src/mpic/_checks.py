@@ -112,9 +112,10 @@ def number(name: str, value, *, lo: float | None = None, lo_open: bool = False,
     if ok and hi is not None:
         ok = v < hi if hi_open else v <= hi
     if not ok:
-        what = ("a value" if allow_inf else "a finite value") + _range(lo, lo_open, hi, hi_open)
-        if unit:
-            what += f" {unit}"
+        rng = _range(lo, lo_open, hi, hi_open)
+        what = ("a value" if allow_inf else "a finite value") + rng
+        if unit:  # after a range its unit ("> 0 s"), alone in brackets ("a finite value [s]")
+            what += f" {unit}" if rng else f" [{unit}]"
         if allow_inf:
             what += " (inf allowed)"
         raise error(f"{name}: expected {what}{_why(why)}, got {value!r}")

@@ -86,7 +86,7 @@ def test_safety_config_stores_floats_and_the_policy_member():
     cfg = SafetyConfig(force_limit_N=5, trip_ratio=1, deadline="report")
     assert type(cfg.force_limit_N) is float and type(cfg.trip_ratio) is float
     assert cfg.deadline is DeadlinePolicy.REPORT
-    with pytest.raises(ValueError, match=r"^pressing_ref_max_N: expected a finite value N, "
+    with pytest.raises(ValueError, match=r"^pressing_ref_max_N: expected a finite value \[N\], "
                                          r"got nan$"):
         default_force_limit(float("nan"))
 

@@ -71,5 +71,5 @@ def test_checker_input_errors_name_the_value_and_what_was_expected():
         check_derivatives(pb, x, u, p, n_directions=2.0)
     with pytest.raises(ValueError, match=r"^step: expected a finite value > 0 .*, got -1e-06$"):
         check_derivatives(pb, x, u, p, step=-1e-6)
-    with pytest.raises(ValueError, match=r"^t: expected a finite value s, got nan$"):
+    with pytest.raises(ValueError, match=r"^t: expected a finite value \[s\], got nan$"):
         check_derivatives(pb, x, u, p, t=float("nan"))

@@ -198,7 +198,12 @@ def test_kernel_signatures_are_pinned():
     ({"penalty_max": True}, r"^penalty_max: expected a number, got True$"),
     ({"dt": 0.5}, r"^dt: expected a finite value in \[0, 0.3\] s \(at most the horizon\), "
                   r"got 0.5$"),
-    ({"horizon": float("inf")}, r"^horizon: expected a finite value, got inf$"),
+    ({"horizon": float("inf")},
+     r"^horizon: expected a finite value > 0 s \(the horizon T\), got inf$"),
+    # a scalar is not a box of one value per input (finite_array once made it a 1-tuple)
+    ({"u_min": -1.0}, r"^u_min: expected a non-empty sequence of numbers or None, got -1.0$"),
+    ({"input_scale": 2.0},
+     r"^input_scale: expected a non-empty sequence of numbers or None, got 2.0$"),
     ({"line_search_interval_tol": 0.5},
      r"^line_search_interval_tol: expected a finite value in \[0, 0.5\), got 0.5$"),
     ({"u_max": (1.0, float("nan"))}, r"^u_max: expected no NaN \(\+-inf allowed\)"),

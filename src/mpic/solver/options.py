@@ -243,7 +243,8 @@ class SolverOptions:
             "integrator", "line_search_type", "u_min", "u_max", "input_scale", "step_method",
             "newton_relinearize", "newton_reuse_model", "newton_max_backtrack")]
         for name in floats:
-            num(name)
+            if name not in ("horizon", "dt"):  # their own ranges right below
+                num(name)
         num("horizon", lo=0.0, lo_open=True, unit="s", why="the horizon T")
         num("dt", lo=0.0, hi=self.horizon, unit="s", why="at most the horizon")
         num("line_search_min", lo=0.0, lo_open=True, why="<= line_search_init")
