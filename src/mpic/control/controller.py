@@ -468,10 +468,13 @@ class InteractionMPC:
         rigid limit) and the plane point (the OCP's constant data)."""
         k = self.contact.stiffness.copy()
         k[2] = est.planning_stiffness
-        plane = replace(self.contact.plane, stiffness=k, point=est.point)
-        self.contact = replace(self.contact, plane=plane)
-        self.ocp.set_plane_point(est.point)
+        self._set_plane(replace(self.contact.plane, stiffness=k, point=est.point))
         self.estimate = est
+
+    def _set_plane(self, plane: Plane) -> None:
+        """The contact model's plane, and the OCP's plane point (its constant data) with it."""
+        self.contact = replace(self.contact, plane=plane)
+        self.ocp.set_plane_point(plane.point)
 
     def _move_plane_to_touch(self, t: float) -> None:
         """A guarded approach's first contact away from the modelled surface
@@ -487,8 +490,7 @@ class InteractionMPC:
             return
         point = self.contact.point - d * self._normal  # the touch's depth is 0 there
         self._contact_at_touch = self.contact
-        self.contact = replace(self.contact, plane=replace(self.contact.plane, point=point))
-        self.ocp.set_plane_point(point)
+        self._set_plane(replace(self.contact.plane, point=point))
         log.warning("t = %.3f s: first contact %.1f mm %s the modelled surface: the contact "
                     "model's plane moved to the touch", t, abs(d) * 1e3,
                     "before" if d < 0 else "beyond")
