@@ -88,7 +88,7 @@ def fake(monkeypatch, tmp_path):
         run=run, check=check,
         solver_key=lambda cfg: "lagged" if cfg.name.startswith("force") else "first"))
     monkeypatch.setitem(sys.modules, "mpic.scenarios.bench", types.SimpleNamespace(
-        run_bench=run_bench, bench_config=lambda steps: _chalk()))
+        run_bench=run_bench, bench_config=lambda steps: _chalk(), STEP_METHODS=("gradient",)))
     monkeypatch.setattr(solvers, "prepare", prepare)
     monkeypatch.setenv("MPIC_CACHE_DIR", str(tmp_path / "solver-cache"))
     calls["scenarios"] = scenarios

@@ -305,10 +305,11 @@ def _print_metrics(metrics: dict, cfg=None) -> None:
         print(f"note: {note}")
 
 
-def _prepare(cfgs: dict, reporter) -> None:
-    """Compile the solvers these runs need before they start (a line per compile)."""
+def _prepare(cfgs: dict, reporter, step_methods: dict | None = None) -> None:
+    """Compile the solvers these runs need before they start (a line per compile);
+    ``step_methods``: runs that use more step methods than their config's."""
     solvers = _module("mpic.scenarios.solvers")
-    solvers.prepare(solvers.plan(cfgs), reporter)
+    solvers.prepare(solvers.plan(cfgs, step_methods), reporter)
 
 
 def _cmd_run(args) -> int:
@@ -408,7 +409,8 @@ def _cmd_bench(args) -> int:
     reporter = _reporter(args)
     with reporter.capturing_warnings():
         if hasattr(bench, "bench_config"):
-            _prepare({"bench": bench.bench_config(args.steps)}, reporter)
+            _prepare({"bench": bench.bench_config(args.steps)}, reporter,
+                     {"bench": bench.STEP_METHODS})
         with reporter.run("bench") as progress:
             result = bench.run_bench(args.steps, args.json, progress=progress)
     if isinstance(result, dict):

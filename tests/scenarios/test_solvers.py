@@ -7,7 +7,7 @@ import types
 import pytest
 
 from mpic.scenarios import solvers
-from mpic.scenarios.bench import bench_config
+from mpic.scenarios.bench import STEP_METHODS, bench_config
 from mpic.scenarios.bounds import EXTRA_SCENARIOS
 from mpic.scenarios.config import apply_overrides
 from mpic.scenarios.progress import Reporter
@@ -28,6 +28,10 @@ def test_one_compiled_solver_serves_every_paper_scenario_and_the_bench():
     paper = {n: cfgs[n] for n in panda.names}
     (group,) = solvers.plan(paper)
     assert group.label == "the MPC solver"
+    assert group.step_methods == ("gradient",)
+    # the bench times both step methods: each is its own compiled entry of the one solver
+    (group,) = solvers.plan(paper, {"bench": STEP_METHODS})
+    assert group.step_methods == ("gradient", "gauss_newton")
     # task-frame weights: the full 6x6 weight kernels, a solver of their own
     with_tilted = solvers.plan({**cfgs, "force-tilted": SCENARIOS["force-tilted"]()})
     assert [g.names for g in with_tilted] == [panda.names, iiwa.names, ur5e.names,
@@ -125,7 +129,7 @@ def test_compile_child_answers_through_its_pipe(fake_runner, monkeypatch):
     monkeypatch.setattr(solvers.signal, "signal", lambda *a: None)
     for cfg, ok in (("cfg", True), ("bad", False)):
         parent, child = multiprocessing.Pipe(duplex=False)
-        solvers._child(cfg, child)
+        solvers._child(cfg, (), child)
         got_ok, value = parent.recv()
         assert got_ok is ok
         assert isinstance(value, float) if ok else value == "RuntimeError: no compiler"

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mpic.solver import Integrator, Problem, Solver, SolverOptions
-from mpic.solver._build import build_key
+from mpic.solver._build import build_key, is_cached
 
 N = 11
 DT = 0.02
@@ -67,6 +67,23 @@ def test_closure_constants_give_distinct_compiled_steps():
         np.testing.assert_allclose(solver.workspace.x[:, 0],
                                    _heun_free_response(a, opt.grid_step, N), rtol=1e-12)
     assert build_key(problems[-1.0], Integrator.HEUN) != build_key(problems[5.0], Integrator.HEUN)
+
+
+def test_a_gradient_solver_never_compiles_the_gauss_newton_step():
+    """Each step method is its own compiled entry: the gradient one prunes the Gauss-Newton
+    code before typing (half of a step's compile time), so it is compiled only where used."""
+    pb = linear_problem(-3.0)  # a kernel of this test's own
+    opt = SolverOptions(horizon=DT * (N - 1), dt=DT, n_hor=N, integrator=Integrator.HEUN)
+    solver = Solver(pb, opt)
+    solver.step(np.array([1.0]))
+    key = build_key(pb, Integrator.HEUN)
+    assert is_cached(key, "gradient")
+    assert not is_cached(key, "gauss_newton")
+    assert solver._kern.step_gauss_newton.signatures == []
+    assert solver._kern.step.signatures != []
+    with pytest.raises(ValueError, match="step_method: expected one of gradient, "
+                       "gauss_newton, got 'newton'"):
+        is_cached(key, "newton")
 
 
 def _with_defaults(a: float) -> Problem:

@@ -98,7 +98,8 @@ def reproduce(out, steps: int = 2000, reporter: Reporter | None = None,
                   f"({steps} steps) into {base}")
     try:
         bench_cfg = bench_mod.bench_config(steps)
-        groups = solvers.plan({**cfgs, "bench": bench_cfg})
+        groups = solvers.plan({**cfgs, "bench": bench_cfg},
+                              {"bench": bench_mod.STEP_METHODS})
     except Exception as e:  # planning is an optimisation: the runs compile what they need
         reporter.warn(f"could not plan the solver compiles ({type(e).__name__}: {e})")
         groups = []

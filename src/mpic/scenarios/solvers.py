@@ -18,7 +18,7 @@ import threading
 import time
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from tqdm import tqdm
 
@@ -45,7 +45,12 @@ class SolverGroup:
     cfg : ScenarioConfig
         The first run's config: building it compiles the solver.
     cached : bool
-        Whether the disk cache has it already.
+        Whether the disk cache has it already (the compiled step of each of ``step_methods``).
+    only : bool
+        Whether it is the only group of its plan.
+    step_methods : tuple of str
+        The ``mpc.step_method`` values the runs use (empty: the config's own): each is its
+        own compiled entry of the kernel (:data:`mpic.solver._build.STEP_ENTRIES`).
     """
 
     key: str
@@ -53,6 +58,7 @@ class SolverGroup:
     cfg: object
     cached: bool
     only: bool = False
+    step_methods: tuple[str, ...] = ()
 
     @property
     def label(self) -> str:
@@ -66,13 +72,25 @@ class SolverGroup:
         return f"the {what} problem's solver"
 
 
-def plan(cfgs: Mapping[str, object]) -> list[SolverGroup]:
-    """Group runs (name -> ScenarioConfig) by the compiled solver they need, in order."""
+def plan(cfgs: Mapping[str, object], step_methods: Mapping[str, tuple[str, ...]] | None = None
+         ) -> list[SolverGroup]:
+    """Group runs (name -> ScenarioConfig) by the compiled solver they need, in order.
+    ``step_methods`` (name -> ``mpc.step_method`` values): the runs that use more methods than
+    their config's (the benchmark times both)."""
     key_of = _runner().solver_key
+    extra = step_methods or {}
     keys: dict[str, list[str]] = {}
+    methods: dict[str, list[str]] = {}
     for name, cfg in cfgs.items():
-        keys.setdefault(key_of(cfg), []).append(name)
-    return [SolverGroup(k, tuple(names), cfgs[names[0]], is_cached(k), only=len(keys) == 1)
+        k = key_of(cfg)
+        keys.setdefault(k, []).append(name)
+        have = methods.setdefault(k, [])
+        for m in (cfg.mpc.step_method, *extra.get(name, ())):
+            if m not in have:
+                have.append(m)
+    return [SolverGroup(k, tuple(names), cfgs[names[0]],
+                        all(is_cached(k, m) for m in methods[k]), only=len(keys) == 1,
+                        step_methods=tuple(methods[k]))
             for k, names in keys.items()]
 
 
@@ -99,16 +117,20 @@ def compile_jobs() -> int:
     return max(1, min(cores, int(cores - load + 0.5)))
 
 
-def _compile(cfg) -> float:
-    """Build ``cfg``'s closed loop once, which compiles (or loads) its solver; seconds."""
+def _compile(cfg, step_methods=()) -> float:
+    """Build ``cfg``'s closed loop once, and once more for each other step method of
+    ``step_methods``, which compiles (or loads) the solver's step for each; seconds."""
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         _runner().build(cfg)
+        for m in step_methods:
+            if m != cfg.mpc.step_method:
+                _runner().build(replace(cfg, mpc=replace(cfg.mpc, step_method=m)))
     return time.perf_counter() - t0
 
 
-def _child(cfg, conn) -> None:  # pragma: no cover - runs in a spawned process
+def _child(cfg, step_methods, conn) -> None:  # pragma: no cover - runs in a spawned process
     """Compile in a spawned process and send back ``(True, seconds)`` or ``(False, error)``.
     Ctrl-C goes to the parent, which ends this process."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -116,7 +138,7 @@ def _child(cfg, conn) -> None:  # pragma: no cover - runs in a spawned process
 
     logging.getLogger("mpic").setLevel(logging.CRITICAL)  # the warm-up's warnings are noise
     try:
-        conn.send((True, _compile(cfg)))
+        conn.send((True, _compile(cfg, step_methods)))
     except BaseException as e:  # noqa: BLE001 - report anything to the parent
         conn.send((False, f"{type(e).__name__}: {e}"))
     finally:
@@ -149,7 +171,7 @@ def prepare(groups: list[SolverGroup], reporter: Reporter, jobs: int | None = No
     try:
         for g in side:
             parent, child = ctx.Pipe(duplex=False)
-            p = ctx.Process(target=_child, args=(g.cfg, child), daemon=True,
+            p = ctx.Process(target=_child, args=(g.cfg, g.step_methods, child), daemon=True,
                             name=f"mpic-compile-{g.key}")
             p.start()
             child.close()
@@ -165,7 +187,7 @@ def prepare(groups: list[SolverGroup], reporter: Reporter, jobs: int | None = No
                           f"{', '.join(g.names)}")
         times = {}
         with _Ticker(reporter, f"compiling {main.label}"):
-            times[main.label] = _compile(main.cfg)
+            times[main.label] = _compile(main.cfg, main.step_methods)
         reporter.note(f"compiled {main.label} in {format_seconds(times[main.label])}")
         for g, p, conn in procs:
             with _Ticker(reporter, f"compiling {g.label}"):
@@ -185,7 +207,7 @@ def prepare(groups: list[SolverGroup], reporter: Reporter, jobs: int | None = No
         for g in later:
             reporter.note(f"compiling {g.label} ({count(g)}{where}) for {', '.join(g.names)}")
             with _Ticker(reporter, f"compiling {g.label}"):
-                times[g.label] = _compile(g.cfg)
+                times[g.label] = _compile(g.cfg, g.step_methods)
             reporter.note(f"compiled {g.label} in {format_seconds(times[g.label])}")
         return times
     finally:

@@ -47,7 +47,7 @@ from mpic.solver.options import Integrator
 from mpic.solver.problem import FUNCTION_NAMES, Problem
 
 __all__ = ["cache_dir", "clear_cache", "current_build", "build_key", "is_cached", "load_kernels",
-           "TABLEAUS"]
+           "STEP_ENTRIES", "TABLEAUS"]
 
 # Butcher tableaus (A, b, c) of the explicit schemes, plus the parameter row used by each stage
 # (offset 0: the row of t_i; 1: the row of t_{i+1}; stages at c = 1/2 use t_i's row).
@@ -184,10 +184,20 @@ def _key_and_dispatchers(problem: Problem, integrator: Integrator) -> tuple[str,
     return h.hexdigest()[:20], found
 
 
-def is_cached(key: str) -> bool:
-    """Whether the compiled step of kernel ``key`` (:func:`build_key`) is in numba's disk cache,
-    i.e. a new process loads it (about a second) instead of compiling it (tens of seconds)."""
-    return any((cache_dir() / "__pycache__").glob(f"kernels_{key}.step-*.nbc"))
+#: The compiled step of each step method (:class:`~mpic.solver.options.StepMethod` value):
+#: separate entries of the kernel module, each compiled on its first call.
+STEP_ENTRIES = {"gradient": "step", "gauss_newton": "step_gauss_newton"}
+
+
+def is_cached(key: str, step_method: str = "gradient") -> bool:
+    """Whether the compiled step of kernel ``key`` (:func:`build_key`) for ``step_method``
+    (``"gradient"`` or ``"gauss_newton"``) is in numba's disk cache, i.e. a new process loads
+    it (about a second) instead of compiling it (tens of seconds)."""
+    entry = STEP_ENTRIES.get(step_method)
+    if entry is None:
+        raise ValueError(f"step_method: expected one of {', '.join(STEP_ENTRIES)}, got "
+                         f"{step_method!r}")
+    return any((cache_dir() / "__pycache__").glob(f"kernels_{key}.{entry}-*.nbc"))
 
 
 def load_kernels(problem: Problem, integrator: Integrator) -> ModuleType:

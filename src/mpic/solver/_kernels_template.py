@@ -190,10 +190,7 @@ LS_EXPLICIT1 = 0
 LS_EXPLICIT2 = 1
 LS_ADAPTIVE = 2
 
-SM_GRADIENT = 0
-SM_GAUSS_NEWTON = 1
 LM_MIN = 1e-3  # the smallest non-zero Levenberg-Marquardt damping of the Gauss-Newton step
-IO_STEP = L.IO["step_method"]
 IO_RELIN = L.IO["newton_relinearize"]
 IO_BACKTRACK = L.IO["newton_max_backtrack"]
 IO_REUSE = L.IO["newton_reuse_model"]
@@ -1372,7 +1369,23 @@ def _newton_iterations(ws, offs, ist, opt, iopt, xk, P, C, CI, t0, h, rate):
 
 @nb.njit(**_JIT)
 def step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
-    """One MPC step in place on the workspace (see :meth:`mpic.solver.Solver.step`)."""
+    """One MPC step of GRAMPC's gradient iterations in place on the workspace (see
+    :meth:`mpic.solver.Solver.step`)."""
+    _step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0, None)
+
+
+@nb.njit(**_JIT)
+def step_gauss_newton(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
+    """One MPC step of Gauss-Newton iterations in place on the workspace."""
+    _step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0, 1)
+
+
+@nb.njit(**_JIT)
+def _step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0, gauss_newton):
+    """The body of :func:`step` (``gauss_newton`` None) and :func:`step_gauss_newton` (not
+    None). numba prunes the ``gauss_newton is not None`` branch of the None specialisation
+    before typing it, so :func:`step` does not compile the Gauss-Newton code (about half of a
+    step's compile time) and a solver that never runs it never waits for it."""
     N = P.shape[0]
     nx = xk.shape[0]
     h = opt[O_T] / (N - 1)
@@ -1455,11 +1468,11 @@ def step(ws, offs, ist, opt, iopt, xk, P, C, CI, t0):
     alpha = 0.0
     grad_conv = False
     cons_conv = False
-    newton = iopt[IO_STEP] == SM_GAUSS_NEWTON
+    newton = gauss_newton is not None
     ist[I_GN_REBUILDS] = 0
     for _m in range(iopt[IO_MULT]):
         grad_conv = False
-        if newton:
+        if gauss_newton is not None:
             J, Ja, n_it, eta, alpha, flags = _newton_iterations(
                 ws, offs, ist, opt, iopt, xk, P, C, CI, t0, h, rate)
             n_grad += n_it

@@ -9,10 +9,10 @@ that got ``ws`` as an argument (the caller holds the buffer for the call's durat
 outside it. Returned to Python, it would be a numpy array with no base over memory that the
 interpreter may free (a dangling pointer). So each function here, and each one built with
 :func:`compiled_only`, is a Python stub that raises ``TypeError``, with its implementation
-registered as a numba overload that is inlined into the compiled caller: there is no dispatcher
-to call from Python, so no view can leave compiled code that way (a compiled function that
-*returns* one to Python is the remaining way, which ``tests/solver/test_views.py`` rules out in
-the kernel template).
+registered as a numba overload for compiled callers: there is no dispatcher to call from
+Python, so no view can leave compiled code that way (a compiled function that *returns* one
+to Python is the remaining way, which ``tests/solver/test_views.py`` rules out in the kernel
+template).
 """
 
 from __future__ import annotations
@@ -29,8 +29,10 @@ __all__ = ["compiled_only", "view", "v1", "v2", "v3"]
 def compiled_only(impl):
     """``impl`` as a function for numba-compiled code only: the result is a Python stub that
     raises ``TypeError`` when called from Python, and ``impl`` is its implementation in compiled
-    code (inlined into the caller, which compiles it with its own flags). For functions whose
-    result must not reach Python: views from :func:`view` (they do not own their memory)."""
+    code (compiled once per signature and left to LLVM to inline: numba's IR-level
+    ``inline="always"`` doubled the solver step's compile time, 73 -> 145 s, for the same
+    speed). For functions whose result must not reach Python: views from :func:`view` (they
+    do not own their memory)."""
 
     @functools.wraps(impl)
     def stub(*args, **kwargs):
@@ -38,7 +40,7 @@ def compiled_only(impl):
                         "only: it makes views that do not own their memory (called from "
                         "Python, a view could outlive its buffer)")
 
-    @overload(stub, inline="always", strict=False)
+    @overload(stub, strict=False)
     def _typed(*args):
         return impl
 

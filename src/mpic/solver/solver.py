@@ -10,7 +10,7 @@ import numpy as np
 from mpic._checks import finite_array
 from mpic.solver import _layout as L
 from mpic.solver._build import TABLEAUS, load_kernels
-from mpic.solver.options import SolverOptions, Status
+from mpic.solver.options import SolverOptions, Status, StepMethod
 from mpic.solver.problem import Problem
 
 __all__ = ["Solver", "SolverResult", "Workspace"]
@@ -111,6 +111,10 @@ class Solver:
         if np.any(umin > umax):  # cross-field (each side is checked above)
             raise ValueError(f"options.u_min: expected <= u_max, got {umin} > {umax}")
         self._kern = load_kernels(problem, options.integrator)
+        # one compiled entry per step method (the gradient one never compiles the
+        # Gauss-Newton code: see the template's _step)
+        self._step = (self._kern.step_gauss_newton
+                      if options.step_method == StepMethod.GAUSS_NEWTON else self._kern.step)
         S = TABLEAUS[options.integrator][1].shape[0]
         dims = dict(problem.dims, N=N, S=S, nc=max(problem.ng, problem.nh, problem.ngT,
                                                    problem.nhT, 1),
@@ -218,8 +222,8 @@ class Solver:
             if params.shape != self._shape_p:
                 raise ValueError(f"params: expected shape {self._shape_p}, got {params.shape}")
         t_start = time.perf_counter()
-        self._kern.step(self._ws, self._offs, self._ist, self._opt, self._iopt, x_k, params,
-                        self._c, self._ci, float(t0))
+        self._step(self._ws, self._offs, self._ist, self._opt, self._iopt, x_k, params,
+                   self._c, self._ci, float(t0))
         solve_time = time.perf_counter() - t_start
         return self._result(solve_time)
 
@@ -229,8 +233,8 @@ class Solver:
         For callers that validated their inputs (C-contiguous float64 of the right shapes)
         and read ``workspace.unext`` / ``workspace.u`` directly.
         """
-        self._kern.step(self._ws, self._offs, self._ist, self._opt, self._iopt, x_k, params,
-                        self._c, self._ci, t0)
+        self._step(self._ws, self._offs, self._ist, self._opt, self._iopt, x_k, params,
+                   self._c, self._ci, t0)
         return int(self._ist[L.I_STATUS])
 
     @property
