@@ -127,3 +127,12 @@ def test_brake_along_normal_is_the_numpy_solve():
     ddq = np.full(7, 10.0)
     ddq[2] = np.nan
     assert np.isnan(brake_along_normal_kernel(rng.normal(size=(6, 7)), normal, ddq, A, y))
+
+
+def test_the_brake_kernels_cache_is_keyed_on_the_damping_source():
+    """The damping is frozen into the cached kernel: its module must be one the cache key reads
+    (an edit of DAMPING then recompiles instead of loading the old value)."""
+    from mpic._numba_cache import reached_modules
+
+    names = [m.__name__ for m in reached_modules(brake_along_normal_kernel.py_func)]
+    assert "mpic.robot.pseudo_inverse" in names

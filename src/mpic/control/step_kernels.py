@@ -17,7 +17,10 @@ import math
 import numpy as np
 from numba import njit
 
-from mpic.robot.pseudo_inverse import DAMPING  # (numba freezes it into the cached kernel)
+# the module, not its DAMPING: numba freezes the value into the cached brake kernel, and a module
+# global is what keys that cache on pseudo_inverse.py's source (mpic._numba_cache), so an edit
+# of the damping recompiles the kernel instead of loading the old value
+from mpic.robot import pseudo_inverse
 
 __all__ = ["along_normal_kernel", "brake_along_normal_kernel", "capped_stiffness_kernel",
            "reference_check_kernel", "REF_OK", "REF_Q", "REF_POSE", "REF_F"]
@@ -127,7 +130,7 @@ def brake_along_normal_kernel(J, normal, ddq_max, A, y) -> float:
             for k in range(n):
                 s += J[r, k] * J[c, k]
             A[r, c] = s
-        A[r, r] += DAMPING
+        A[r, r] += pseudo_inverse.DAMPING
     for j in range(6):  # A = L L^T, L in the lower triangle
         d = A[j, j]
         for k in range(j):
