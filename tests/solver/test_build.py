@@ -80,6 +80,7 @@ def test_a_gradient_solver_never_compiles_the_gauss_newton_step():
     assert is_cached(key, "gradient")
     assert not is_cached(key, "gauss_newton")
     assert solver._kern.step_gauss_newton.signatures == []
+    assert solver._kern._newton_iterations.signatures == []  # pruned, not merely not called
     assert solver._kern.step.signatures != []
     with pytest.raises(ValueError, match="step_method: expected one of gradient, "
                        "gauss_newton, got 'newton'"):

@@ -49,8 +49,9 @@ class SolverGroup:
     only : bool
         Whether it is the only group of its plan.
     step_methods : tuple of str
-        The ``mpc.step_method`` values the runs use (empty: the config's own): each is its
-        own compiled entry of the kernel (:data:`mpic.solver._build.STEP_ENTRIES`).
+        The ``mpc.step_method`` values the runs use (:func:`plan` lists them all; empty:
+        the config's own): each is its own compiled entry of the kernel
+        (:data:`mpic.solver._build.STEP_ENTRIES`).
     """
 
     key: str

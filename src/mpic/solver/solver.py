@@ -9,7 +9,7 @@ import numpy as np
 
 from mpic._checks import finite_array
 from mpic.solver import _layout as L
-from mpic.solver._build import TABLEAUS, load_kernels
+from mpic.solver._build import STEP_ENTRIES, TABLEAUS, load_kernels
 from mpic.solver.options import SolverOptions, Status, StepMethod
 from mpic.solver.problem import Problem
 
@@ -113,8 +113,7 @@ class Solver:
         self._kern = load_kernels(problem, options.integrator)
         # one compiled entry per step method (the gradient one never compiles the
         # Gauss-Newton code: see the template's _step)
-        self._step = (self._kern.step_gauss_newton
-                      if options.step_method == StepMethod.GAUSS_NEWTON else self._kern.step)
+        self._step = getattr(self._kern, STEP_ENTRIES[StepMethod(options.step_method).name.lower()])
         S = TABLEAUS[options.integrator][1].shape[0]
         dims = dict(problem.dims, N=N, S=S, nc=max(problem.ng, problem.nh, problem.ngT,
                                                    problem.nhT, 1),
