@@ -158,20 +158,35 @@ def test_a_surface_found_away_from_the_model_becomes_the_mpcs_plane(offset_m):
     assert np.array_equal(mpc.contact.point, modelled)
 
 
-def test_without_declared_uncertainty_the_plane_stays_the_models():
-    """The plane moves only after a guarded approach (an uncertain surface): a model the user
-    declared certain is not second-guessed by a touch (a late surface stops as a loss)."""
-    cfg = apply_overrides(SCENARIOS["force-foam"](), ["model.surface_offset_m=-0.01",
-                                                      "duration=0.8"])
+def test_an_undeclared_early_surface_moves_the_plane_and_is_reported():
+    """The surface 10 mm before the model and nothing declared: the touch (at the approach's
+    speed) is reported as UNEXPECTED_CONTACT once and the MPC's plane goes to it, so the force
+    settles at the setpoint instead of the MPC driving on towards the modelled surface (before:
+    never settled, 1.44 N steady-state error, 109 fallbacks). A surface 10 mm beyond the model
+    undeclared is not searched for: the tool stops as a loss, the plane stays."""
+    cfg = apply_overrides(SCENARIOS["force-foam"](), ["model.surface_offset_m=-0.01"])
     setup = build(cfg)
     modelled = setup.mpc.ocp.plane_point.copy()
     log = simulate(cfg)
+    unexpected = np.flatnonzero(log["events"] & int(SafetyEvent.UNEXPECTED_CONTACT))
+    assert unexpected.size == 1 and abs(log["t"][unexpected[0]] - 0.26) <= 0.02
+    assert abs(log["F_true"][unexpected[0], 2]) > 0.3  # at a touch (the table's normal: z)
+    m = compute_metrics(log, cfg)
+    assert m["settling_time_after_contact_s"] is not None
+    assert m["steady_state_error_N"] <= 0.02
     mpc = setup.mpc
     for k in range(len(log["t"])):
         mpc.step(log["t"][k], log["q"][k], log["F_est"][k], q_d=log["q_d"][k - 1]
                  if k else setup.q0)
-    assert mpc.supervisor.touched
-    assert np.array_equal(mpc.ocp.plane_point, modelled)
+    real = modelled + 0.01 * np.array([0.0, 0.0, 1.0])  # the model 10 mm below the surface
+    assert abs(mpc.ocp.plane_point[2] - real[2]) <= 1e-3
+    late = apply_overrides(SCENARIOS["force-foam"](), ["model.surface_offset_m=0.01",
+                                                       "duration=1.0"])
+    setup = build(late)
+    log = simulate(late)
+    assert not np.any(log["events"] & int(SafetyEvent.UNEXPECTED_CONTACT))
+    assert np.any(log["events"] & int(SafetyEvent.CONTACT_LOST))
+    assert np.abs(log["F_true"]).max() == 0.0  # never reached: stopped, not searching
 
 
 def test_with_an_estimator_its_estimate_moves_the_plane_not_the_touch():

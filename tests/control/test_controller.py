@@ -398,6 +398,7 @@ import json, sys
 from dataclasses import replace
 from numba.core.dispatcher import Dispatcher
 from mpic.ocp.references import Kernel
+from mpic.scenarios.config import apply_overrides
 from mpic.scenarios.registry import SCENARIOS
 from mpic.scenarios.runner import simulate
 
@@ -431,12 +432,13 @@ class Probe:
     def act(self, k, plant): pass
 
 result = {}
-for name in sys.argv[1:]:
+for case in sys.argv[1:]:  # NAME[@KEY=VALUE...]
     added.clear(); accepted.clear()
-    cfg = replace(SCENARIOS[name](), duration=1.0)
+    name, *overrides = case.split("@")
+    cfg = replace(apply_overrides(SCENARIOS[name](), overrides), duration=1.0)
     log = simulate(cfg, faults=Probe())
     touched = bool((log["F_true"][:, :3] ** 2).sum(axis=1).max() > 0.0)
-    result[name] = {"added": added[:], "touched": touched,
+    result[case] = {"added": added[:], "touched": touched,
                     "accepted": {k: sorted(v) for k, v in accepted.items()}}
 print(json.dumps(result))
 """
@@ -444,14 +446,18 @@ print(json.dumps(result))
 
 def test_no_compiled_path_loads_after_the_warm_up():
     # construction's warm-up runs every compiled path a step takes later too: the first step
-    # after the landing ramp (reference kernels instead of closures) and the first touch (the
+    # after the landing ramp (reference kernels instead of closures), the first touch (the
     # supervisor's depth of the held command: a ~4-12 ms load of its kernel at step 46-58,
-    # bench's step max) add no specialisation in the control loop
+    # bench's step max) and a touch 10 mm early, declared or not (the command projected onto
+    # the force cap, then rate-limited again: a 4.5 ms load at the touch) add no
+    # specialisation in the control loop
     import json
     import subprocess
     import sys
 
-    out = subprocess.run([sys.executable, "-c", _LOADS_AFTER_WARM_UP, "chalk", "force-foam"],
+    early = "force-foam@model.surface_offset_m=-0.01"
+    out = subprocess.run([sys.executable, "-c", _LOADS_AFTER_WARM_UP, "chalk", "force-foam",
+                          early, early + "@safety.surface_uncertainty_m=0.01"],
                          capture_output=True, text=True, check=True)
     result = json.loads(out.stdout.strip().splitlines()[-1])
     for name, r in result.items():

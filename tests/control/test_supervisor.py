@@ -228,6 +228,11 @@ def test_force_depth_limit_from_the_found_surface():
     plain.observe(at(0.008), 0.5)
     hs = plain.force_depth_limit(at(0.008), 0.5, 1 / 4000, 5000.0, 4.5)
     assert _cap(hs) == pytest.approx(4.5 * (1 / 5000 + 1 / 4000), abs=1e-9)
+    early = sup()  # ... but a touch 8 mm before it, declared or not, is where the surface is
+    early.observe(at(-0.008), 0.5)
+    early.observe(at(-0.007), 1.0)
+    hs = early.force_depth_limit(at(-0.007), 1.0, 1 / 4000, 5000.0, 4.5)
+    assert _cap(hs) == pytest.approx(-0.008 + 4.5 * (1 / 5000 + 1 / 4000), abs=1e-9)
 
 
 def test_surface_found_is_the_first_touch_away_from_the_model():
@@ -247,9 +252,28 @@ def test_surface_found_is_the_first_touch_away_from_the_model():
     near = guarded()
     near.observe(at(0.0015), 1.0)  # within the travel: where modelled
     assert near.surface_found_m is None
-    plain = sup()  # no guarded approach: the model is trusted (a deep touch is not a find)
-    plain.observe(at(0.008), 1.0)
-    assert plain.surface_found_m is None
+    plain = sup()  # no guarded approach: a deep touch is not a find (past the travel the
+    plain.observe(at(0.008), 1.0)  # tool is stopped as a loss, it does not search)
+    assert plain.surface_found_m is None and not plain.unexpected_touch
+    early = sup()  # ... an early one is: the surface is where it was touched
+    early.observe(at(-0.0078), 1.0)
+    assert early.surface_found_m == pytest.approx(-0.0078, abs=1e-15)
+    assert early.unexpected_touch  # and nothing declared it could be there
+
+
+def test_an_unexpected_touch_is_one_beyond_the_declared_uncertainty():
+    """unexpected_touch: a first contact more than uncertainty + travel before the modelled
+    surface (met at the approach's speed, not the guard's)."""
+    for depth, unexpected in ((-(U + 0.002) + 1e-4, False), (-(U + 0.002) - 1e-4, True),
+                              (-0.004, False), (0.008, False)):
+        s = guarded()
+        s.observe(at(depth), 1.0)
+        assert s.surface_found_m == pytest.approx(depth, abs=1e-15)
+        assert s.unexpected_touch is unexpected, depth
+    s = guarded()
+    assert not s.unexpected_touch  # no touch yet
+    s.observe(at(-0.02), 0.1)
+    assert not s.unexpected_touch  # not a contact (under contact_force_N)
 
 
 def test_approaching_zone_covers_the_uncertainty_before_a_touch():

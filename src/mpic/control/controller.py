@@ -476,24 +476,40 @@ class InteractionMPC:
         self.contact = replace(self.contact, plane=plane)
         self.ocp.set_plane_point(plane.point)
 
-    def _move_plane_to_touch(self, t: float) -> None:
-        """A guarded approach's first contact away from the modelled surface
-        (:attr:`ContactSupervisor.surface_found_m`): the surface is where it was touched, so
-        the contact model's plane (the OCP's constant data, as an estimate would move it) goes
-        there, once per reset. The force-depth limit already measures from the touch; without
-        this the MPC would go on planning with its plane, which on a surface met early means
-        out of contact: it drives on towards the modelled surface against the depth limit,
-        backs off and comes back (force-foam 10 mm early: 1 kHz peak 5.40 N against the 5 N
-        limit, never settled). With an estimator the estimate moves the plane instead."""
-        d = self.supervisor.surface_found_m
-        if d is None or self.estimator is not None:
-            return
-        point = self.contact.point - d * self._normal  # the touch's depth is 0 there
-        self._contact_at_touch = self.contact
-        self._set_plane(replace(self.contact.plane, point=point))
-        log.warning("t = %.3f s: first contact %.1f mm %s the modelled surface: the contact "
-                    "model's plane moved to the touch", t, abs(d) * 1e3,
-                    "before" if d < 0 else "beyond")
+    def _move_plane_to_touch(self, t: float) -> SafetyEvent:
+        """The first contact away from the modelled surface
+        (:attr:`ContactSupervisor.surface_found_m`: before it, or found by a guarded approach's
+        search beyond it): the surface is where it was touched, so the contact model's plane
+        (the OCP's constant data, as an estimate would move it) goes there, once per reset. The
+        force-depth limit already measures from the touch; without this the MPC would go on
+        planning with its plane, which on a surface met early means out of contact: it drives
+        on towards the modelled surface against the depth limit, backs off and comes back
+        (force-foam 10 mm early, guarded: 1 kHz peak 5.40 N against the 5 N limit, never
+        settled; undeclared: 6.25 N at 100 Hz after the touch, 212 % overshoot). With an
+        estimator the estimate moves the plane instead. Returns ``UNEXPECTED_CONTACT`` for a
+        touch earlier than the declared uncertainty allows (the approach ran at full speed
+        into it), else no event."""
+        sup = self.supervisor
+        d = sup.surface_found_m
+        if d is None:
+            return _NO_EVENTS
+        self._touch_judged = True
+        unexpected = sup.unexpected_touch
+        where = (f"{abs(d) * 1e3:.1f} mm {'before' if d < 0 else 'beyond'} the modelled "
+                 "surface")
+        if unexpected:
+            where += (f", beyond its declared uncertainty safety.surface_uncertainty_m = "
+                      f"{sup.uncertainty_m * 1e3:.1f} mm")
+        if self.estimator is None:
+            point = self.contact.point - d * self._normal  # the touch's depth is 0 there
+            self._contact_at_touch = self.contact
+            self._set_plane(replace(self.contact.plane, point=point))
+            log.warning("t = %.3f s: first contact %s: the contact model's plane moved to the "
+                        "touch", t, where)
+        elif unexpected:
+            log.warning("t = %.3f s: first contact %s (the online estimate places the plane)",
+                        t, where)
+        return SafetyEvent.UNEXPECTED_CONTACT if unexpected else _NO_EVENTS
 
     def _init_safety(self, safety: SafetyConfig, clock, constraints: Constraints) -> None:
         if not isinstance(safety, SafetyConfig):
@@ -543,6 +559,9 @@ class InteractionMPC:
         #: The contact model before a touch moved its plane (:meth:`_move_plane_to_touch`);
         #: None while the plane is the modelled one.
         self._contact_at_touch = None
+        #: Whether a first contact away from the model was handled since the reset
+        #: (:meth:`_move_plane_to_touch`).
+        self._touch_judged = False
         self._q_hold = None
         self._x_pred: np.ndarray | None = None  # the last solve's state at t + dt
         self._late: tuple[np.ndarray, float] | None = None  # a late solution and its time
@@ -597,6 +616,9 @@ class InteractionMPC:
                 self._brake_along_normal()
         out = np.empty(n)
         rate_limit_kernel(out, q, q, self._rate)
+        # the rate limit after a projection (from a touch on: a 4.5 ms load at force-foam's
+        # touch 10 mm before the modelled surface)
+        scale_step_kernel(self._limited, q, q, self._rate)
         joint_limit_kernel(out, self._q_lo, self._q_hi)
         capped_stiffness_kernel(np.empty((6, 6)), self._kin.J, self._R6, self._R6T,
                                 self._inv_kd, self._dtau, np.zeros(6), self._Jt,
@@ -739,8 +761,8 @@ class InteractionMPC:
             lost, force_cap = sup.step(kin.tool_pos, pressing,
                                        t - t_prev if t_prev is not None else 0.0,
                                        *self._force_depth_args(pressing))
-            if self._contact_at_touch is None and sup.uncertainty_m > 0.0:
-                self._move_plane_to_touch(t)
+            if not self._touch_judged:
+                events |= self._move_plane_to_touch(t)
             if self._q_hold is not None and sup.in_contact:
                 log.warning("t = %.3f s: contact returned (%.2f N): resuming", t, pressing)
                 self._q_hold = None

@@ -67,6 +67,17 @@ def _depth(c, p) -> float:
     return np.dot(d, n)
 
 
+def _surface_found(s, c) -> float | None:
+    """:attr:`ContactSupervisor.surface_found_m` from the state ``s`` and constants ``c`` (the
+    same rule as :func:`depth_limit_kernel`'s d0)."""
+    d = s[_S_D_FIRST]
+    if c[_C_HAS_P] == 0.0 or math.isnan(d) or abs(d) <= c[_C_TRAVEL]:
+        return None
+    if c[_C_UNC] <= 0.0 and d > 0.0:
+        return None
+    return float(d)
+
+
 @njit(cache=True)
 def observe_kernel(f, s, c, p, pressing) -> None:
     """:meth:`ContactSupervisor.observe` on the flags ``f``, state ``s`` and constants ``c``."""
@@ -123,8 +134,8 @@ def depth_limit_kernel(f, s, c, p, pressing, compliance, k_model, force_N, surfa
     if not math.isnan(surface):
         d0 = surface
     elif c[_C_HAS_P] != 0.0 and (math.isnan(d0) or abs(d0) <= c[_C_TRAVEL]
-                                 or c[_C_UNC] <= 0.0):
-        d0 = 0.0
+                                 or (c[_C_UNC] <= 0.0 and d0 > 0.0)):
+        d0 = 0.0  # the modelled surface (see ContactSupervisor.surface_found_m)
     if math.isnan(d0):
         return math.nan
     if in_contact:
@@ -305,15 +316,22 @@ class ContactSupervisor:
 
     @property
     def surface_found_m(self) -> float | None:
-        """The depth [m] of the first contact since the reset when it showed that the surface
-        is not where modelled: with a guarded approach (``uncertainty_m`` > 0) and a modelled
-        surface, a first contact more than ``travel_m`` from it (negative: the surface came
-        early). The force-depth limit then measures from there (:func:`depth_limit_kernel`'s
-        d0); None otherwise (no touch yet, a touch where modelled, no guarded approach)."""
-        d = self._s[_S_D_FIRST]
-        if self._c[_C_HAS_P] == 0.0 or self._c[_C_UNC] <= 0.0 or math.isnan(d):
-            return None
-        return float(d) if abs(d) > self._c[_C_TRAVEL] else None
+        """The depth [m] of the first contact since the reset when it showed that the modelled
+        surface is not where the surface is: a first contact more than ``travel_m`` before it
+        (negative: the surface came early), or with a guarded approach (``uncertainty_m`` > 0)
+        more than ``travel_m`` beyond it (found by the search). The force-depth limit then
+        measures from there (:func:`depth_limit_kernel`'s d0); None otherwise (no touch yet, a
+        touch where modelled, no modelled surface, and without a guarded approach a touch
+        beyond the model: past the travel the tool is stopped as a loss, not searching)."""
+        return _surface_found(self._s, self._c)
+
+    @property
+    def unexpected_touch(self) -> bool:
+        """Whether the first contact came earlier than the modelled surface's declared
+        uncertainty allows: more than ``uncertainty_m + travel_m`` before it (reached at the
+        approach's speed, not the guard's)."""
+        d = _surface_found(self._s, self._c)
+        return d is not None and bool(d < -(self._c[_C_UNC] + self._c[_C_TRAVEL]))
 
     def reset(self) -> None:
         """Forget the contact history (back to the modelled surface)."""
@@ -404,10 +422,10 @@ class ContactSupervisor:
         stiffer of the model's and the measured secant stiffness pressing / (d - d0), so a
         surface stiffer than modelled is not pushed into harder than the limit allows.
         d0: ``surface_m`` [m] when given (an identified estimate of the surface's depth); else
-        the modelled surface (0) -- unless, with a guarded approach (``uncertainty_m`` > 0),
-        the first contact came more than ``contact_travel_m`` away from it (the surface is not
-        where modelled; the touch is where it is) -- or, without a modelled surface, the depth
-        of the first contact.
+        the modelled surface (0) -- unless the first contact showed the surface elsewhere
+        (:attr:`surface_found_m`: more than ``contact_travel_m`` before it, or with a guarded
+        approach beyond it; the touch is where it is) -- or, without a modelled surface, the
+        depth of the first contact.
 
         Off the surface after a touch (a bounce; a loss is :meth:`lost`'s) the surface is where
         it was and k the stiffest secant of the last contact (the model's if stiffer): a
