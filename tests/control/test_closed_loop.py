@@ -148,7 +148,7 @@ def test_a_surface_found_away_from_the_model_becomes_the_mpcs_plane(offset_m):
     for k in range(len(log["t"])):
         mpc.step(log["t"][k], log["q"][k], log["F_est"][k], dq=None, q_d=log["q_d"][k - 1]
                  if k else setup.q0)
-        if mpc.supervisor.touched:
+        if mpc.supervisor.surface_found_m is not None:  # the touch confirmed (force growing)
             break
     real = modelled - offset_m * np.array([0.0, 0.0, 1.0])
     assert abs(mpc.ocp.plane_point[2] - real[2]) <= 1e-3, (mpc.ocp.plane_point, real)

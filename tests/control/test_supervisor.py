@@ -209,65 +209,97 @@ def test_after_the_first_touch_a_loss_is_a_stop_not_a_search():
     assert why is not None and "last contact pose" in why
 
 
+def touch(s: ContactSupervisor, depth_m: float, rise_N: float = 0.5) -> None:
+    """Free motion 1 mm before ``depth_m``, contact there at 0.5 N, then 0.5 mm deeper at
+    0.5 N + ``rise_N`` (a surface's force grows as the tool goes on)."""
+    s.observe(at(depth_m - 0.001), 0.0)
+    s.observe(at(depth_m), 0.5)
+    s.observe(at(depth_m + 0.0005), 0.5 + rise_N)
+
+
 def test_force_depth_limit_from_the_found_surface():
     """A guarded approach that found the surface 8 mm deep takes the touch as the surface;
     an identified estimate (surface_m) wins over both. Pressing 1 N 1 mm beyond the surface
     (secant 1000 N/m) against a 5000 N/m model: the model's stiffness."""
     s = guarded()
-    s.observe(at(0.008), 0.5)
+    touch(s, 0.008)
     s.observe(at(0.009), 1.0)
     hs = s.force_depth_limit(at(0.009), 1.0, 1 / 4000, 5000.0, 4.5)
     assert _cap(hs) == pytest.approx(0.008 + 4.5 * (1 / 5000 + 1 / 4000), abs=1e-9)
     hs = s.force_depth_limit(at(0.009), 1.0, 1 / 4000, 5000.0, 4.5, surface_m=0.0078)
     assert _cap(hs) == pytest.approx(0.0078 + 4.5 * (1 / 5000 + 1 / 4000), abs=1e-9)
     near = guarded()
-    near.observe(at(0.001), 1.0)  # within the travel of the model: the modelled surface
-    hs = near.force_depth_limit(at(0.001), 1.0, 1 / 4000, 500.0, 4.5)
-    assert _cap(hs) == pytest.approx(4.5 * (1 / 1000 + 1 / 4000), abs=1e-9)  # secant 1000
+    touch(near, 0.001)  # within the travel of the model: the modelled surface
+    hs = near.force_depth_limit(at(0.0015), 1.0, 1 / 4000, 500.0, 4.5)
+    assert _cap(hs) == pytest.approx(4.5 * (0.0015 + 1 / 4000), abs=1e-9)  # secant 667 N/m
     plain = sup()  # without the guard the modelled surface, however deep the first touch
-    plain.observe(at(0.008), 0.5)
-    hs = plain.force_depth_limit(at(0.008), 0.5, 1 / 4000, 5000.0, 4.5)
+    touch(plain, 0.008)
+    hs = plain.force_depth_limit(at(0.0085), 1.0, 1 / 4000, 5000.0, 4.5)
     assert _cap(hs) == pytest.approx(4.5 * (1 / 5000 + 1 / 4000), abs=1e-9)
     early = sup()  # ... but a touch 8 mm before it, declared or not, is where the surface is
-    early.observe(at(-0.008), 0.5)
+    touch(early, -0.008)
     early.observe(at(-0.007), 1.0)
     hs = early.force_depth_limit(at(-0.007), 1.0, 1 / 4000, 5000.0, 4.5)
     assert _cap(hs) == pytest.approx(-0.008 + 4.5 * (1 / 5000 + 1 / 4000), abs=1e-9)
 
 
 def test_surface_found_is_the_first_touch_away_from_the_model():
-    """surface_found_m: the first contact's depth when a guarded approach met the surface more
-    than the travel from where modelled (the depth limit's d0), else None; the reset forgets
-    it, a later contact does not replace it."""
+    """surface_found_m: the touch's depth when it met the surface more than the travel before
+    the model (or, with a guarded approach, beyond it), else None; the reset forgets it, a
+    later contact does not replace it."""
     s = guarded()
     assert s.surface_found_m is None  # no touch yet
     s.observe(at(-0.008), 0.0)
     assert s.surface_found_m is None  # out of contact
     s.observe(at(-0.0078), 1.0)  # met 7.8 mm early
+    assert s.surface_found_m is None  # not yet: a contact, not yet a surface
+    s.observe(at(-0.0075), 1.5)  # the force grows as the tool goes on
     assert s.surface_found_m == pytest.approx(-0.0078, abs=1e-15)
     s.observe(at(-0.001), 2.0)  # pressed on: still the first touch
     assert s.surface_found_m == pytest.approx(-0.0078, abs=1e-15)
     s.reset()
     assert s.surface_found_m is None
     near = guarded()
-    near.observe(at(0.0015), 1.0)  # within the travel: where modelled
+    touch(near, 0.0015)  # within the travel: where modelled
     assert near.surface_found_m is None
     plain = sup()  # no guarded approach: a deep touch is not a find (past the travel the
-    plain.observe(at(0.008), 1.0)  # tool is stopped as a loss, it does not search)
+    touch(plain, 0.008)  # tool is stopped as a loss, it does not search)
     assert plain.surface_found_m is None and not plain.unexpected_touch
     early = sup()  # ... an early one is: the surface is where it was touched
-    early.observe(at(-0.0078), 1.0)
+    touch(early, -0.0078)
     assert early.surface_found_m == pytest.approx(-0.0078, abs=1e-15)
     assert early.unexpected_touch  # and nothing declared it could be there
 
 
+def test_an_offset_of_the_force_reading_is_not_a_touch():
+    """A pressing reading that does not grow as the tool goes on is an offset (a Franka's
+    F_ext estimate carries some), not a surface: from the reset on it is never a touch; met in
+    free motion it is a candidate until the tool has gone the travel deeper without the force
+    rising, then the candidate moves on with the tool, and the real surface below is found."""
+    biased = sup()
+    for d in np.arange(-0.03, 0.0, 0.001):  # "in contact" from the first sample on
+        biased.observe(at(d), 0.5)
+    biased.observe(at(0.0005), 1.5)
+    assert biased.touched and biased.surface_found_m is None
+    hs = biased.force_depth_limit(at(0.0005), 1.5, 1 / 4000, 5000.0, 4.5)
+    assert _cap(hs) == pytest.approx(4.5 * (1 / 5000 + 1 / 4000), abs=1e-9)  # the model's
+    step = sup()
+    step.observe(at(-0.03), 0.0)
+    for d in np.arange(-0.029, -0.0099, 0.001):  # the offset appears mid-approach
+        step.observe(at(d), 0.5)
+        assert step.surface_found_m is None
+    step.observe(at(-0.0095), 1.0)  # the surface 10 mm early: the force grows
+    assert step.surface_found_m == pytest.approx(-0.01, abs=1.5e-3)
+    assert step.unexpected_touch
+
+
 def test_an_unexpected_touch_is_one_beyond_the_declared_uncertainty():
-    """unexpected_touch: a first contact more than uncertainty + travel before the modelled
-    surface (met at the approach's speed, not the guard's)."""
+    """unexpected_touch: a touch more than uncertainty + travel before the modelled surface
+    (met at the approach's speed, not the guard's)."""
     for depth, unexpected in ((-(U + 0.002) + 1e-4, False), (-(U + 0.002) - 1e-4, True),
                               (-0.004, False), (0.008, False)):
         s = guarded()
-        s.observe(at(depth), 1.0)
+        touch(s, depth)
         assert s.surface_found_m == pytest.approx(depth, abs=1e-15)
         assert s.unexpected_touch is unexpected, depth
     s = guarded()
@@ -378,9 +410,10 @@ class _PythonSupervisor:
         self.reset()
 
     def reset(self):
-        self.contact = self.touched = False
+        self.contact = self.touched = self.free = self.found = False
         self.d_ref = 0.0 if self.c is not None else None
         self.d_prev = self.d_first = self.depth_last = self.k_contact = None
+        self.d_touch = self.p_touch = None
 
     def depth(self, p):
         return sum((self.c[i] - p[i]) * self.n[i] for i in range(3))
@@ -391,10 +424,18 @@ class _PythonSupervisor:
             self.k_contact = None
         d = self.depth(p)
         self.depth_last = d
-        if self.contact:
+        if not self.contact:
+            self.free = True
+        else:
             self.d_ref, self.touched = d, True
             if self.d_first is None:
                 self.d_first = d
+            # the touch: a contact after free motion whose force then grows within the travel
+            if self.free and not self.found:
+                if self.d_touch is None or d > self.d_touch + self.travel:
+                    self.d_touch, self.p_touch = d, pressing
+                elif pressing >= self.p_touch + self.force:
+                    self.found = True
         # lost
         why, d_prev, self.d_prev = "kept", self.d_prev, d
         if not self.contact and self.d_ref is not None:
@@ -412,10 +453,11 @@ class _PythonSupervisor:
             return why, None
         if surface is not None:
             d0 = surface
-        elif self.d_first is None or abs(self.d_first) <= self.travel or self.unc <= 0.0:
+        elif (not self.found or abs(self.d_touch) <= self.travel
+              or (self.unc <= 0.0 and self.d_touch > 0.0)):
             d0 = 0.0
         else:
-            d0 = self.d_first
+            d0 = self.d_touch
         if self.contact:
             pen = d - d0
             k = max(k_model, pressing / pen) if pen > 1e-7 else math.inf
@@ -467,14 +509,15 @@ def test_one_call_step_is_the_python_reference(uncertainty):
 
 
 def test_state_flags_are_booleans_not_floats():
-    """Contact and touched live in a bool array (the depths in the float one): a flag is
-    never a float compared with 0.0."""
+    """Contact, touched, free motion seen and the touch confirmed live in a bool array (the
+    depths in the float one): a flag is never a float compared with 0.0."""
     s = sup()
-    assert s._f.dtype == np.bool_ and s._f.shape == (2,)
+    assert s._f.dtype == np.bool_ and s._f.shape == (4,)
     assert not s.in_contact and not s.touched
     s.observe(at(0.001), 2.0)
-    assert s._f.tolist() == [True, True] and s.in_contact is True and s.touched is True
+    assert s._f.tolist() == [True, True, False, False]
+    assert s.in_contact is True and s.touched is True
     s.observe(at(0.001), 0.0)
-    assert s._f.tolist() == [False, True]
+    assert s._f.tolist() == [False, True, True, False]
     s.reset()
-    assert s._f.tolist() == [False, False] and s.d_ref == 0.0
+    assert s._f.tolist() == [False] * 4 and s.d_ref == 0.0

@@ -490,10 +490,12 @@ class InteractionMPC:
         touch earlier than the declared uncertainty allows (the approach ran at full speed
         into it), else no event."""
         sup = self.supervisor
+        if not sup.touch_confirmed:
+            return _NO_EVENTS
+        self._touch_judged = True  # a confirmed touch is judged once, where modelled or not
         d = sup.surface_found_m
         if d is None:
             return _NO_EVENTS
-        self._touch_judged = True
         unexpected = sup.unexpected_touch
         where = (f"{abs(d) * 1e3:.1f} mm {'before' if d < 0 else 'beyond'} the modelled "
                  "surface")
@@ -559,8 +561,7 @@ class InteractionMPC:
         #: The contact model before a touch moved its plane (:meth:`_move_plane_to_touch`);
         #: None while the plane is the modelled one.
         self._contact_at_touch = None
-        #: Whether a first contact away from the model was handled since the reset
-        #: (:meth:`_move_plane_to_touch`).
+        #: Whether the touch since the reset was judged (:meth:`_move_plane_to_touch`).
         self._touch_judged = False
         self._q_hold = None
         self._x_pred: np.ndarray | None = None  # the last solve's state at t + dt

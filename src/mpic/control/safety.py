@@ -94,7 +94,12 @@ class SafetyConfig:
         deeper than modelled, in place of the contact-lost stop, up to this distance plus
         ``contact_travel_m`` beyond the modelled surface (then the stop). After the first
         touch contact supervision is as without it (a lost contact is a stop, never a
-        search). ``SafetyEvent.GUARDED_APPROACH`` reports the capped steps.
+        search). ``SafetyEvent.GUARDED_APPROACH`` reports the capped steps. A touch (a
+        contact after free motion whose force grows within ``contact_travel_m``: not an offset
+        of the force reading) more than ``contact_travel_m`` from the modelled surface moves
+        the contact plane and the force-depth limit's surface to it; one more than this
+        distance plus ``contact_travel_m`` *before* it (with the default 0: any early touch)
+        is reported as ``SafetyEvent.UNEXPECTED_CONTACT``: it came at the approach's speed.
     guard_speed_m_s, search_speed_m_s : float
         See ``surface_uncertainty_m`` [m/s], > 0.
     deadline : DeadlinePolicy

@@ -40,12 +40,15 @@ from mpic.control.workspace import HalfSpaces
 __all__ = ["ContactSupervisor", "braking_depth"]
 
 # The supervisor's state: its flags (one bool array): in measured contact, touched since the
-# reset; its values (one float64 array; NaN = none): the last contact pose's depth, the
-# previous sample's depth, the first contact's depth, the depth at the last accepted sample
-# [m], the stiffest secant pressing / penetration of the last contact [N/m] (the force-depth
-# limit's stiffness out of contact).
-_F_CONTACT, _F_TOUCHED, _N_FLAGS = range(3)
-_S_D_REF, _S_D_PREV, _S_D_FIRST, _S_DEPTH_LAST, _S_K_CONTACT, _N_STATE = range(6)
+# reset, out of contact at an accepted sample since the reset, the touch confirmed as the
+# surface (see observe_kernel); its values (one float64 array; NaN = none): the last contact
+# pose's depth, the previous sample's depth, the first contact's depth, the depth at the last
+# accepted sample [m], the stiffest secant pressing / penetration of the last contact [N/m]
+# (the force-depth limit's stiffness out of contact), the touch's depth [m] and pressing
+# force there [N].
+_F_CONTACT, _F_TOUCHED, _F_FREE, _F_FOUND, _N_FLAGS = range(5)
+(_S_D_REF, _S_D_PREV, _S_D_FIRST, _S_DEPTH_LAST, _S_K_CONTACT, _S_D_TOUCH, _S_P_TOUCH,
+ _N_STATE) = range(8)
 # Its constants (one float64 array): contact force [N], travel [m], loss speed [m/s],
 # uncertainty [m], has a normal, has a point (0/1), the normal (3), the point (3), scratch (3).
 _C_FORCE, _C_TRAVEL, _C_LOSS, _C_UNC, _C_HAS_N, _C_HAS_P, _C_N, _C_P, _C_TMP = (
@@ -67,11 +70,11 @@ def _depth(c, p) -> float:
     return np.dot(d, n)
 
 
-def _surface_found(s, c) -> float | None:
-    """:attr:`ContactSupervisor.surface_found_m` from the state ``s`` and constants ``c`` (the
-    same rule as :func:`depth_limit_kernel`'s d0)."""
-    d = s[_S_D_FIRST]
-    if c[_C_HAS_P] == 0.0 or math.isnan(d) or abs(d) <= c[_C_TRAVEL]:
+def _surface_found(f, s, c) -> float | None:
+    """:attr:`ContactSupervisor.surface_found_m` from the flags ``f``, state ``s`` and
+    constants ``c`` (the same rule as :func:`depth_limit_kernel`'s d0)."""
+    d = s[_S_D_TOUCH]
+    if c[_C_HAS_P] == 0.0 or not f[_F_FOUND] or abs(d) <= c[_C_TRAVEL]:
         return None
     if c[_C_UNC] <= 0.0 and d > 0.0:
         return None
@@ -87,11 +90,25 @@ def observe_kernel(f, s, c, p, pressing) -> None:
         s[_S_K_CONTACT] = math.nan
     if c[_C_HAS_N] != 0.0:
         s[_S_DEPTH_LAST] = _depth(c, p)
-        if f[_F_CONTACT]:
-            s[_S_D_REF] = _depth(c, p)
+        if not f[_F_CONTACT]:
+            f[_F_FREE] = True
+        else:
+            d = _depth(c, p)
+            s[_S_D_REF] = d
             f[_F_TOUCHED] = True
             if math.isnan(s[_S_D_FIRST]):
-                s[_S_D_FIRST] = s[_S_D_REF]
+                s[_S_D_FIRST] = d
+            # The touch is the surface once the force grows as the tool goes on: the first
+            # contact after free motion is a candidate, confirmed when pressing has risen by
+            # contact_force_N within the travel; deeper by the travel without that rise it was
+            # an offset of the force reading, not a surface (the candidate moves on). A reading
+            # in "contact" from the reset on (an offset) is never a touch.
+            if f[_F_FREE] and not f[_F_FOUND]:
+                if math.isnan(s[_S_D_TOUCH]) or d > s[_S_D_TOUCH] + c[_C_TRAVEL]:
+                    s[_S_D_TOUCH] = d
+                    s[_S_P_TOUCH] = pressing
+                elif pressing >= s[_S_P_TOUCH] + c[_C_FORCE]:
+                    f[_F_FOUND] = True
 
 
 @njit(cache=True)
@@ -130,12 +147,14 @@ def depth_limit_kernel(f, s, c, p, pressing, compliance, k_model, force_N, surfa
     in_contact = f[_F_CONTACT]
     if c[_C_HAS_N] == 0.0 or not (in_contact or f[_F_TOUCHED]):
         return math.nan
-    d0 = s[_S_D_FIRST]
+    d0 = s[_S_D_FIRST]  # without a modelled surface: the first contact
     if not math.isnan(surface):
         d0 = surface
-    elif c[_C_HAS_P] != 0.0 and (math.isnan(d0) or abs(d0) <= c[_C_TRAVEL]
-                                 or (c[_C_UNC] <= 0.0 and d0 > 0.0)):
-        d0 = 0.0  # the modelled surface (see ContactSupervisor.surface_found_m)
+    elif c[_C_HAS_P] != 0.0:  # the modelled surface, or the touch that showed it elsewhere
+        d0 = s[_S_D_TOUCH]
+        if (not f[_F_FOUND] or abs(d0) <= c[_C_TRAVEL]
+                or (c[_C_UNC] <= 0.0 and d0 > 0.0)):
+            d0 = 0.0  # (see ContactSupervisor.surface_found_m)
     if math.isnan(d0):
         return math.nan
     if in_contact:
@@ -316,21 +335,29 @@ class ContactSupervisor:
 
     @property
     def surface_found_m(self) -> float | None:
-        """The depth [m] of the first contact since the reset when it showed that the modelled
-        surface is not where the surface is: a first contact more than ``travel_m`` before it
+        """The depth [m] of the touch since the reset -- the first contact after free motion
+        whose pressing force then rose by ``contact_force_N`` within ``travel_m`` (a surface,
+        not an offset of the force reading) -- when it showed that the modelled surface is not
+        where the surface is: a touch more than ``travel_m`` before it
         (negative: the surface came early), or with a guarded approach (``uncertainty_m`` > 0)
         more than ``travel_m`` beyond it (found by the search). The force-depth limit then
         measures from there (:func:`depth_limit_kernel`'s d0); None otherwise (no touch yet, a
         touch where modelled, no modelled surface, and without a guarded approach a touch
         beyond the model: past the travel the tool is stopped as a loss, not searching)."""
-        return _surface_found(self._s, self._c)
+        return _surface_found(self._f, self._s, self._c)
+
+    @property
+    def touch_confirmed(self) -> bool:
+        """Whether a touch since the reset was confirmed as a surface (its force grew within
+        ``travel_m``; :attr:`surface_found_m` says whether away from the modelled one)."""
+        return bool(self._f[_F_FOUND])
 
     @property
     def unexpected_touch(self) -> bool:
         """Whether the first contact came earlier than the modelled surface's declared
         uncertainty allows: more than ``uncertainty_m + travel_m`` before it (reached at the
         approach's speed, not the guard's)."""
-        d = _surface_found(self._s, self._c)
+        d = _surface_found(self._f, self._s, self._c)
         return d is not None and bool(d < -(self._c[_C_UNC] + self._c[_C_TRAVEL]))
 
     def reset(self) -> None:
@@ -422,7 +449,7 @@ class ContactSupervisor:
         stiffer of the model's and the measured secant stiffness pressing / (d - d0), so a
         surface stiffer than modelled is not pushed into harder than the limit allows.
         d0: ``surface_m`` [m] when given (an identified estimate of the surface's depth); else
-        the modelled surface (0) -- unless the first contact showed the surface elsewhere
+        the modelled surface (0) -- unless a touch showed the surface elsewhere
         (:attr:`surface_found_m`: more than ``contact_travel_m`` before it, or with a guarded
         approach beyond it; the touch is where it is) -- or, without a modelled surface, the
         depth of the first contact.
