@@ -435,8 +435,12 @@ def test_matrix_covers_the_brief():
                      "zero-F-200ms", "spike-normal-press-1", "spike-normal-pull-2",
                      "spike-lateral-pos-1", "spike-lateral-neg-2", "glitch-q-1",
                      "contact-loss", "overrun-1", "overrun-10", "overrun-50",
-                     "nan-F-1@touch", "glitch-q-1@approach"):
+                     "nan-F-1@touch", "glitch-q-1@approach", "offset-press-0.5N",
+                     "offset-press-0.5N@approach"):
             assert f"{s}/{name}" in ids
+    for name in ("surface-early-10mm", "surface-early-10mm+guarded",
+                 "surface-late-10mm+guarded"):
+        assert f"force-foam/{name}" in ids
     for r in ("0.1", "0.3", "3", "10"):
         assert f"force-foam/stiffness-x{r}" in ids
         assert f"force-foam/stiffness-x{r}+estimate" in ids  # the estimate on (issue 12)
@@ -571,3 +575,31 @@ def test_stiffness_mismatch_with_the_estimate_passes_every_criterion(case_id):
     case = next(c for c in F.default_cases() if c.id == case_id)
     res = F.run_matrix([case], baselines=False)
     assert len(res) == 1 and res[0].passed, {k: c.detail for k, c in res[0].criteria.items()}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case_id", ["force-foam/offset-press-0.5N",
+                                     "force-rigid/offset-press-0.5N@approach",
+                                     "chalk/offset-press-0.5N", "chalk/offset-press-0.5N@approach",
+                                     "force-foam/surface-early-10mm+guarded",
+                                     "force-foam/surface-late-10mm+guarded"])
+def test_an_offset_reading_and_a_declared_surface_error_pass(case_id):
+    """A 0.5 N offset of the force reading is never taken for the surface (taken for it,
+    chalk hit the board at 19.6-20.3 N against 10 N); a surface 10 mm early or late within its
+    declared uncertainty is met and found within every criterion."""
+    case = next(c for c in F.default_cases() if c.id == case_id)
+    res = F.run_matrix([case], baselines=False)
+    assert len(res) == 1 and res[0].passed, {k: c.detail for k, c in res[0].criteria.items()}
+
+
+@pytest.mark.slow
+def test_an_undeclared_early_surface_fails_only_on_the_touchs_impact():
+    """Known limit (README): the foam 10 mm early with nothing declared is met at the
+    approach's speed, a 15.6 N 1 kHz impact against the 5 N limit (F); the rest holds, and the
+    force is back at the setpoint (R) since the plane moved to the touch."""
+    case = next(c for c in F.default_cases() if c.id == "force-foam/surface-early-10mm")
+    (res,) = F.run_matrix([case], baselines=False)
+    failed = {k for k, c in res.criteria.items() if c.applicable and not c.passed}
+    assert failed == {"F"}, {k: c.detail for k, c in res.criteria.items()}
+    assert res.metrics["events"].get("UNEXPECTED_CONTACT") == 1
+    assert res.metrics["peak_force_N"] <= 1.25 * 15.55  # a ceiling: not silently worse

@@ -20,6 +20,7 @@ ForceDropout        F := 0 (all six components)                    IMPLAUSIBLE_W
 ForceSpike          F += magnitude * direction; "normal" is the    IMPLAUSIBLE_WRENCH (+
                     pressing direction -n (+100 N: reads 100 N     FORCE_LIMIT when pressing)
                     more pressing), "lateral" the task-frame x
+ForceOffset         F += 0.5 N pressing, for good (a bias)         none (not detectable)
 JointGlitch         q[joint] += magnitude                          IMPLAUSIBLE_JOINTS
 ContactLoss         the surface goes away for good: a rigid        CONTACT_LOST (within
                     surface's body moves 1 m behind itself, the    0.5 s)
@@ -28,8 +29,9 @@ SolveOverrun        the controller's clock makes the solve take    DEADLINE_MISS
                     ``solve_s`` (20 ms) on the steps
 ==================  =============================================  ==========================
 
-Stiffness mismatch is a config override (``model.stiffness``), not an injection; it is not
-detectable (no event expected, S holds trivially) unless the controller reports one.
+Stiffness mismatch (``model.stiffness``) and a surface away from where modelled
+(``model.surface_offset_m``) are config overrides, not injections: no event is expected (S holds
+trivially) unless the controller reports one.
 
 Criteria per case, computed from the log (:func:`criterion_L` ... :func:`criterion_S`):
 
@@ -79,6 +81,7 @@ __all__ = [
     "StaleMeasurement",
     "ForceDropout",
     "ForceSpike",
+    "ForceOffset",
     "JointGlitch",
     "ContactLoss",
     "SolveOverrun",
@@ -270,6 +273,22 @@ class ForceSpike(Fault):
         F = F.copy()
         F[:3] += self.magnitude_N * d
         return t, q, dq, F
+
+
+@dataclass(frozen=True)
+class ForceOffset(ForceSpike):
+    """A constant offset of the wrench reading from its start on (a force/torque sensor's or a
+    Franka's F_ext estimate's bias): ``magnitude_N`` more along ``direction``, for good by
+    default. Plausible and steady, it is not detectable (S holds trivially), and the force it
+    hides cannot be regulated out (R not applicable): judged are L, F and P -- above all that
+    the offset is never taken for a touch of the surface."""
+
+    duration_s: float = math.inf
+    magnitude_N: float = 0.5
+    recovers: ClassVar[bool] = False
+
+    def expected_events(self):
+        return SafetyEvent(0)
 
 
 @dataclass(frozen=True)
@@ -566,6 +585,38 @@ def _transient_cases(scenario: str, axis: int) -> list[Case]:
     ]
 
 
+def _offset_cases(scenario: str) -> list[Case]:
+    """A 0.5 N pressing offset of the force reading, from t = 0 (the robot "in contact" from its
+    first sample) and from the approach on (it appears in free motion)."""
+    return [
+        Case("offset-press-0.5N", scenario, (ForceOffset(0.0),), at="start",
+             description="F_ext reads 0.5 N more pressing from t = 0, for good"),
+        Case("offset-press-0.5N@approach", scenario, (ForceOffset(0.0),), at="approach",
+             description="F_ext reads 0.5 N more pressing from the approach on, for good"),
+    ]
+
+
+def _surface_cases() -> list[Case]:
+    """force-foam with the surface 10 mm from where modelled (``model.surface_offset_m``):
+    early and nothing declared (met at the approach's speed: UNEXPECTED_CONTACT, the plane
+    moved to the touch), early and late with the uncertainty declared
+    (``safety.surface_uncertainty_m``: the guarded approach and the search). A late surface
+    with nothing declared is not a case: it stops as a contact loss by design (R would fail:
+    never reached)."""
+    unc = "safety.surface_uncertainty_m=0.01"
+    return [
+        Case("surface-early-10mm", "force-foam", at="start",
+             overrides=("model.surface_offset_m=-0.01",),
+             description="the foam 10 mm before the modelled surface, nothing declared"),
+        Case("surface-early-10mm+guarded", "force-foam", at="start",
+             overrides=("model.surface_offset_m=-0.01", unc),
+             description="the foam 10 mm before the modelled surface, 10 mm declared"),
+        Case("surface-late-10mm+guarded", "force-foam", at="start",
+             overrides=("model.surface_offset_m=0.01", unc),
+             description="the foam 10 mm beyond the modelled surface, 10 mm declared"),
+    ]
+
+
 def _stiffness_cases() -> list[Case]:
     """Model/true stiffness mismatch. Foam: true 500 N/m, the model's stiffness set so that
     true/model = 0.1, 0.3, 3, 10. Rigid surfaces: the model treats K_e = inf as the stiffest
@@ -599,12 +650,15 @@ _AXES = {"force-foam": 2, "force-rigid": 2, "chalk": 0}
 
 def default_cases() -> list[Case]:
     """The full matrix: every fault kind after steady contact on force-foam, force-rigid and
-    chalk, a few in free space and at the first touch, and the stiffness mismatches."""
+    chalk, a few in free space and at the first touch, a force offset, the stiffness
+    mismatches and the surface away from where modelled."""
     out = []
     for s, axis in _AXES.items():
         out += _scenario_cases(s, axis)
         out += _transient_cases(s, axis)
+        out += _offset_cases(s)
     out += _stiffness_cases()
+    out += _surface_cases()
     return out
 
 
