@@ -175,11 +175,17 @@ def test_an_undeclared_early_surface_moves_the_plane_and_is_reported():
     assert m["settling_time_after_contact_s"] is not None
     assert m["steady_state_error_N"] <= 0.02
     mpc = setup.mpc
-    for k in range(len(log["t"])):
-        mpc.step(log["t"][k], log["q"][k], log["F_est"][k], q_d=log["q_d"][k - 1]
-                 if k else setup.q0)
     real = modelled + 0.01 * np.array([0.0, 0.0, 1.0])  # the model 10 mm below the surface
-    assert abs(mpc.ocp.plane_point[2] - real[2]) <= 1e-3
+    for _run in range(2):  # the reset puts the modelled plane back; the next touch is judged anew
+        seen = 0
+        for k in range(len(log["t"])):
+            cmd = mpc.step(log["t"][k], log["q"][k], log["F_est"][k], q_d=log["q_d"][k - 1]
+                           if k else setup.q0)
+            seen += bool(cmd.events & SafetyEvent.UNEXPECTED_CONTACT)
+        assert seen == 1
+        assert abs(mpc.ocp.plane_point[2] - real[2]) <= 1e-3
+        mpc.reset(setup.q0, 0.0)
+        assert np.array_equal(mpc.ocp.plane_point, modelled)
     late = apply_overrides(SCENARIOS["force-foam"](), ["model.surface_offset_m=0.01",
                                                        "duration=1.0"])
     setup = build(late)
