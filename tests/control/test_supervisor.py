@@ -293,6 +293,28 @@ def test_an_offset_of_the_force_reading_is_not_a_touch():
     assert step.unexpected_touch
 
 
+def test_an_impact_is_confirmed_by_the_rise_after_it():
+    """A rigid surface 10 mm early: the first contact sample is the impact's peak, the force
+    falls, then rises as the tool presses -- confirmed from the lowest reading, at the touch;
+    a bounce off (out of contact) starts a fresh candidate."""
+    s = sup()
+    s.observe(at(-0.011), 0.0)
+    for d, f in ((-0.010, 9.4), (-0.0099, 3.0), (-0.0099, 0.7)):
+        s.observe(at(d), f)
+        assert s.surface_found_m is None
+    s.observe(at(-0.0098), 5.0)
+    assert s.surface_found_m == pytest.approx(-0.010, abs=1e-15) and s.unexpected_touch
+    hs = s.force_depth_limit(at(-0.0098), 5.0, 1 / 4000, 5000.0, 4.5)
+    assert _cap(hs) < -0.005  # from the touch, not from the modelled surface (+2.0 mm)
+    bounce = sup()
+    bounce.observe(at(-0.011), 0.0)
+    bounce.observe(at(-0.010), 9.4)
+    bounce.observe(at(-0.0105), 0.0)  # off again
+    bounce.observe(at(-0.0101), 0.5)  # a fresh candidate here
+    bounce.observe(at(-0.0100), 1.0)
+    assert bounce.surface_found_m == pytest.approx(-0.0101, abs=1e-15)
+
+
 def test_an_unexpected_touch_is_one_beyond_the_declared_uncertainty():
     """unexpected_touch: a touch more than uncertainty + travel before the modelled surface
     (met at the approach's speed, not the guard's)."""
@@ -426,6 +448,8 @@ class _PythonSupervisor:
         self.depth_last = d
         if not self.contact:
             self.free = True
+            if not self.found:
+                self.d_touch = None
         else:
             self.d_ref, self.touched = d, True
             if self.d_first is None:
@@ -436,6 +460,8 @@ class _PythonSupervisor:
                     self.d_touch, self.p_touch = d, pressing
                 elif pressing >= self.p_touch + self.force:
                     self.found = True
+                else:
+                    self.p_touch = min(self.p_touch, pressing)
         # lost
         why, d_prev, self.d_prev = "kept", self.d_prev, d
         if not self.contact and self.d_ref is not None:
@@ -468,8 +494,9 @@ class _PythonSupervisor:
         return why, (d_max if math.isfinite(d_max) else None)
 
 
+@pytest.mark.parametrize("surface_m", [0.0, -0.008])  # where modelled, or 8 mm early
 @pytest.mark.parametrize("uncertainty", [0.0, 0.01])
-def test_one_call_step_is_the_python_reference(uncertainty):
+def test_one_call_step_is_the_python_reference(uncertainty, surface_m):
     """The compiled per-sample call against the plain-Python rules: the same contact state,
     the same loss (which rule), the same depth limit (to rounding), over a random approach,
     touch, press, bounce and loss, with and without an identified surface."""
@@ -483,10 +510,11 @@ def test_one_call_step_is_the_python_reference(uncertainty):
         return ("searched" if "searched to" in why else "advancing" if "while advancing" in why
                 else "beyond")
 
-    d, seen = -0.004, set()
+    d, seen = surface_m - 0.004, set()
     for _ in range(3000):
         d += rng.normal(0.0002, 0.0008)
-        pressing = max(0.0, 800.0 * d + rng.normal(0.0, 0.2)) * (rng.random() < 0.9)
+        pressing = max(0.0, 800.0 * (d - surface_m) + rng.normal(0.0, 0.2)) * (
+            rng.random() < 0.9)
         p, dt = at(d), 0.01 * rng.choice([1.0, 2.0])
         args = (1e-4 * rng.random(), float(rng.choice([500.0, np.inf])), 10.0,
                 None if rng.random() < 0.7 else 0.0005)
@@ -502,9 +530,10 @@ def test_one_call_step_is_the_python_reference(uncertainty):
             np.testing.assert_allclose(cap.b, want.b, rtol=1e-12, atol=1e-15)
         seen.add(why_ref)
         seen.add("capped" if cap is not None else "free")
+        assert a.touch_confirmed == ref.found
         if why is not None and rng.random() < 0.2:
             a.reset(), ref.reset()
-            d = -0.004
+            d = surface_m - 0.004
     assert {"kept", "capped", "free"} <= seen and len(seen) >= 4, seen
 
 

@@ -438,9 +438,10 @@ def test_matrix_covers_the_brief():
                      "nan-F-1@touch", "glitch-q-1@approach", "offset-press-0.5N",
                      "offset-press-0.5N@approach"):
             assert f"{s}/{name}" in ids
-    for name in ("surface-early-10mm", "surface-early-10mm+guarded",
-                 "surface-late-10mm+guarded"):
-        assert f"force-foam/{name}" in ids
+    for scenario in ("force-foam", "force-rigid", "chalk"):
+        for name in ("surface-early-10mm", "surface-early-10mm+guarded"):
+            assert f"{scenario}/{name}" in ids
+    assert "force-foam/surface-late-10mm+guarded" in ids
     for r in ("0.1", "0.3", "3", "10"):
         assert f"force-foam/stiffness-x{r}" in ids
         assert f"force-foam/stiffness-x{r}+estimate" in ids  # the estimate on (issue 12)
@@ -593,13 +594,20 @@ def test_an_offset_reading_and_a_declared_surface_error_pass(case_id):
 
 
 @pytest.mark.slow
-def test_an_undeclared_early_surface_fails_only_on_the_touchs_impact():
-    """Known limit (README): the foam 10 mm early with nothing declared is met at the
-    approach's speed, a 15.6 N 1 kHz impact against the 5 N limit (F); the rest holds, and the
-    force is back at the setpoint (R) since the plane moved to the touch."""
-    case = next(c for c in F.default_cases() if c.id == "force-foam/surface-early-10mm")
+@pytest.mark.parametrize("scenario,failing,peak_N", [("force-foam", {"F"}, 15.55),
+                                                     ("force-rigid", {"F", "R"}, 93.88),
+                                                     ("chalk", {"F", "R"}, 98.26)])
+def test_an_undeclared_early_surface_is_reported_and_fails_on_the_impact(scenario, failing,
+                                                                        peak_N):
+    """Known limit (README): a surface 10 mm early with nothing declared is met at the
+    approach's speed, an impact beyond the force limit (F; on the rigid table and board the
+    force does not settle within R's second either); the touch is reported (S:
+    UNEXPECTED_CONTACT) and, on the foam, the force is back at the setpoint (R) since the
+    plane moved to the touch. The peaks have a ceiling: not silently worse."""
+    case = next(c for c in F.default_cases() if c.id == f"{scenario}/surface-early-10mm")
     (res,) = F.run_matrix([case], baselines=False)
     failed = {k for k, c in res.criteria.items() if c.applicable and not c.passed}
-    assert failed == {"F"}, {k: c.detail for k, c in res.criteria.items()}
+    assert failed == failing, {k: c.detail for k, c in res.criteria.items()}
+    assert res.criteria["S"].applicable and res.criteria["S"].passed
     assert res.metrics["events"].get("UNEXPECTED_CONTACT") == 1
-    assert res.metrics["peak_force_N"] <= 1.25 * 15.55  # a ceiling: not silently worse
+    assert res.metrics["peak_force_N"] <= 1.25 * peak_N

@@ -92,23 +92,29 @@ def observe_kernel(f, s, c, p, pressing) -> None:
         s[_S_DEPTH_LAST] = _depth(c, p)
         if not f[_F_CONTACT]:
             f[_F_FREE] = True
+            if not f[_F_FOUND]:
+                s[_S_D_TOUCH] = math.nan  # a touch's rise comes within one contact
         else:
             d = _depth(c, p)
             s[_S_D_REF] = d
             f[_F_TOUCHED] = True
             if math.isnan(s[_S_D_FIRST]):
                 s[_S_D_FIRST] = d
-            # The touch is the surface once the force grows as the tool goes on: the first
-            # contact after free motion is a candidate, confirmed when pressing has risen by
-            # contact_force_N within the travel; deeper by the travel without that rise it was
-            # an offset of the force reading, not a surface (the candidate moves on). A reading
-            # in "contact" from the reset on (an offset) is never a touch.
+            # The touch is the surface once the force grows as the tool goes on: a contact
+            # after free motion is a candidate, confirmed when pressing has risen by
+            # contact_force_N over its lowest reading since (an impact's first sample is its
+            # peak, the force falls first), within the travel and the one contact; deeper by
+            # the travel without that rise it was an offset of the force reading, not a
+            # surface (the candidate moves on). A reading in "contact" from the reset on (an
+            # offset) is never a touch.
             if f[_F_FREE] and not f[_F_FOUND]:
                 if math.isnan(s[_S_D_TOUCH]) or d > s[_S_D_TOUCH] + c[_C_TRAVEL]:
                     s[_S_D_TOUCH] = d
                     s[_S_P_TOUCH] = pressing
                 elif pressing >= s[_S_P_TOUCH] + c[_C_FORCE]:
                     f[_F_FOUND] = True
+                elif pressing < s[_S_P_TOUCH]:
+                    s[_S_P_TOUCH] = pressing
 
 
 @njit(cache=True)

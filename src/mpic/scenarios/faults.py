@@ -280,8 +280,9 @@ class ForceOffset(ForceSpike):
     """A constant offset of the wrench reading from its start on (a force/torque sensor's or a
     Franka's F_ext estimate's bias): ``magnitude_N`` more along ``direction``, for good by
     default. Plausible and steady, it is not detectable (S holds trivially), and the force it
-    hides cannot be regulated out (R not applicable): judged are L, F and P -- above all that
-    the offset is never taken for a touch of the surface."""
+    hides cannot be regulated out: R judges the true force at the setpoint less the offset,
+    reached as in the fault-free run -- above all, the offset is never taken for a touch of
+    the surface (which held the tool off it)."""
 
     duration_s: float = math.inf
     magnitude_N: float = 0.5
@@ -513,6 +514,9 @@ class Case:
     at: str = "steady"
     overrides: tuple = ()
     description: str = ""
+    #: for a case of overrides only: the event bits of which one must be reported during the
+    #: run (S; ``SafetyEvent(0)``: nothing to detect)
+    expected: SafetyEvent = SafetyEvent(0)
 
     def __post_init__(self):
         if self.at not in ("steady", "approach", "touch", "start"):
@@ -604,17 +608,22 @@ def _surface_cases() -> list[Case]:
     with nothing declared is not a case: it stops as a contact loss by design (R would fail:
     never reached)."""
     unc = "safety.surface_uncertainty_m=0.01"
-    return [
-        Case("surface-early-10mm", "force-foam", at="start",
-             overrides=("model.surface_offset_m=-0.01",),
-             description="the foam 10 mm before the modelled surface, nothing declared"),
-        Case("surface-early-10mm+guarded", "force-foam", at="start",
-             overrides=("model.surface_offset_m=-0.01", unc),
-             description="the foam 10 mm before the modelled surface, 10 mm declared"),
-        Case("surface-late-10mm+guarded", "force-foam", at="start",
-             overrides=("model.surface_offset_m=0.01", unc),
-             description="the foam 10 mm beyond the modelled surface, 10 mm declared"),
-    ]
+    out = []
+    for scenario, what in (("force-foam", "the foam"), ("force-rigid", "the table"),
+                           ("chalk", "the board")):
+        out += [
+            Case("surface-early-10mm", scenario, at="start",
+                 overrides=("model.surface_offset_m=-0.01",),
+                 expected=SafetyEvent.UNEXPECTED_CONTACT,
+                 description=f"{what} 10 mm before the modelled surface, nothing declared"),
+            Case("surface-early-10mm+guarded", scenario, at="start",
+                 overrides=("model.surface_offset_m=-0.01", unc),
+                 description=f"{what} 10 mm before the modelled surface, 10 mm declared"),
+        ]
+    out.append(Case("surface-late-10mm+guarded", "force-foam", at="start",
+                    overrides=("model.surface_offset_m=0.01", unc),
+                    description="the foam 10 mm beyond the modelled surface, 10 mm declared"))
+    return out
 
 
 def _stiffness_cases() -> list[Case]:
@@ -931,20 +940,22 @@ def _recovery_ok(log, base_log, setpoint: float, chalk: bool):
 
 
 def criterion_R(log, base_log, t_end: float | None, setpoint: float, chalk: bool = False,
-                within_s: float = RECOVERY_WITHIN_S, hold_s: float = RECOVERY_HOLD_S
-                ) -> Criterion:
+                within_s: float = RECOVERY_WITHIN_S, hold_s: float = RECOVERY_HOLD_S,
+                base_setpoint: float | None = None) -> Criterion:
     """R: the force back within 0.2 N of ``setpoint`` (``chalk``: the 0.1 s trailing mean
     within 0.4 N and the in-plane tool path within 2 mm of ``base_log``'s): the first time
     ``t_r >= t_end`` from which that holds for ``hold_s`` (0.5 s) is at most
     ``max(t_end, t_b) + within_s``, ``t_b`` the fault-free run's own such time (from t = 0).
     ``value``: ``t_r - t_end`` [s]; excursions after the hold are reported, not judged.
-    ``t_end`` None: the fault does not end (not applicable)."""
+    ``t_end`` None: the fault does not end (not applicable). ``base_setpoint``: the
+    fault-free run's own setpoint when it differs (a force offset shifts the faulted one)."""
     if t_end is None:
         return _na("R", "the fault does not end")
     t = np.asarray(log["t"], dtype=float)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.01
     hold = max(1, int(round(hold_s / dt)))
-    ok0, _, _ = _recovery_ok(base_log, None, setpoint, chalk)
+    ok0, _, _ = _recovery_ok(base_log, None, setpoint if base_setpoint is None
+                             else base_setpoint, chalk)
     ib = _recovered_at(ok0, 0, hold)
     band = f"{CHALK_FORCE_BAND_N} N (0.1 s mean) and {1e3 * CHALK_PATH_TOL_M:g} mm" if chalk \
         else f"{FORCE_BAND_N} N"
@@ -1140,6 +1151,8 @@ def evaluate(case: Case, run: _Run, base: _Run, anchor_s: float) -> CaseResult:
                      "(short peaks are underestimated)")
     ctx = _Context(dt, n, n, int(log["contact_axis"]), anchor_s)
     windows, t_end, recovers = [], 0.0, True
+    if case.expected and not case.faults:
+        windows.append((0.0, float(log["t"][-1]) + dt, int(case.expected)))
     for f in case.faults:
         k0, k1 = f.steps(ctx)
         t0 = k0 * dt
@@ -1161,6 +1174,25 @@ def evaluate(case: Case, run: _Run, base: _Run, anchor_s: float) -> CaseResult:
               if case.faults or case.overrides else _na("R", "the fault-free run itself")),
         "S": criterion_S(log, windows),
     }
+    offsets = [f for f in case.faults if isinstance(f, ForceOffset)]
+    if offsets and len(offsets) == len(case.faults):
+        # R: the true force reaches, from the offset's start on, the setpoint less the offset
+        # along the normal (the offset reading regulated) or the setpoint itself (where the
+        # MPC's contact model carries the force: a rigid surface); a run held off the surface
+        # by the offset reaches neither
+        axis = int(log["contact_axis"])
+        shift = sum(f.magnitude_N * (n[axis] if f.direction == "normal" else 0.0)
+                    for f in offsets)
+        ref = float(log["F_ref"][-1, axis])
+        chalk = cfg.reference.kind == "lissajous"
+        r = criterion_R(log, base.log, windows[0][0], ref + shift, chalk=chalk,
+                        base_setpoint=ref)
+        if not r.passed:
+            r2 = criterion_R(log, base.log, windows[0][0], ref, chalk=chalk)
+            r = r2 if r2.passed else Criterion(
+                "R", False, f"{r.detail}; and the setpoint itself: {r2.detail}", value=r.value,
+                unit="s")
+        crit["R"] = r
     if rec.get("not_injected"):
         crit["S"] = Criterion("S", False, "not injected: " + "; ".join(rec["notes"]))
     ev = np.asarray(log["events"], dtype=np.int64)
