@@ -605,6 +605,7 @@ class InteractionMPC:
         self.guard.check(0.0, q, np.zeros(6), None)
         self.guard.reset()
         self.supervisor.step(self._kin.tool_pos, 0.0, 0.0, 0.0, 0.0, 0.0, None)
+        _ = self.supervisor.unexpected_touch  # (its kernel: read at the first confirmed touch)
         self.supervisor.reset()
         self._workspace.violation(self._kin.tool_pos)
         if self._normal is not None:

@@ -70,15 +70,24 @@ def _depth(c, p) -> float:
     return np.dot(d, n)
 
 
-def _surface_found(f, s, c) -> float | None:
-    """:attr:`ContactSupervisor.surface_found_m` from the flags ``f``, state ``s`` and
-    constants ``c`` (the same rule as :func:`depth_limit_kernel`'s d0)."""
+@njit(cache=True)
+def surface_found_kernel(f, s, c) -> float:
+    """The depth [m] of a confirmed touch that showed the modelled surface elsewhere
+    (:attr:`ContactSupervisor.surface_found_m`; NaN: none) from the flags ``f``, state ``s``
+    and constants ``c``: more than the travel from the modelled surface, before it or, with a
+    guarded approach, beyond it. The one rule for the plane move and the depth limit's d0."""
     d = s[_S_D_TOUCH]
     if c[_C_HAS_P] == 0.0 or not f[_F_FOUND] or abs(d) <= c[_C_TRAVEL]:
-        return None
+        return math.nan
     if c[_C_UNC] <= 0.0 and d > 0.0:
-        return None
-    return float(d)
+        return math.nan
+    return d
+
+
+def _surface_found(f, s, c) -> float | None:
+    """:func:`surface_found_kernel`, None for NaN."""
+    d = surface_found_kernel(f, s, c)
+    return None if math.isnan(d) else float(d)
 
 
 @njit(cache=True)
@@ -157,10 +166,9 @@ def depth_limit_kernel(f, s, c, p, pressing, compliance, k_model, force_N, surfa
     if not math.isnan(surface):
         d0 = surface
     elif c[_C_HAS_P] != 0.0:  # the modelled surface, or the touch that showed it elsewhere
-        d0 = s[_S_D_TOUCH]
-        if (not f[_F_FOUND] or abs(d0) <= c[_C_TRAVEL]
-                or (c[_C_UNC] <= 0.0 and d0 > 0.0)):
-            d0 = 0.0  # (see ContactSupervisor.surface_found_m)
+        d0 = surface_found_kernel(f, s, c)
+        if math.isnan(d0):
+            d0 = 0.0
     if math.isnan(d0):
         return math.nan
     if in_contact:
