@@ -158,41 +158,46 @@ def test_a_surface_found_away_from_the_model_becomes_the_mpcs_plane(offset_m):
     assert np.array_equal(mpc.contact.point, modelled)
 
 
-def test_an_undeclared_early_surface_moves_the_plane_and_is_reported():
+def test_an_undeclared_early_surface_is_reported_and_the_model_trusted():
     """The surface 10 mm before the model and nothing declared: the touch (at the approach's
-    speed) is reported as UNEXPECTED_CONTACT once and the MPC's plane goes to it, so the force
-    settles at the setpoint instead of the MPC driving on towards the modelled surface (before:
-    never settled, 1.44 N steady-state error, 109 fallbacks). A surface 10 mm beyond the model
-    undeclared is not searched for: the tool stops as a loss, the plane stays."""
+    speed) is reported once as UNEXPECTED_CONTACT, after every reset anew; the plane stays the
+    model's (an undeclared model is trusted: at the contact threshold a noisy reading looks
+    like an early touch, and moving the plane there pressed past the force limit). A surface
+    10 mm beyond the model undeclared is not searched for: the tool stops as a loss."""
     cfg = apply_overrides(SCENARIOS["force-foam"](), ["model.surface_offset_m=-0.01"])
     setup = build(cfg)
     modelled = setup.mpc.ocp.plane_point.copy()
     log = simulate(cfg)
     unexpected = np.flatnonzero(log["events"] & int(SafetyEvent.UNEXPECTED_CONTACT))
-    assert unexpected.size == 1 and abs(log["t"][unexpected[0]] - 0.26) <= 0.02
+    assert unexpected.size == 1 and abs(log["t"][unexpected[0]] - 0.26) <= 0.03
     assert abs(log["F_true"][unexpected[0], 2]) > 0.3  # at a touch (the table's normal: z)
-    m = compute_metrics(log, cfg)
-    assert m["settling_time_after_contact_s"] is not None
-    assert m["steady_state_error_N"] <= 0.02
     mpc = setup.mpc
-    real = modelled + 0.01 * np.array([0.0, 0.0, 1.0])  # the model 10 mm below the surface
-    for _run in range(2):  # the reset puts the modelled plane back; the next touch is judged anew
+    for _run in range(2):
         seen = 0
         for k in range(len(log["t"])):
             cmd = mpc.step(log["t"][k], log["q"][k], log["F_est"][k], q_d=log["q_d"][k - 1]
                            if k else setup.q0)
             seen += bool(cmd.events & SafetyEvent.UNEXPECTED_CONTACT)
         assert seen == 1
-        assert abs(mpc.ocp.plane_point[2] - real[2]) <= 1e-3
-        mpc.reset(setup.q0, 0.0)
         assert np.array_equal(mpc.ocp.plane_point, modelled)
+        mpc.reset(setup.q0, 0.0)
     late = apply_overrides(SCENARIOS["force-foam"](), ["model.surface_offset_m=0.01",
                                                        "duration=1.0"])
-    setup = build(late)
     log = simulate(late)
     assert not np.any(log["events"] & int(SafetyEvent.UNEXPECTED_CONTACT))
     assert np.any(log["events"] & int(SafetyEvent.CONTACT_LOST))
     assert np.abs(log["F_true"]).max() == 0.0  # never reached: stopped, not searching
+
+
+def test_a_noisy_reading_is_not_taken_for_an_early_surface():
+    """A 0.3 N noise std on the wrench, at the contact threshold, nothing declared: the
+    plane stays the model's and the force within its limit (when a "touch" confirmed by the
+    noise moved the plane 7.3 mm into the air, the 1 kHz peak was 5.12 N against 5 N)."""
+    cfg = apply_overrides(SCENARIOS["force-foam"](), ["sensor.force_noise_std=0.3"])
+    setup = build(cfg)
+    log = simulate(cfg)
+    F1k = -np.asarray(log["F_true_1k"])[:, 2]
+    assert F1k.max() <= setup.mpc.force_limit_N, F1k.max()
 
 
 def test_with_an_estimator_its_estimate_moves_the_plane_not_the_touch():

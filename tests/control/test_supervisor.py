@@ -236,7 +236,12 @@ def test_force_depth_limit_from_the_found_surface():
     touch(plain, 0.008)
     hs = plain.force_depth_limit(at(0.0085), 1.0, 1 / 4000, 5000.0, 4.5)
     assert _cap(hs) == pytest.approx(4.5 * (1 / 5000 + 1 / 4000), abs=1e-9)
-    early = sup()  # ... but a touch 8 mm before it, declared or not, is where the surface is
+    early = sup()  # ... and before it: an undeclared model is trusted (noise may look early;
+    touch(early, -0.008)  # pressing above the modelled surface: an infinite secant)
+    early.observe(at(-0.007), 1.0)
+    hs = early.force_depth_limit(at(-0.007), 1.0, 1 / 4000, 5000.0, 4.5)
+    assert _cap(hs) == pytest.approx(4.5 * (1 / 4000), abs=1e-9)
+    early = guarded()  # declared: a touch 8 mm before it is where the surface is
     touch(early, -0.008)
     early.observe(at(-0.007), 1.0)
     hs = early.force_depth_limit(at(-0.007), 1.0, 1 / 4000, 5000.0, 4.5)
@@ -265,10 +270,10 @@ def test_surface_found_is_the_first_touch_away_from_the_model():
     plain = sup()  # no guarded approach: a deep touch is not a find (past the travel the
     touch(plain, 0.008)  # tool is stopped as a loss, it does not search)
     assert plain.surface_found_m is None and not plain.unexpected_touch
-    early = sup()  # ... an early one is: the surface is where it was touched
+    early = sup()  # nor an early one (the model is trusted), but it is reported
     touch(early, -0.0078)
-    assert early.surface_found_m == pytest.approx(-0.0078, abs=1e-15)
-    assert early.unexpected_touch  # and nothing declared it could be there
+    assert early.surface_found_m is None
+    assert early.unexpected_touch and early.touch_depth_m == pytest.approx(-0.0078, abs=1e-15)
 
 
 def test_an_offset_of_the_force_reading_is_not_a_touch():
@@ -283,30 +288,30 @@ def test_an_offset_of_the_force_reading_is_not_a_touch():
     assert biased.touched and biased.surface_found_m is None
     hs = biased.force_depth_limit(at(0.0005), 1.5, 1 / 4000, 5000.0, 4.5)
     assert _cap(hs) == pytest.approx(4.5 * (1 / 5000 + 1 / 4000), abs=1e-9)  # the model's
-    step = sup()
+    step = guarded()
     step.observe(at(-0.03), 0.0)
     for d in np.arange(-0.029, -0.0099, 0.001):  # the offset appears mid-approach
         step.observe(at(d), 0.5)
         assert step.surface_found_m is None
     step.observe(at(-0.0095), 1.0)  # the surface 10 mm early: the force grows
     assert step.surface_found_m == pytest.approx(-0.01, abs=1.5e-3)
-    assert step.unexpected_touch
+    assert not step.unexpected_touch  # within the declared 10 mm + travel
 
 
 def test_an_impact_is_confirmed_by_the_rise_after_it():
     """A rigid surface 10 mm early: the first contact sample is the impact's peak, the force
     falls, then rises as the tool presses -- confirmed from the lowest reading, at the touch;
     a bounce off (out of contact) starts a fresh candidate."""
-    s = sup()
+    s = guarded()
     s.observe(at(-0.011), 0.0)
     for d, f in ((-0.010, 9.4), (-0.0099, 3.0), (-0.0099, 0.7)):
         s.observe(at(d), f)
         assert s.surface_found_m is None
     s.observe(at(-0.0098), 5.0)
-    assert s.surface_found_m == pytest.approx(-0.010, abs=1e-15) and s.unexpected_touch
+    assert s.surface_found_m == pytest.approx(-0.010, abs=1e-15) and not s.unexpected_touch
     hs = s.force_depth_limit(at(-0.0098), 5.0, 1 / 4000, 5000.0, 4.5)
     assert _cap(hs) < -0.005  # from the touch, not from the modelled surface (+2.0 mm)
-    bounce = sup()
+    bounce = guarded()
     bounce.observe(at(-0.011), 0.0)
     bounce.observe(at(-0.010), 9.4)
     bounce.observe(at(-0.0105), 0.0)  # off again
@@ -479,8 +484,7 @@ class _PythonSupervisor:
             return why, None
         if surface is not None:
             d0 = surface
-        elif (not self.found or abs(self.d_touch) <= self.travel
-              or (self.unc <= 0.0 and self.d_touch > 0.0)):
+        elif not self.found or abs(self.d_touch) <= self.travel or self.unc <= 0.0:
             d0 = 0.0
         else:
             d0 = self.d_touch

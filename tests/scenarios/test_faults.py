@@ -594,16 +594,15 @@ def test_an_offset_reading_and_a_declared_surface_error_pass(case_id):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario,failing,peak_N", [("force-foam", {"F"}, 15.55),
+@pytest.mark.parametrize("scenario,failing,peak_N", [("force-foam", {"F", "R"}, 15.55),
                                                      ("force-rigid", {"F", "R"}, 93.88),
                                                      ("chalk", {"F", "R"}, 98.26)])
 def test_an_undeclared_early_surface_is_reported_and_fails_on_the_impact(scenario, failing,
                                                                         peak_N):
     """Known limit (README): a surface 10 mm early with nothing declared is met at the
-    approach's speed, an impact beyond the force limit (F; on the rigid table and board the
-    force does not settle within R's second either); the touch is reported (S:
-    UNEXPECTED_CONTACT) and, on the foam, the force is back at the setpoint (R) since the
-    plane moved to the touch. The peaks have a ceiling: not silently worse."""
+    approach's speed, an impact beyond the force limit (F), and the MPC, which trusts its
+    model, does not settle at the setpoint (R); the touch is reported (S: UNEXPECTED_CONTACT).
+    The peaks have a ceiling: not silently worse."""
     case = next(c for c in F.default_cases() if c.id == f"{scenario}/surface-early-10mm")
     (res,) = F.run_matrix([case], baselines=False)
     failed = {k for k, c in res.criteria.items() if c.applicable and not c.passed}

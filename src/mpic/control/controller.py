@@ -477,40 +477,36 @@ class InteractionMPC:
         self.ocp.set_plane_point(plane.point)
 
     def _move_plane_to_touch(self, t: float) -> SafetyEvent:
-        """The first contact away from the modelled surface
-        (:attr:`ContactSupervisor.surface_found_m`: before it, or found by a guarded approach's
-        search beyond it): the surface is where it was touched, so the contact model's plane
-        (the OCP's constant data, as an estimate would move it) goes there, once per reset. The
-        force-depth limit already measures from the touch; without this the MPC would go on
-        planning with its plane, which on a surface met early means out of contact: it drives
-        on towards the modelled surface against the depth limit, backs off and comes back
-        (force-foam 10 mm early, guarded: 1 kHz peak 5.40 N against the 5 N limit, never
-        settled; undeclared: 6.25 N at 100 Hz after the touch, 212 % overshoot). With an
-        estimator the estimate moves the plane instead. Returns ``UNEXPECTED_CONTACT`` for a
-        touch earlier than the declared uncertainty allows (the approach ran at full speed
-        into it), else no event."""
+        """The confirmed touch, judged once per reset. With a guarded approach, away from the
+        modelled surface (:attr:`ContactSupervisor.surface_found_m`: before it, or found by the
+        search beyond it) the surface is where it was touched, so the contact model's plane
+        (the OCP's constant data, as an estimate would move it) goes there. The force-depth
+        limit already measures from the touch; without this the MPC would go on planning with
+        its plane, which on a surface met early means out of contact: it drives on towards the
+        modelled surface against the depth limit, backs off and comes back (force-foam 10 mm
+        early: 1 kHz peak 5.40 N against the 5 N limit, never settled). With an estimator the
+        estimate moves the plane instead. A touch earlier than the declared uncertainty allows
+        (with none declared, any touch more than the travel early) returns
+        ``UNEXPECTED_CONTACT``, with a warning; the plane then moves only if an uncertainty
+        was declared (an undeclared model is trusted: see
+        :func:`~mpic.control.supervisor.surface_found_kernel`)."""
         sup = self.supervisor
         if not sup.touch_confirmed:
             return _NO_EVENTS
         self._touch_judged = True  # a confirmed touch is judged once, where modelled or not
-        d = sup.surface_found_m
-        if d is None:
-            return _NO_EVENTS
         unexpected = sup.unexpected_touch
-        where = (f"{abs(d) * 1e3:.1f} mm {'before' if d < 0 else 'beyond'} the modelled "
-                 "surface")
+        d = sup.surface_found_m
         if unexpected:
-            where += (f", beyond its declared uncertainty safety.surface_uncertainty_m = "
-                      f"{sup.uncertainty_m * 1e3:.1f} mm")
-        if self.estimator is None:
+            log.warning("t = %.3f s: a touch %.1f mm before the modelled surface, beyond its "
+                        "declared uncertainty safety.surface_uncertainty_m = %.1f mm", t,
+                        abs(sup.touch_depth_m) * 1e3, sup.uncertainty_m * 1e3)
+        if d is not None and self.estimator is None:
             point = self.contact.point - d * self._normal  # the touch's depth is 0 there
             self._contact_at_touch = self.contact
             self._set_plane(replace(self.contact.plane, point=point))
-            log.warning("t = %.3f s: first contact %s: the contact model's plane moved to the "
-                        "touch", t, where)
-        elif unexpected:
-            log.warning("t = %.3f s: first contact %s (the online estimate places the plane)",
-                        t, where)
+            log.warning("t = %.3f s: first contact %.1f mm %s the modelled surface: the "
+                        "contact model's plane moved to the touch", t, abs(d) * 1e3,
+                        "before" if d < 0 else "beyond")
         return SafetyEvent.UNEXPECTED_CONTACT if unexpected else _NO_EVENTS
 
     def _init_safety(self, safety: SafetyConfig, clock, constraints: Constraints) -> None:
@@ -605,7 +601,7 @@ class InteractionMPC:
         self.guard.check(0.0, q, np.zeros(6), None)
         self.guard.reset()
         self.supervisor.step(self._kin.tool_pos, 0.0, 0.0, 0.0, 0.0, 0.0, None)
-        _ = self.supervisor.unexpected_touch  # (its kernel: read at the first confirmed touch)
+        _ = self.supervisor.surface_found_m  # (its kernel: read at the first confirmed touch)
         self.supervisor.reset()
         self._workspace.violation(self._kin.tool_pos)
         if self._normal is not None:

@@ -73,7 +73,10 @@ class SafetyConfig:
         modelled surface) a rejected measurement stops the tool instead (no coasting, no plan
         replayed into a blind touch) [m], >= 0.
     contact_force_N : float
-        Pressing force above which the tool counts as in measured contact [N], > 0.
+        Pressing force above which the tool counts as in measured contact [N], > 0; also the
+        rise that confirms a touch as the surface. It must lie well above the force reading's
+        noise (about 3 sigma): noise at this level confirms false touches (force-foam with
+        ``sensor.force_noise_std=0.3`` moved the contact plane 7.8 mm into the air; 0.2: none).
     contact_travel_m : float
         Without measured contact, the tool may go at most this far beyond the last contact
         pose (or, before any contact, beyond the modelled surface) along the inward normal
@@ -94,12 +97,14 @@ class SafetyConfig:
         deeper than modelled, in place of the contact-lost stop, up to this distance plus
         ``contact_travel_m`` beyond the modelled surface (then the stop). After the first
         touch contact supervision is as without it (a lost contact is a stop, never a
-        search). ``SafetyEvent.GUARDED_APPROACH`` reports the capped steps. A touch (a
-        contact after free motion whose force grows within ``contact_travel_m``: not an offset
-        of the force reading) more than ``contact_travel_m`` from the modelled surface moves
-        the contact plane and the force-depth limit's surface to it; one more than this
-        distance plus ``contact_travel_m`` *before* it (with the default 0: any early touch)
-        is reported as ``SafetyEvent.UNEXPECTED_CONTACT``: it came at the approach's speed.
+        search). ``SafetyEvent.GUARDED_APPROACH`` reports the capped steps. With it declared,
+        a touch (a contact after free motion whose force grows within ``contact_travel_m``: not
+        an offset of the force reading) more than ``contact_travel_m`` from the modelled surface
+        moves the contact plane and the force-depth limit's surface to it. A touch more than
+        this distance plus ``contact_travel_m`` *before* it (with the default 0: any early
+        touch) is reported as ``SafetyEvent.UNEXPECTED_CONTACT`` (it came at the approach's
+        speed); with nothing declared the model is still trusted (a noisy reading can look like
+        an early touch).
     guard_speed_m_s, search_speed_m_s : float
         See ``surface_uncertainty_m`` [m/s], > 0.
     deadline : DeadlinePolicy

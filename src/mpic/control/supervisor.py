@@ -74,12 +74,15 @@ def _depth(c, p) -> float:
 def surface_found_kernel(f, s, c) -> float:
     """The depth [m] of a confirmed touch that showed the modelled surface elsewhere
     (:attr:`ContactSupervisor.surface_found_m`; NaN: none) from the flags ``f``, state ``s``
-    and constants ``c``: more than the travel from the modelled surface, before it or, with a
-    guarded approach, beyond it. The one rule for the plane move and the depth limit's d0."""
+    and constants ``c``: with a guarded approach (a declared uncertainty), more than the
+    travel from the modelled surface, before or beyond it. The one rule for the plane move and
+    the depth limit's d0. Without a declared uncertainty the model is trusted: a reading that
+    looks like an early touch may be the sensor's noise (force-foam with a 0.3 N noise std, at
+    the contact threshold, "found" a surface 7.3 mm in the air and then pressed 5.12 N against
+    the 5 N limit when such a touch moved the plane)."""
     d = s[_S_D_TOUCH]
-    if c[_C_HAS_P] == 0.0 or not f[_F_FOUND] or abs(d) <= c[_C_TRAVEL]:
-        return math.nan
-    if c[_C_UNC] <= 0.0 and d > 0.0:
+    if (c[_C_HAS_P] == 0.0 or c[_C_UNC] <= 0.0 or not f[_F_FOUND]
+            or abs(d) <= c[_C_TRAVEL]):
         return math.nan
     return d
 
@@ -351,14 +354,20 @@ class ContactSupervisor:
     def surface_found_m(self) -> float | None:
         """The depth [m] of the touch since the reset -- the first contact after free motion
         whose pressing force then rose by ``contact_force_N`` within ``travel_m`` (a surface,
-        not an offset of the force reading) -- when it showed that the modelled surface is not
-        where the surface is: a touch more than ``travel_m`` before it
-        (negative: the surface came early), or with a guarded approach (``uncertainty_m`` > 0)
-        more than ``travel_m`` beyond it (found by the search). The force-depth limit then
-        measures from there (:func:`depth_limit_kernel`'s d0); None otherwise (no touch yet, a
-        touch where modelled, no modelled surface, and without a guarded approach a touch
-        beyond the model: past the travel the tool is stopped as a loss, not searching)."""
+        not an offset of the force reading) -- when, with a guarded approach
+        (``uncertainty_m`` > 0), it showed that the surface is not where modelled: more than
+        ``travel_m`` before it (negative: the surface came early) or beyond it (found by the
+        search). The force-depth limit then measures from there (:func:`depth_limit_kernel`'s
+        d0); None otherwise (no touch yet, a touch where modelled, no modelled surface, no
+        declared uncertainty: see :func:`surface_found_kernel`)."""
         return _surface_found(self._f, self._s, self._c)
+
+    @property
+    def touch_depth_m(self) -> float | None:
+        """The confirmed touch's depth [m] from the modelled surface (None: none yet)."""
+        if not self._f[_F_FOUND]:
+            return None
+        return float(self._s[_S_D_TOUCH])
 
     @property
     def touch_confirmed(self) -> bool:
@@ -368,11 +377,13 @@ class ContactSupervisor:
 
     @property
     def unexpected_touch(self) -> bool:
-        """Whether the first contact came earlier than the modelled surface's declared
+        """Whether a confirmed touch came earlier than the modelled surface's declared
         uncertainty allows: more than ``uncertainty_m + travel_m`` before it (reached at the
-        approach's speed, not the guard's)."""
-        d = _surface_found(self._f, self._s, self._c)
-        return d is not None and bool(d < -(self._c[_C_UNC] + self._c[_C_TRAVEL]))
+        approach's speed, not the guard's; with no uncertainty declared, any touch more than
+        ``travel_m`` early)."""
+        d = self._s[_S_D_TOUCH]
+        return (self._c[_C_HAS_P] != 0.0 and bool(self._f[_F_FOUND])
+                and bool(d < -(self._c[_C_UNC] + self._c[_C_TRAVEL])))
 
     def reset(self) -> None:
         """Forget the contact history (back to the modelled surface)."""
