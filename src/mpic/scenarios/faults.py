@@ -671,12 +671,14 @@ def default_cases() -> list[Case]:
     return out
 
 
-#: The ``--quick`` subset: one of each fault kind, all three scenarios (a CI-sized run).
+#: The ``--quick`` subset: one of each fault kind (the force offset on the board, where taking it
+#: for a touch hit hardest), the guarded early surface, all three scenarios (a CI-sized run).
 QUICK = (
     "force-foam/nan-F-1", "force-foam/stale-100ms", "force-foam/spike-normal-pull-1",
     "force-foam/glitch-q-1", "force-foam/contact-loss", "force-foam/overrun-10",
     "force-foam/stiffness-x0.1", "force-rigid/inf-q-50", "force-rigid/zero-F-200ms",
     "force-rigid/contact-loss", "chalk/nan-q-1", "chalk/spike-lateral-pos-1",
+    "chalk/offset-press-0.5N@approach", "force-foam/surface-early-10mm+guarded",
 )
 
 
