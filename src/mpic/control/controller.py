@@ -476,7 +476,7 @@ class InteractionMPC:
         self.contact = replace(self.contact, plane=plane)
         self.ocp.set_plane_point(plane.point)
 
-    def _move_plane_to_touch(self, t: float) -> SafetyEvent:
+    def _judge_touch(self, t: float) -> SafetyEvent:
         """The confirmed touch, judged once per reset. With a guarded approach, away from the
         modelled surface (:attr:`ContactSupervisor.surface_found_m`: before it, or found by the
         search beyond it) the surface is where it was touched, so the contact model's plane
@@ -554,10 +554,10 @@ class InteractionMPC:
         if self._contact_at_touch is not None:  # back to the modelled plane
             self.contact = self._contact_at_touch
             self.ocp.set_plane_point(self.contact.point)
-        #: The contact model before a touch moved its plane (:meth:`_move_plane_to_touch`);
+        #: The contact model before a touch moved its plane (:meth:`_judge_touch`);
         #: None while the plane is the modelled one.
         self._contact_at_touch = None
-        #: Whether the touch since the reset was judged (:meth:`_move_plane_to_touch`).
+        #: Whether the touch since the reset was judged (:meth:`_judge_touch`).
         self._touch_judged = False
         self._q_hold = None
         self._x_pred: np.ndarray | None = None  # the last solve's state at t + dt
@@ -760,7 +760,7 @@ class InteractionMPC:
                                        t - t_prev if t_prev is not None else 0.0,
                                        *self._force_depth_args(pressing))
             if not self._touch_judged:
-                events |= self._move_plane_to_touch(t)
+                events |= self._judge_touch(t)
             if self._q_hold is not None and sup.in_contact:
                 log.warning("t = %.3f s: contact returned (%.2f N): resuming", t, pressing)
                 self._q_hold = None

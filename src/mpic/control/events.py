@@ -28,8 +28,8 @@ class SafetyEvent(enum.IntFlag):
     JOINT_LIMIT = 1 << 11  #: the command was clamped to the joint limits
     REFERENCE_ERROR = 1 << 12  #: a reference function raised or returned a bad value
     GUARDED_APPROACH = 1 << 13  #: near an uncertain surface the command's approach speed capped
-    #: the first contact came before the modelled surface, beyond its declared uncertainty: the
-    #: contact model's plane moved to the touch (the step's solve plans from there)
+    #: a confirmed touch came before the modelled surface, beyond its declared uncertainty (met
+    #: at the approach's speed; with an uncertainty declared the contact plane moves to it)
     UNEXPECTED_CONTACT = 1 << 14
 
 

@@ -381,9 +381,9 @@ class ContactSupervisor:
         uncertainty allows: more than ``uncertainty_m + travel_m`` before it (reached at the
         approach's speed, not the guard's; with no uncertainty declared, any touch more than
         ``travel_m`` early)."""
-        d = self._s[_S_D_TOUCH]
-        return (self._c[_C_HAS_P] != 0.0 and bool(self._f[_F_FOUND])
-                and bool(d < -(self._c[_C_UNC] + self._c[_C_TRAVEL])))
+        d = self.touch_depth_m
+        return bool(d is not None and self._c[_C_HAS_P] != 0.0
+                    and d < -(self._c[_C_UNC] + self._c[_C_TRAVEL]))
 
     def reset(self) -> None:
         """Forget the contact history (back to the modelled surface)."""
@@ -474,10 +474,9 @@ class ContactSupervisor:
         stiffer of the model's and the measured secant stiffness pressing / (d - d0), so a
         surface stiffer than modelled is not pushed into harder than the limit allows.
         d0: ``surface_m`` [m] when given (an identified estimate of the surface's depth); else
-        the modelled surface (0) -- unless a touch showed the surface elsewhere
-        (:attr:`surface_found_m`: more than ``contact_travel_m`` before it, or with a guarded
-        approach beyond it; the touch is where it is) -- or, without a modelled surface, the
-        depth of the first contact.
+        the modelled surface (0) -- unless, with a guarded approach, a confirmed touch showed
+        the surface elsewhere (:attr:`surface_found_m`; the touch is where it is) -- or,
+        without a modelled surface, the depth of the first contact.
 
         Off the surface after a touch (a bounce; a loss is :meth:`lost`'s) the surface is where
         it was and k the stiffest secant of the last contact (the model's if stiffer): a

@@ -30,8 +30,9 @@ SolveOverrun        the controller's clock makes the solve take    DEADLINE_MISS
 ==================  =============================================  ==========================
 
 Stiffness mismatch (``model.stiffness``) and a surface away from where modelled
-(``model.surface_offset_m``) are config overrides, not injections: no event is expected (S holds
-trivially) unless the controller reports one.
+(``model.surface_offset_m``) are config overrides, not injections: S holds trivially unless the
+case names an expected event (``Case.expected``: an undeclared early surface must be reported
+as UNEXPECTED_CONTACT).
 
 Criteria per case, computed from the log (:func:`criterion_L` ... :func:`criterion_S`):
 
@@ -601,12 +602,12 @@ def _offset_cases(scenario: str) -> list[Case]:
 
 
 def _surface_cases() -> list[Case]:
-    """force-foam with the surface 10 mm from where modelled (``model.surface_offset_m``):
-    early and nothing declared (met at the approach's speed: UNEXPECTED_CONTACT, the plane
-    moved to the touch), early and late with the uncertainty declared
-    (``safety.surface_uncertainty_m``: the guarded approach and the search). A late surface
-    with nothing declared is not a case: it stops as a contact loss by design (R would fail:
-    never reached)."""
+    """The surface 10 mm before where modelled (``model.surface_offset_m``) on force-foam,
+    force-rigid and chalk, nothing declared (met at the approach's speed, reported as
+    UNEXPECTED_CONTACT) and declared (``safety.surface_uncertainty_m``: the guarded approach,
+    the plane moved to the touch), and the foam 10 mm beyond it, declared (the search). A late
+    surface with nothing declared is not a case: it stops as a contact loss by design (R would
+    fail: never reached)."""
     unc = "safety.surface_uncertainty_m=0.01"
     out = []
     for scenario, what in (("force-foam", "the foam"), ("force-rigid", "the table"),
