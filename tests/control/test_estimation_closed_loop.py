@@ -210,3 +210,32 @@ def test_nominal_foam_with_the_estimate_touches_no_later_than_its_ceiling(
 def test_nominal_foam_with_the_estimate_touches_within_the_paper_window(nominal_with_estimate):
     _, m, _, _ = nominal_with_estimate
     assert m["contact_time_s"] is not None and 0.4 <= m["contact_time_s"] <= 0.6, m
+
+
+@pytest.mark.parametrize("estimate", [False, True])
+def test_the_position_reference_follows_a_moved_plane(estimate):
+    """The table 10 mm before the modelled surface, declared uncertain by 10 mm: the plane
+    moves to the touch (or to the estimator's surface), and the approach's position reference,
+    which lands on the modelled surface, moves with it along the normal. Before, out of
+    contact, it pulled the tool back towards the modelled surface: a press-and-back-off cycle
+    that never settled (1 kHz at the force limit every 180 ms; 2.13 N / 0.71 N steady-state
+    error without / with the estimator). A reset takes the shift back."""
+    over = ["model.surface_offset_m=-0.01", "safety.surface_uncertainty_m=0.01",
+            f"model.estimate={'true' if estimate else 'false'}"]
+    cfg = apply_overrides(SCENARIOS["force-rigid"](), over)
+    log = simulate(cfg)
+    m = compute_metrics(log, cfg)
+    assert m["settling_time_after_contact_s"] is not None, m  # within 5 % to the end
+    assert m["steady_state_error_N"] <= 0.15, m
+    # the same controller stepped through the run's measurements: the shift is the plane's
+    # offset from the model along the normal, and a reset takes it back
+    setup = build(cfg)
+    mpc, n = setup.mpc, np.asarray(log["contact_normal"])
+    modelled = mpc.ocp.plane_point.copy()
+    for k in range(len(log["t"])):
+        mpc.step(log["t"][k], log["q"][k], log["F_est"][k], q_d=log["q_d"][k - 1] if k else None)
+    offset = float(n @ (mpc.ocp.plane_point - modelled))
+    assert offset == pytest.approx(0.01, abs=1.5e-3)  # the table is 10 mm out along n
+    np.testing.assert_allclose(mpc.ocp.position_shift_m, offset * n, rtol=0, atol=1e-12)
+    mpc.reset(setup.q0)
+    np.testing.assert_array_equal(mpc.ocp.position_shift_m, np.zeros(3))

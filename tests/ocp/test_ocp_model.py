@@ -436,6 +436,27 @@ def test_set_plane_point_moves_the_contact_model_too():
         _ocp("actual", geometric=False).set_plane_point(p)
 
 
+def test_a_position_reference_shift_moves_the_grid_rows_reference_only():
+    """shift_position_reference adds its (3,) shift to the position reference of every grid
+    row from the next update (the orientation's rows untouched); zeros give the reference
+    back to the last bit; a bad shift is refused by name."""
+    ocp = _ocp("actual")
+    args = (0.0, np.eye(6), np.eye(3), Q_READY, np.zeros(6), np.zeros(6))
+    s = ocp._s_pref
+    before = ocp.update(*args)[:, s].copy()
+    shift = np.array([0.0, 0.001, -0.0098])
+    ocp.shift_position_reference(shift)
+    after = ocp.update(*args)[:, s].copy()
+    np.testing.assert_array_equal(after[:, :3], before[:, :3] + shift)
+    np.testing.assert_array_equal(after[:, 3:], before[:, 3:])
+    ocp.shift_position_reference(np.zeros(3))
+    np.testing.assert_array_equal(ocp.update(*args)[:, s], before)
+    with pytest.raises(ValueError, match=r"shift_m: expected shape \(3,\) \[m\]"):
+        ocp.shift_position_reference([0.0, 0.01])
+    with pytest.raises(ValueError, match="shift_m"):
+        ocp.shift_position_reference([0.0, np.nan, 0.0])
+
+
 def test_the_input_rate_free_band_is_checked_as_a_rate_not_a_weight():
     from mpic.ocp.problem import W_MAX, Weights
 

@@ -610,3 +610,18 @@ def test_an_undeclared_early_surface_is_reported_and_fails_on_the_impact(scenari
     assert res.criteria["S"].applicable and res.criteria["S"].passed
     assert res.metrics["events"].get("UNEXPECTED_CONTACT") == 1
     assert res.metrics["peak_force_N"] <= 1.25 * peak_N
+
+
+@pytest.mark.slow
+def test_a_declared_early_table_settles_but_still_fails_on_the_impact():
+    """Known limit (README): the table 10 mm early, 10 mm declared, is met at the guard's
+    speed, still an impact beyond the force limit (F, 21.7 N against 5 N); the MPC then settles
+    at the setpoint (R), as the approach's position reference moved with the plane to the
+    touch -- before, it pulled the tool back to the modelled surface: a press-and-back-off
+    cycle every 180 ms, never settled. The peak has a ceiling: not silently worse."""
+    case = next(c for c in F.default_cases()
+                if c.id == "force-rigid/surface-early-10mm+guarded")
+    (res,) = F.run_matrix([case], baselines=False)
+    failed = {k for k, c in res.criteria.items() if c.applicable and not c.passed}
+    assert failed == {"F"}, {k: c.detail for k, c in res.criteria.items()}
+    assert res.metrics["peak_force_N"] <= 1.25 * 21.70

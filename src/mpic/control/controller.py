@@ -434,6 +434,10 @@ class InteractionMPC:
         self._u_zero = np.zeros(n)
         self._prev_t = 0.0
         self._contact_at_touch: ContactModel | None = None
+        #: The modelled surface's point [m] (geometric contact; None without one): a plane
+        #: moved away from it moves the position reference with it (:meth:`_set_plane`).
+        self._point_modelled = (None if contact.kind is not ContactKind.GEOMETRIC
+                                else np.array(contact.point, dtype=float))
         self._init_safety(SafetyConfig() if safety is None else safety, clock, constraints)
         self._init_estimator(estimator)  # [estimation]
         self._warm_up()
@@ -472,9 +476,23 @@ class InteractionMPC:
         self.estimate = est
 
     def _set_plane(self, plane: Plane) -> None:
-        """The contact model's plane, and the OCP's plane point (its constant data) with it."""
+        """The contact model's plane, and the OCP's plane point (its constant data) with it;
+        the position reference moves with the plane along its normal (:meth:`_follow_plane`)."""
         self.contact = replace(self.contact, plane=plane)
         self.ocp.set_plane_point(plane.point)
+        self._follow_plane(plane.point)
+
+    def _follow_plane(self, point: np.ndarray) -> None:
+        """Shift the OCP's position reference by the plane's offset from the modelled surface
+        along its normal (:meth:`InteractionOCP.shift_position_reference`; zero at the
+        modelled plane): the approach's reference lands on the modelled surface, and with the
+        plane moved elsewhere (a touch away from the model, an estimated surface) it would,
+        out of contact, pull the tool to where the surface was modelled -- on the table met
+        10 mm early, declared, a 5 N press-and-back-off cycle every 180 ms, never settled."""
+        if self._point_modelled is None or self._normal is None:
+            return
+        offset = float(self._normal @ (np.asarray(point, dtype=float) - self._point_modelled))
+        self.ocp.shift_position_reference(offset * self._normal)
 
     def _judge_touch(self, t: float) -> SafetyEvent:
         """The confirmed touch, judged once per reset. With a guarded approach, away from the
@@ -554,6 +572,7 @@ class InteractionMPC:
         if self._contact_at_touch is not None:  # back to the modelled plane
             self.contact = self._contact_at_touch
             self.ocp.set_plane_point(self.contact.point)
+            self._follow_plane(self.contact.point)
         #: The contact model before a touch moved its plane (:meth:`_judge_touch`);
         #: None while the plane is the modelled one.
         self._contact_at_touch = None

@@ -521,6 +521,8 @@ class InteractionOCP:
         self._no_dq = np.empty(0)
         self._f_out = np.empty(lay.nx)  # lead_wrench's dynamics and scratch rows
         self._f_w = np.zeros(lay.nw)
+        self._shift_any = False
+        self.position_shift_m = np.zeros(3)
         self._R_const = (None if references.pose is None or callable(references.pose.rotation)
                          else np.ascontiguousarray(references.pose.rotation, dtype=np.float64))
         self._kbar = C[lay.c_kbar]  # a view: update writes K̄ through it
@@ -584,6 +586,8 @@ class InteractionOCP:
             pref = self._pref
             refs.pose.position.write(self._pos_ref, t)
             pref[:, :3] = self._pos_ref
+            if self._shift_any:
+                pref[:, :3] += self.position_shift_m
             Ra = np.ascontiguousarray(R_anchor, dtype=np.float64)
             if callable(refs.pose.rotation):
                 R = np.ascontiguousarray(refs.pose.rotations(t), dtype=np.float64)
@@ -606,6 +610,12 @@ class InteractionOCP:
         p = finite_array("point", point, (3,), unit="m")
         self.contact = replace(self.contact, point=p)
         self.constants[L.C_PLANE : L.C_PLANE + 3] = p
+
+    def shift_position_reference(self, shift_m) -> None:
+        """Add ``shift_m`` (3,) [m] (world frame) to the position reference from the next
+        :meth:`update` on (zeros: the reference as given)."""
+        self.position_shift_m = finite_array("shift_m", shift_m, (3,), unit="m").copy()
+        self._shift_any = bool(np.any(self.position_shift_m != 0.0))
 
     @property
     def plane_point(self) -> np.ndarray:
