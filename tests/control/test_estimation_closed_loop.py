@@ -237,5 +237,9 @@ def test_the_position_reference_follows_a_moved_plane(estimate):
     offset = float(n @ (mpc.ocp.plane_point - modelled))
     assert offset == pytest.approx(0.01, abs=1.5e-3)  # the table is 10 mm out along n
     np.testing.assert_allclose(mpc.ocp.position_shift_m, offset * n, rtol=0, atol=1e-12)
+    # the run log's pos_ref is what the MPC tracked: the task's reference plus the shift
+    given = setup.task.position_ref(np.asarray(log["t"])[-1:])[0]
+    np.testing.assert_allclose(np.asarray(log["pos_ref"])[-1] - given, offset * n, rtol=0,
+                               atol=1e-12)
     mpc.reset(setup.q0)
     np.testing.assert_array_equal(mpc.ocp.position_shift_m, np.zeros(3))

@@ -439,7 +439,8 @@ def test_matrix_covers_the_brief():
                      "offset-press-0.5N@approach"):
             assert f"{s}/{name}" in ids
     for scenario in ("force-foam", "force-rigid", "chalk"):
-        for name in ("surface-early-10mm", "surface-early-10mm+guarded"):
+        for name in ("surface-early-10mm", "surface-early-10mm+guarded",
+                     "surface-as-modelled+guarded"):
             assert f"{scenario}/{name}" in ids
     assert "force-foam/surface-late-10mm+guarded" in ids
     for r in ("0.1", "0.3", "3", "10"):

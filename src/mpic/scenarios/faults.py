@@ -605,7 +605,8 @@ def _surface_cases() -> list[Case]:
     """The surface 10 mm before where modelled (``model.surface_offset_m``) on force-foam,
     force-rigid and chalk, nothing declared (met at the approach's speed, reported as
     UNEXPECTED_CONTACT) and declared (``safety.surface_uncertainty_m``: the guarded approach,
-    the plane moved to the touch), and the foam 10 mm beyond it, declared (the search). A late
+    the plane moved to the touch), each where modelled with the same uncertainty declared
+    (what declaring it costs), and the foam 10 mm beyond it, declared (the search). A late
     surface with nothing declared is not a case: it stops as a contact loss by design (R would
     fail: never reached)."""
     unc = "safety.surface_uncertainty_m=0.01"
@@ -620,6 +621,8 @@ def _surface_cases() -> list[Case]:
             Case("surface-early-10mm+guarded", scenario, at="start",
                  overrides=("model.surface_offset_m=-0.01", unc),
                  description=f"{what} 10 mm before the modelled surface, 10 mm declared"),
+            Case("surface-as-modelled+guarded", scenario, at="start", overrides=(unc,),
+                 description=f"{what} where modelled, 10 mm declared"),
         ]
     out.append(Case("surface-late-10mm+guarded", "force-foam", at="start",
                     overrides=("model.surface_offset_m=0.01", unc),

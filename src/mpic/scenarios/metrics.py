@@ -3,7 +3,7 @@
 The run log (:data:`LOG_KEYS`) has one row per MPC step: ``t`` (K,) [s]; ``q``, ``q_d`` (K, n)
 [rad] (n joints); ``F_true``, ``F_est``, ``F_ref`` (K, 6) [N, N*m] (world frame, wrench the
 robot exerts on the environment); ``F_min``, ``F_max`` (6,) [N, N*m]; ``tool_pos``,
-``pos_ref`` (K, 3) [m];
+``pos_ref`` (K, 3) [m] (the position reference the MPC tracked);
 ``solve_ms``, ``step_ms`` (K,) [ms]; ``fallback``, ``clamped`` (K,) bool; ``events`` (K,) int
 (:class:`mpic.control.SafetyEvent` bits); ``limited`` (K,) bool (the 1 kHz command stream
 could not reach the MPC's target within the period); ``contact_axis`` (int, 0-2: the world

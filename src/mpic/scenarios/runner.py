@@ -700,6 +700,8 @@ def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | Non
         "F_true_1k": np.empty((K * N, 6)),
     }
     use_ft = cfg.sensor.use_ft_sensor
+    ocp = getattr(mpc, "ocp", None)  # the MPC's position reference shift (a baseline: none)
+    shift = np.zeros((K, 3))
     for k in range(K):
         F_meas = meas.F_ft if use_ft else meas.F_ext
         t_s, q_s, dq_s = meas.t, meas.q, meas.dq
@@ -724,6 +726,8 @@ def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | Non
             stream.reset(meas.q)
         log["events"][k] = int(cmd.events | stream.events)
         log["limited"][k] = stream.limited
+        if ocp is not None:
+            shift[k] = ocp.position_shift_m
         est = getattr(mpc, "estimate", None)
         if est is not None:
             for key, v in (("k_est", est.stiffness), ("d0_est", est.d0),
@@ -741,7 +745,8 @@ def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | Non
             progress((k + 1) * cfg.mpc.dt, cfg.duration)
     log["F_ref"] = task.force_ref(log["t"])
     log["F_ref_period"] = period_mean(task.force_ref, log["t"], N, cfg.physics_dt)
-    log["pos_ref"] = task.position_ref(log["t"])
+    # what the MPC tracked: the task's reference moved with a moved contact plane
+    log["pos_ref"] = task.position_ref(log["t"]) + shift
     log["F_min"] = np.asarray(cfg.mpc.F_min, dtype=float)
     log["F_max"] = np.asarray(cfg.mpc.F_max, dtype=float)
     log["contact_axis"] = contact_axis(cfg)
