@@ -243,3 +243,27 @@ def test_the_position_reference_follows_a_moved_plane(estimate):
                                atol=1e-12)
     mpc.reset(setup.q0)
     np.testing.assert_array_equal(mpc.ocp.position_shift_m, np.zeros(3))
+
+
+def test_the_task_waits_for_the_guarded_approach():
+    """With an uncertainty declared, a command the guard's cap shortens slows the references'
+    clock by the part of the advance it cut (InteractionMPC.reference_delay_s): the task waits
+    for the guarded tool instead of running ahead of it. The run log's references are on that
+    clock; a reset puts it back in step; with nothing declared it never moves."""
+    cfg = apply_overrides(SCENARIOS["force-rigid"](), ["safety.surface_uncertainty_m=0.01"])
+    log = simulate(cfg)
+    delay = np.asarray(log["reference_delay_s"])
+    ev = np.asarray(log["events"])
+    assert np.all(np.diff(delay) >= 0.0) and delay[0] == 0.0
+    capped = np.flatnonzero(ev & int(SafetyEvent.GUARDED_APPROACH))
+    assert capped.size and delay[-1] > 0.05  # measured 0.2-0.3 s
+    assert np.all(np.diff(delay)[capped[-1] + 1:] == 0.0)  # only a capped step slows it
+    setup = build(cfg)
+    given = setup.task.force_ref(np.asarray(log["t"]) - delay)
+    np.testing.assert_array_equal(np.asarray(log["F_ref"]), given)
+    mpc = setup.mpc
+    mpc._ref_delay = 0.1
+    mpc.reset(setup.q0)
+    assert mpc.reference_delay_s == 0.0
+    plain = simulate(apply_overrides(SCENARIOS["force-rigid"](), ["duration=1.0"]))
+    assert not np.any(np.asarray(plain["reference_delay_s"]))

@@ -584,11 +584,15 @@ def test_stiffness_mismatch_with_the_estimate_passes_every_criterion(case_id):
                                      "force-rigid/offset-press-0.5N@approach",
                                      "chalk/offset-press-0.5N", "chalk/offset-press-0.5N@approach",
                                      "force-foam/surface-early-10mm+guarded",
-                                     "force-foam/surface-late-10mm+guarded"])
+                                     "force-foam/surface-late-10mm+guarded",
+                                     "force-foam/surface-as-modelled+guarded",
+                                     "force-rigid/surface-as-modelled+guarded"])
 def test_an_offset_reading_and_a_declared_surface_error_pass(case_id):
     """A 0.5 N offset of the force reading is never taken for the surface (taken for it,
     chalk hit the board at 19.6-20.3 N against 10 N); a surface 10 mm early or late within its
-    declared uncertainty is met and found within every criterion."""
+    declared uncertainty is met and found within every criterion; so is the table where
+    modelled with 10 mm declared, now that the task waits for the guarded approach (before:
+    7.60 N against 5 N, R failed)."""
     case = next(c for c in F.default_cases() if c.id == case_id)
     res = F.run_matrix([case], baselines=False)
     assert len(res) == 1 and res[0].passed, {k: c.detail for k, c in res[0].criteria.items()}
@@ -616,13 +620,14 @@ def test_an_undeclared_early_surface_is_reported_and_fails_on_the_impact(scenari
 @pytest.mark.slow
 def test_a_declared_early_table_settles_but_still_fails_on_the_impact():
     """Known limit (README): the table 10 mm early, 10 mm declared, is met at the guard's
-    speed, still an impact beyond the force limit (F, 21.7 N against 5 N); the MPC then settles
-    at the setpoint (R), as the approach's position reference moved with the plane to the
-    touch -- before, it pulled the tool back to the modelled surface: a press-and-back-off
-    cycle every 180 ms, never settled. The peak has a ceiling: not silently worse."""
+    speed, still an impact beyond the force limit (F, 23.6 N against 5 N; 21.7 N before the
+    task waited for the guarded approach); the MPC then settles at the setpoint (R), as the
+    approach's position reference moved with the plane to the touch -- before, it pulled the
+    tool back to the modelled surface: a press-and-back-off cycle every 180 ms, never settled.
+    The peak has a ceiling: not silently worse."""
     case = next(c for c in F.default_cases()
                 if c.id == "force-rigid/surface-early-10mm+guarded")
     (res,) = F.run_matrix([case], baselines=False)
     failed = {k for k, c in res.criteria.items() if c.applicable and not c.passed}
     assert failed == {"F"}, {k: c.detail for k, c in res.criteria.items()}
-    assert res.metrics["peak_force_N"] <= 1.25 * 21.70
+    assert res.metrics["peak_force_N"] <= 1.25 * 23.58

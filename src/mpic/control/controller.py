@@ -434,6 +434,7 @@ class InteractionMPC:
         self._u_zero = np.zeros(n)
         self._prev_t = 0.0
         self._contact_at_touch: ContactModel | None = None
+        self._ref_delay = 0.0  # the references' clock behind t [s] (reference_delay_s)
         #: The modelled surface's point [m] (geometric contact; None without one): a plane
         #: moved away from it moves the position reference with it (:meth:`_set_plane`).
         self._point_modelled = (None if contact.kind is not ContactKind.GEOMETRIC
@@ -569,6 +570,7 @@ class InteractionMPC:
         self._reset_safety_state()
 
     def _reset_safety_state(self) -> None:
+        self._ref_delay = 0.0  # the references' clock back in step with t
         if self._contact_at_touch is not None:  # back to the modelled plane
             self.contact = self._contact_at_touch
             self.ocp.set_plane_point(self.contact.point)
@@ -812,7 +814,10 @@ class InteractionMPC:
             self._late = None
         if fallback is not None:
             log.warning("t = %.3f s: fallback (%s)", t, fallback)
+        q_req = q_d_next
         q_d_next, clamped, limit_events = self._limit(q_d_next)
+        if limit_events & SafetyEvent.GUARDED_APPROACH:
+            self._slow_reference_clock(q_req, q_d_next)
         if limit_events:
             events |= limit_events
         if clamped:
@@ -911,6 +916,33 @@ class InteractionMPC:
         kin.recompute()
         return args + (sup.depth(kin.tool_pos), self._brake_along_normal(), self.dt)
 
+    @property
+    def reference_delay_s(self) -> float:
+        """How far the references' clock is behind the controller's [s], >= 0 (0 unless a
+        guarded approach capped the command; :meth:`reset` sets it back to 0): the MPC tracks
+        the references at ``t - reference_delay_s``."""
+        return self._ref_delay
+
+    def _slow_reference_clock(self, q_req: np.ndarray, q_out: np.ndarray) -> None:
+        """The task waits for the guarded approach: when the guard's cap shortened the
+        command's advance into the surface (``q_req`` the command asked for, ``q_out`` the
+        one sent, from the command held now), the references' clock advances this period by
+        that fraction of it only (:attr:`reference_delay_s` grows by the rest). Without it
+        the references ran on while the cap held the command back, and the MPC, which does
+        not model the cap, planned ever further ahead of it: at the first contact the
+        released command jumped (the table where modelled, declared: 7.60 N against 5 N;
+        now 2.82 N), and a force ramp timed for a landing the guard delayed started in the
+        air."""
+        kin, sup = self._kin_cmd, self.supervisor
+        depths = []
+        for q in (self.q_d, q_req, q_out):
+            kin.q[:] = q
+            kin.recompute()
+            depths.append(sup.depth(kin.tool_pos))
+        asked, sent = depths[1] - depths[0], depths[2] - depths[0]
+        if asked > 0.0:
+            self._ref_delay += self.dt * (1.0 - min(max(sent / asked, 0.0), 1.0))
+
     def _brake_along_normal(self) -> float:
         """The largest deceleration along the contact normal [m/s²] that joint accelerations
         within ``chain.ddq_max`` give at the measured q, the orientation kept:
@@ -944,14 +976,15 @@ class InteractionMPC:
         K_bar = self._stiffness(q, F)
         kzz = float(K_bar[2, 2])
         ocp = self.ocp
-        anchor = ocp.anchor(t, self._kin.rotation)
+        t_ref = t - self._ref_delay
+        anchor = ocp.anchor(t_ref, self._kin.rotation)
         if dq is None and ocp.layout.lag:  # the first-order model's velocity (7) as dq
             x_k = ocp.initial_state(q, self.q_d, F, anchor, self._kin.T, None)
         else:  # one compiled call into the controller's own buffer
             x_k = ocp.write_initial_state(self._x_k, q, self.q_d, F, anchor, self._kin.T,
                                           self._no_dq if dq is None else dq)
         try:
-            P = ocp.update(t, K_bar, anchor, q, F, x_k[ocp.layout.p])
+            P = ocp.update(t_ref, K_bar, anchor, q, F, x_k[ocp.layout.p])
         except Exception as exc:  # a user's reference function: never out of the control loop
             why = f"reference failed at t = {t:.3f} s: {type(exc).__name__}: {exc}"
             return (why, events | SafetyEvent.REFERENCE_ERROR, None, None, status, cost,

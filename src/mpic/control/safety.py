@@ -92,7 +92,8 @@ class SafetyConfig:
         default: where it is modelled, the paper's assumption). Before the first measured
         contact, within this distance of the modelled surface, the approach is *guarded*: the
         command's tool point advances along the inward normal at most ``guard_speed_m_s``
-        (a touch there comes at a bounded speed), and beyond the modelled surface plus
+        (a touch there comes at a bounded speed; the task's references wait for it:
+        ``InteractionMPC.reference_delay_s``), and beyond the modelled surface plus
         ``contact_travel_m`` at most ``search_speed_m_s`` -- a search for a surface that lies
         deeper than modelled, in place of the contact-lost stop, up to this distance plus
         ``contact_travel_m`` beyond the modelled surface (then the stop). After the first

@@ -702,7 +702,9 @@ def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | Non
     use_ft = cfg.sensor.use_ft_sensor
     ocp = getattr(mpc, "ocp", None)  # the MPC's position reference shift (a baseline: none)
     shift = np.zeros((K, 3))
+    delay = np.zeros(K)  # the MPC's references' clock behind t [s] (a baseline: none)
     for k in range(K):
+        delay[k] = getattr(mpc, "reference_delay_s", 0.0)  # the clock this step's solve uses
         F_meas = meas.F_ft if use_ft else meas.F_ext
         t_s, q_s, dq_s = meas.t, meas.q, meas.dq
         if faults is not None:
@@ -743,10 +745,13 @@ def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | Non
             on_step(k, plant, meas)
         if progress is not None:
             progress((k + 1) * cfg.mpc.dt, cfg.duration)
-    log["F_ref"] = task.force_ref(log["t"])
-    log["F_ref_period"] = period_mean(task.force_ref, log["t"], N, cfg.physics_dt)
-    # what the MPC tracked: the task's reference moved with a moved contact plane
-    log["pos_ref"] = task.position_ref(log["t"]) + shift
+    # what the MPC tracked: the task's references on its clock (a guarded approach slows it)
+    log["reference_delay_s"] = delay
+    t_ref = log["t"] - delay
+    log["F_ref"] = task.force_ref(t_ref)
+    log["F_ref_period"] = period_mean(task.force_ref, t_ref, N, cfg.physics_dt)
+    # ... and the position reference moved with a moved contact plane
+    log["pos_ref"] = task.position_ref(t_ref) + shift
     log["F_min"] = np.asarray(cfg.mpc.F_min, dtype=float)
     log["F_max"] = np.asarray(cfg.mpc.F_max, dtype=float)
     log["contact_axis"] = contact_axis(cfg)
