@@ -929,10 +929,9 @@ class InteractionMPC:
         one sent, from the command held now), the references' clock advances this period by
         that fraction of it only (:attr:`reference_delay_s` grows by the rest). Without it
         the references ran on while the cap held the command back, and the MPC, which does
-        not model the cap, planned ever further ahead of it: at the first contact the
-        released command jumped (the table where modelled, declared: 7.60 N against 5 N;
-        now 2.82 N), and a force ramp timed for a landing the guard delayed started in the
-        air."""
+        not model the cap, planned ever further ahead of it, so the cap kept the command
+        ahead of the tool into the surface (the table where modelled, declared: met at
+        12.5 mm/s, 7.60 N against 5 N; now the slowed landing meets it at 2.9 mm/s, 2.82 N)."""
         kin, sup = self._kin_cmd, self.supervisor
         depths = []
         for q in (self.q_d, q_req, q_out):
