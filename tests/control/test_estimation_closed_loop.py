@@ -255,14 +255,25 @@ def test_the_task_waits_for_the_guarded_approach():
     delay = np.asarray(log["reference_delay_s"])
     ev = np.asarray(log["events"])
     assert np.all(np.diff(delay) >= 0.0) and delay[0] == 0.0
-    capped = np.flatnonzero(ev & int(SafetyEvent.GUARDED_APPROACH))
-    assert capped.size and delay[-1] > 0.05  # measured 0.2-0.3 s
-    assert np.all(np.diff(delay)[capped[-1] + 1:] == 0.0)  # only a capped step slows it
+    capped = (ev & int(SafetyEvent.GUARDED_APPROACH)) != 0
+    assert capped.any() and delay[-1] > 0.05  # measured 0.30 s
+    grew = np.diff(delay) > 0.0  # delay[k] is the clock step k solved with
+    assert not np.any(grew & ~capped[:-1])  # only a capped step slows it
+    # the references the solve wrote are the task's at t - delay: the same controller stepped
+    # through the run's measurements, its OCP's update watched
     setup = build(cfg)
-    given = setup.task.force_ref(np.asarray(log["t"]) - delay)
-    np.testing.assert_array_equal(np.asarray(log["F_ref"]), given)
     mpc = setup.mpc
-    mpc._ref_delay = 0.1
+    seen = []
+    update = mpc.ocp.update
+    mpc.ocp.update = lambda t_k, *a: (seen.append(t_k), update(t_k, *a))[1]
+    checked = 0
+    for k in range(60):
+        before, n_seen = mpc.reference_delay_s, len(seen)
+        mpc.step(log["t"][k], log["q"][k], log["F_est"][k], q_d=log["q_d"][k - 1] if k else None)
+        if len(seen) > n_seen:
+            assert seen[-1] == log["t"][k] - before
+            checked += 1
+    assert checked > 50 and mpc.reference_delay_s > 0.0
     mpc.reset(setup.q0)
     assert mpc.reference_delay_s == 0.0
     plain = simulate(apply_overrides(SCENARIOS["force-rigid"](), ["duration=1.0"]))

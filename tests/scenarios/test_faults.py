@@ -631,3 +631,18 @@ def test_a_declared_early_table_settles_but_still_fails_on_the_impact():
     failed = {k for k, c in res.criteria.items() if c.applicable and not c.passed}
     assert failed == {"F"}, {k: c.detail for k, c in res.criteria.items()}
     assert res.metrics["peak_force_N"] <= 1.25 * 23.58
+
+
+@pytest.mark.slow
+def test_an_offset_reading_turns_the_guard_off_before_an_early_foam():
+    """Known limit (README): a 0.5 N offset of the reading from the approach on reads as a touch
+    and turns the guarded approach off, so the foam 10 mm early, declared, is met at the
+    landing's speed -- which the task's waiting has made faster there (5.90 N against 5 N for
+    one 1 kHz sample; 3.29 N before the task waited): F fails, the rest passes. The peak has a
+    ceiling: not silently worse."""
+    case = next(c for c in F.default_cases()
+                if c.id == "force-foam/surface-early-10mm+guarded+offset@approach")
+    (res,) = F.run_matrix([case], baselines=False)
+    failed = {k for k, c in res.criteria.items() if c.applicable and not c.passed}
+    assert failed == {"F"}, {k: c.detail for k, c in res.criteria.items()}
+    assert res.metrics["peak_force_N"] <= 1.25 * 5.90

@@ -927,7 +927,9 @@ class InteractionMPC:
         """The task waits for the guarded approach: when the guard's cap shortened the
         command's advance into the surface (``q_req`` the command asked for, ``q_out`` the
         one sent, from the command held now), the references' clock advances this period by
-        that fraction of it only (:attr:`reference_delay_s` grows by the rest). Without it
+        that fraction of it only (:attr:`reference_delay_s` grows by the rest; ``q_req`` is
+        the command before the rate limit, so a rate limit on the same step counts too; a
+        hold or a step outward asks for no advance and does not slow it). Without it
         the references ran on while the cap held the command back, and the MPC, which does
         not model the cap, planned ever further ahead of it, so the cap kept the command
         ahead of the tool into the surface (the table where modelled, declared: met at

@@ -606,7 +606,8 @@ def _surface_cases() -> list[Case]:
     force-rigid and chalk, nothing declared (met at the approach's speed, reported as
     UNEXPECTED_CONTACT) and declared (``safety.surface_uncertainty_m``: the guarded approach,
     the plane moved to the touch), each where modelled with the same uncertainty declared
-    (what declaring it costs), and the foam 10 mm beyond it, declared (the search). A late
+    (what declaring it costs), the foam 10 mm beyond it, declared (the search), and the foam
+    10 mm early, declared, with a 0.5 N offset of the reading from the approach on. A late
     surface with nothing declared is not a case: it stops as a contact loss by design (R would
     fail: never reached)."""
     unc = "safety.surface_uncertainty_m=0.01"
@@ -627,6 +628,12 @@ def _surface_cases() -> list[Case]:
     out.append(Case("surface-late-10mm+guarded", "force-foam", at="start",
                     overrides=("model.surface_offset_m=0.01", unc),
                     description="the foam 10 mm beyond the modelled surface, 10 mm declared"))
+    # an offset of the reading from the approach on turns the guard off (it reads as a touch)
+    out.append(Case("surface-early-10mm+guarded+offset@approach", "force-foam",
+                    (ForceOffset(0.0),), at="approach",
+                    overrides=("model.surface_offset_m=-0.01", unc),
+                    description="the foam 10 mm early, 10 mm declared, and F_ext reads 0.5 N "
+                                "more pressing from the approach on"))
     return out
 
 
@@ -1214,6 +1221,8 @@ def evaluate(case: Case, run: _Run, base: _Run, anchor_s: float) -> CaseResult:
         "fault_end_s": t_end if (case.faults and recovers) else None,
         "fallback_steps": int(np.count_nonzero(log["fallback"])),
         "clamped_steps": int(np.count_nonzero(log["clamped"])),
+        "reference_delay_s": _f(log["reference_delay_s"][-1]) if "reference_delay_s" in log
+        else 0.0,
         "events": {name: int(np.count_nonzero(ev & int(e)))
                    for e in SafetyEvent if (name := e.name) and np.any(ev & int(e))},
         "wall_s": round(run.wall_s, 2),

@@ -74,6 +74,8 @@ GLOSSARY: dict[str, tuple[str, tuple[str, ...]]] = {
         "solve [steps]", ()),
     "clamped": ("MPC steps whose command was rate- or joint-limit-clamped [steps]", ()),
     "duration_s": ("simulated time covered by the run [s]", ()),
+    "reference_delay_s": ("how far the MPC's references ran behind the run's clock at the end: "
+                          "a guarded approach makes the task wait [s]", ()),
     "force_peak_N": (
         "largest true force along the environment's normal at any 1 kHz physics step of the "
         "run (an impact the 10 ms means hide) [N]", ()),

@@ -3,7 +3,8 @@
 The run log (:data:`LOG_KEYS`) has one row per MPC step: ``t`` (K,) [s]; ``q``, ``q_d`` (K, n)
 [rad] (n joints); ``F_true``, ``F_est``, ``F_ref`` (K, 6) [N, N*m] (world frame, wrench the
 robot exerts on the environment); ``F_min``, ``F_max`` (6,) [N, N*m]; ``tool_pos``,
-``pos_ref`` (K, 3) [m] (the position reference the MPC tracked);
+``pos_ref`` (K, 3) [m] (the references the MPC tracked: on its clock, ``reference_delay_s``
+(K,) [s] behind ``t``, and the position reference moved with a moved contact plane);
 ``solve_ms``, ``step_ms`` (K,) [ms]; ``fallback``, ``clamped`` (K,) bool; ``events`` (K,) int
 (:class:`mpic.control.SafetyEvent` bits); ``limited`` (K,) bool (the 1 kHz command stream
 could not reach the MPC's target within the period); ``contact_axis`` (int, 0-2: the world
@@ -78,6 +79,7 @@ LOG_KEYS: dict[str, tuple] = {
     "clamped": ("K",),
     "events": ("K",),
     "limited": ("K",),
+    "reference_delay_s": ("K",),
     "contact_axis": (),
     "contact_normal": (3,),
     "t_1k": ("M",),
@@ -119,6 +121,7 @@ COMMON_KEYS = (
     "fallbacks",
     "clamped",
     "duration_s",
+    "reference_delay_s",
 )
 #: metrics.json keys of every scenario from the 1 kHz log: force peak and command-rate limits.
 SAFETY_KEYS = (
@@ -522,6 +525,10 @@ def common_metrics(log) -> dict:
     * ``fallbacks`` -- number of steps whose command came from a fallback; ``clamped`` --
       number of steps whose command was rate- or limit-clamped.
     * ``duration_s`` -- simulated time covered, K rows times the sample period [s].
+    * ``reference_delay_s`` -- how far the MPC's references ran behind the run's clock at the
+      end [s] (0 without a guarded approach; the log's ``reference_delay_s``, 0 when absent):
+      the log's ``F_ref`` and ``pos_ref`` are on the MPC's clock, so the tracking metrics judge
+      what it tracked, and this says how late the task is.
     """
     K = check_log(log, ("t", "solve_ms", "step_ms", "fallback", "clamped"))
     t = np.asarray(log["t"], dtype=float)
@@ -541,6 +548,8 @@ def common_metrics(log) -> dict:
     out["fallbacks"] = int(np.count_nonzero(np.asarray(log["fallback"], dtype=bool)))
     out["clamped"] = int(np.count_nonzero(np.asarray(log["clamped"], dtype=bool)))
     out["duration_s"] = float(K * _sample_dt(t))
+    delay = log.get("reference_delay_s")
+    out["reference_delay_s"] = 0.0 if delay is None or len(delay) == 0 else float(delay[-1])
     return {k: out[k] for k in COMMON_KEYS}
 
 

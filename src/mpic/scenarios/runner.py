@@ -19,6 +19,7 @@ it.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -748,6 +749,14 @@ def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | Non
     # what the MPC tracked: the task's references on its clock (a guarded approach slows it)
     log["reference_delay_s"] = delay
     t_ref = log["t"] - delay
+    if delay[-1] > 0.0:
+        late = [name for name, ref in (("force", task.force_ref), ("position", task.position_ref))
+                if not np.array_equal(ref(t_ref[-1:]), ref(log["t"][-1:]))]
+        if late:
+            logging.getLogger("mpic.scenarios").warning(
+                "the MPC's %s reference ends the run %.3f s behind the task's (a guarded "
+                "approach made the task wait): the metrics judge what it tracked; the task "
+                "is that late", " and ".join(late), delay[-1])
     log["F_ref"] = task.force_ref(t_ref)
     log["F_ref_period"] = period_mean(task.force_ref, t_ref, N, cfg.physics_dt)
     # ... and the position reference moved with a moved contact plane
