@@ -278,3 +278,29 @@ def test_the_task_waits_for_the_guarded_approach():
     assert mpc.reference_delay_s == 0.0
     plain = simulate(apply_overrides(SCENARIOS["force-rigid"](), ["duration=1.0"]))
     assert not np.any(np.asarray(plain["reference_delay_s"]))
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.3])
+def test_a_noisy_force_reading_is_named(noise, caplog):
+    """The force reading's noise is estimated over the first 30 accepted samples after a reset
+    (InteractionMPC.force_noise_std_N) and, above a third of the contact threshold, named in a
+    warning with the threshold it needs (0.3 N noise against the 0.3 N threshold confirms a
+    touch 7.3 mm in the air)."""
+    import logging
+    cfg = apply_overrides(SCENARIOS["force-foam"](), [f"sensor.force_noise_std={noise}",
+                                                      "duration=0.5"])
+    with caplog.at_level(logging.WARNING, logger="mpic.control"):
+        simulate(cfg)
+    named = "the force reading's noise" in caplog.text
+    assert named == (noise > 0.0), caplog.text
+    if noise:
+        assert "safety.contact_force_N" in caplog.text and "at least 0.9" in caplog.text
+    setup = build(cfg)
+    mpc = setup.mpc
+    assert mpc.force_noise_std_N is None  # nothing seen yet
+    log = simulate(cfg)
+    for k in range(30):
+        mpc.step(log["t"][k], log["q"][k], log["F_est"][k], q_d=log["q_d"][k - 1] if k else None)
+    assert mpc.force_noise_std_N == pytest.approx(noise, rel=0.2, abs=1e-12)
+    mpc.reset(setup.q0)
+    assert mpc.force_noise_std_N is None

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from mpic.control.supervisor import ContactSupervisor, braking_depth
+from mpic.control.supervisor import ContactSupervisor, braking_depth, noise_std
 
 N = np.array([0.0, 0.0, 1.0])  # outward normal of a table top at z = 0.2
 C = np.array([0.5, 0.0, 0.2])
@@ -554,3 +554,19 @@ def test_state_flags_are_booleans_not_floats():
     assert s._f.tolist() == [False, True, True, False]
     s.reset()
     assert s._f.tolist() == [False] * 4 and s.d_ref == 0.0
+
+
+def test_noise_std_sees_noise_not_a_ramp_an_offset_or_a_contact_onset():
+    """noise_std: the white noise's std from the median absolute second difference; a force
+    ramp, an offset and one step (a contact's onset) leave it where the noise alone puts it."""
+    rng = np.random.default_rng(7)
+    noise = 0.2 * rng.standard_normal(3000)
+    assert noise_std(noise) == pytest.approx(0.2, rel=0.05)
+    t = np.arange(3000) * 0.01
+    ramp = np.clip(13.0 * (t - 5.0), 0.0, 6.5)  # 0 -> 6.5 N at 13 N/s, with a kink each end
+    assert noise_std(noise + ramp + 0.5) == pytest.approx(noise_std(noise), rel=0.02)
+    step = np.where(t > 10.0, 2.0, 0.0)
+    assert noise_std(noise + step) == pytest.approx(noise_std(noise), rel=0.02)
+    assert noise_std(np.zeros(30)) == 0.0
+    with pytest.raises(ValueError, match="at least 3 samples"):
+        noise_std([0.0, 1.0])

@@ -42,7 +42,7 @@ from mpic.control.step_kernels import (
     capped_stiffness_kernel,
     reference_check_kernel,
 )
-from mpic.control.supervisor import ContactSupervisor
+from mpic.control.supervisor import ContactSupervisor, noise_std
 from mpic.control.workspace import (
     TOL_M,
     HalfSpaces,
@@ -90,6 +90,9 @@ _FAULT_EVENT = {
 }
 
 _NO_EVENTS = SafetyEvent(0)
+#: Accepted samples after a reset from which the force reading's noise is estimated (0.3 s at
+#: the paper's 10 ms).
+NOISE_SAMPLES = 30
 _NO_STATUS = Status(0)
 _STATUS: dict[int, Status] = {}  # the solver's status bits as flags, built once per value
 
@@ -569,7 +572,32 @@ class InteractionMPC:
         self._kin_cmd = KinematicsData(self.chain)
         self._reset_safety_state()
 
+    def _watch_noise(self, t: float, pressing: float) -> None:
+        """Collect the first :data:`NOISE_SAMPLES` accepted pressing readings after a reset;
+        then estimate the reading's noise (:func:`~mpic.control.supervisor.noise_std`, into
+        :attr:`force_noise_std_N`) and warn once if it is above a third of the contact
+        threshold: noise at that level is taken for touches (force-foam with 0.3 N noise
+        against the 0.3 N threshold confirmed one 7.3 mm in the air; the table, declared, was
+        then held off the surface for good)."""
+        buf = self._noise_samples
+        buf.append(pressing)
+        if len(buf) < NOISE_SAMPLES:
+            return
+        self._noise_samples = None
+        sigma = noise_std(buf)
+        self.force_noise_std_N = sigma
+        thr = self.supervisor.contact_force_N
+        if 3.0 * sigma > thr:
+            log.warning("t = %.3f s: the force reading's noise (std %.3f N over its first %d "
+                        "samples) is above a third of the contact threshold %.3f N "
+                        "(safety.contact_force_N): noise can be taken for a touch; set it to at "
+                        "least %.2f N", t, sigma, NOISE_SAMPLES, thr, 3.0 * sigma)
+
     def _reset_safety_state(self) -> None:
+        #: The force reading's noise [N] estimated after the reset (None until
+        #: NOISE_SAMPLES accepted samples are in; :meth:`_watch_noise`).
+        self.force_noise_std_N: float | None = None
+        self._noise_samples: list[float] | None = []
         self._ref_delay = 0.0  # the references' clock back in step with t
         if self._contact_at_touch is not None:  # back to the modelled plane
             self.contact = self._contact_at_touch
@@ -774,6 +802,8 @@ class InteractionMPC:
             sup = self.supervisor
             t_prev = self.guard.t_prev_accepted
             pressing = float(self._pressing_of(F))
+            if self._noise_samples is not None:
+                self._watch_noise(t, pressing)
             if self.estimator is not None:  # [estimation] the environment from this sample
                 self._use_estimate(self.estimator.update(t, kin.tool_pos, F))
             # observe, lost and the force-depth limit in one compiled call

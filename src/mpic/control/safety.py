@@ -76,7 +76,10 @@ class SafetyConfig:
         Pressing force above which the tool counts as in measured contact [N], > 0; also the
         rise that confirms a touch as the surface. It must lie well above the force reading's
         noise (about 3 sigma): noise at this level confirms false touches (force-foam with
-        ``sensor.force_noise_std=0.3`` reports one 7.3 mm in the air; 0.2: none).
+        ``sensor.force_noise_std=0.3`` reports one 7.3 mm in the air; 0.2: none). The
+        controller estimates the noise over the first 30 samples after a reset
+        (``InteractionMPC.force_noise_std_N``) and warns, naming the threshold it needs, when
+        it is above a third of this.
     contact_travel_m : float
         Without measured contact, the tool may go at most this far beyond the last contact
         pose (or, before any contact, beyond the modelled surface) along the inward normal

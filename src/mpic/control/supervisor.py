@@ -37,7 +37,7 @@ from numba import njit
 from mpic._checks import number
 from mpic.control.workspace import HalfSpaces
 
-__all__ = ["ContactSupervisor", "braking_depth"]
+__all__ = ["ContactSupervisor", "braking_depth", "noise_std"]
 
 # The supervisor's state: its flags (one bool array): in measured contact, touched since the
 # reset, out of contact at an accepted sample since the reset, the touch confirmed as the
@@ -201,6 +201,17 @@ def supervise_kernel(f, s, c, p, pressing, dt, compliance, k_model, force_N, sur
     code, beyond, speed = lost_kernel(f, s, c, p, dt)
     d_max = depth_limit_kernel(f, s, c, p, pressing, compliance, k_model, force_N, surface)
     return code, beyond, speed, d_max
+
+
+def noise_std(x) -> float:
+    """A robust estimate of the white noise's standard deviation in the samples ``x`` (m,)
+    (m >= 3), insensitive to a smooth trend and to a few steps: the median absolute second
+    difference over its value for unit white noise (``0.6745 * sqrt(6)``). A ramp (a force
+    building up) or an offset does not count as noise, a contact's onset only once."""
+    d2 = np.diff(np.asarray(x, dtype=float), n=2)
+    if d2.size == 0:
+        raise ValueError(f"x: expected at least 3 samples, got {np.asarray(x).size}")
+    return float(np.median(np.abs(d2)) / (0.6744897501960817 * math.sqrt(6.0)))
 
 
 def braking_depth(d_max: float, d_from: float, brake_m_s2: float, period_s: float) -> float:
