@@ -618,31 +618,24 @@ def test_an_undeclared_early_surface_is_reported_and_fails_on_the_impact(scenari
 
 
 @pytest.mark.slow
-def test_a_declared_early_table_settles_but_still_fails_on_the_impact():
-    """Known limit (README): the table 10 mm early, 10 mm declared, is met at the guard's
-    speed, still an impact beyond the force limit (F, 23.6 N against 5 N; 21.7 N before the
-    task waited for the guarded approach); the MPC then settles at the setpoint (R), as the
-    approach's position reference moved with the plane to the touch -- before, it pulled the
-    tool back to the modelled surface: a press-and-back-off cycle every 180 ms, never settled.
-    The peak has a ceiling: not silently worse."""
-    case = next(c for c in F.default_cases()
-                if c.id == "force-rigid/surface-early-10mm+guarded")
+@pytest.mark.parametrize("case_id,peak_N", [
+    ("force-rigid/surface-early-10mm+guarded", 23.58),
+    ("force-foam/surface-early-10mm+guarded+offset@approach", 5.90)])
+def test_a_declared_early_surface_fails_only_on_the_impact(case_id, peak_N):
+    """Known limits (README), F failing and every other criterion passing, the peaks with a
+    ceiling (not silently worse):
+
+    * the table 10 mm early, 10 mm declared, is met at the guard's speed, an impact beyond the
+      force limit (23.6 N against 5 N; 21.7 N before the task waited for the guarded
+      approach); the MPC then settles at the setpoint (R), as the approach's position
+      reference moved with the plane to the touch -- before, it pulled the tool back to the
+      modelled surface: a press-and-back-off cycle every 180 ms, never settled;
+    * a 0.5 N offset of the reading from the approach on reads as a touch and turns the
+      guarded approach off, so the foam 10 mm early, declared, is met at the landing's speed,
+      which the task's waiting has made faster there (5.90 N against 5 N for one 1 kHz sample;
+      3.29 N before the task waited)."""
+    case = next(c for c in F.default_cases() if c.id == case_id)
     (res,) = F.run_matrix([case], baselines=False)
     failed = {k for k, c in res.criteria.items() if c.applicable and not c.passed}
     assert failed == {"F"}, {k: c.detail for k, c in res.criteria.items()}
-    assert res.metrics["peak_force_N"] <= 1.25 * 23.58
-
-
-@pytest.mark.slow
-def test_an_offset_reading_turns_the_guard_off_before_an_early_foam():
-    """Known limit (README): a 0.5 N offset of the reading from the approach on reads as a touch
-    and turns the guarded approach off, so the foam 10 mm early, declared, is met at the
-    landing's speed -- which the task's waiting has made faster there (5.90 N against 5 N for
-    one 1 kHz sample; 3.29 N before the task waited): F fails, the rest passes. The peak has a
-    ceiling: not silently worse."""
-    case = next(c for c in F.default_cases()
-                if c.id == "force-foam/surface-early-10mm+guarded+offset@approach")
-    (res,) = F.run_matrix([case], baselines=False)
-    failed = {k for k, c in res.criteria.items() if c.applicable and not c.passed}
-    assert failed == {"F"}, {k: c.detail for k, c in res.criteria.items()}
-    assert res.metrics["peak_force_N"] <= 1.25 * 5.90
+    assert res.metrics["peak_force_N"] <= 1.25 * peak_N
