@@ -522,6 +522,15 @@ def _cmd_faults(args) -> int:
     return 0 if data["failed"] == 0 else 1
 
 
+def _last_delay(log: dict) -> float:
+    """The MPC's references' delay behind the run's clock at the last step that ran [s] (0
+    without one): a guarded approach made the task wait that long."""
+    import numpy as np
+
+    ran = np.isfinite(log["t"])
+    return float(log["reference_delay_s"][ran][-1]) if ran.any() else 0.0
+
+
 def _cmd_robot(args) -> int:
     if not args.dry_run and not args.host:
         raise UserError("robot run: --host ADDRESS is required (or --dry-run)")
@@ -554,9 +563,10 @@ def _cmd_robot(args) -> int:
     summary = {"task": task.name, "ended": res.ended, "message": res.message,
                "wall_s": res.wall_s, "tracking_rms_m": err["rms_m"],
                "tracking_max_m": err["max_m"], "steps": err["steps"],
+               "reference_delay_s": _last_delay(res.log),
                "events": bridge.events_summary(res.log["events"])}
     for k, v in summary.items():
-        print(f"{k.ljust(14)}  {v}")
+        print(f"{k.ljust(17)}  {v}")
     if args.out is not None:
         import numpy as np
 

@@ -8,9 +8,10 @@ from mpic import cli
 def test_dry_run_square_writes_log_and_result(tmp_path, capsys):
     assert cli.main(["robot", "run", "square", "--dry-run", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "ended           completed" in out
+    assert "ended              completed" in out  # keys padded to the longest, 17
     result = json.loads((tmp_path / "result.json").read_text())
     assert result["ended"] == "completed" and result["steps"] == 800
+    assert result["reference_delay_s"] == 0.0  # no guarded approach: the task never waited
     assert result["tracking_rms_m"] < 1e-3
     assert (tmp_path / "log.npz").exists()
 

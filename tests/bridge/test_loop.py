@@ -141,3 +141,22 @@ def test_square_path():
 def test_unknown_task():
     with pytest.raises(ValueError, match="unknown task 'squar'"):
         tasks.build("squar")
+
+
+def test_tracking_error_is_against_what_the_mpc_tracked(square):
+    """tracking_error compares the tool with the reference the MPC tracked: the task's at
+    t - reference_delay_s, plus pos_ref_shift (a moved contact plane), when the log has them;
+    the dry run logs both (zeros: no guarded approach, no contact)."""
+    from dataclasses import replace
+
+    from mpic.robot.kinematics import forward_kinematics
+    p0 = forward_kinematics(square.chain, square.q0).position
+    shift = np.array([0.0, 0.0, 0.004])
+    task = replace(square, position_ref=lambda t: p0 + np.outer(t, [0.01, 0, 0]) - shift)
+    t = 1.0 + 0.01 * np.arange(5)
+    log = {"t": t, "q": np.tile(square.q0, (5, 1))}
+    assert tasks.tracking_error(task, log)["rms_m"] > 1e-3  # as given: 4 mm + 1 cm/s * t off
+    log.update(reference_delay_s=t.copy(), pos_ref_shift=np.tile(shift, (5, 1)))
+    assert tasks.tracking_error(task, log)["max_m"] < 1e-12  # t - delay = 0, shifted back
+    res = run(FakeRobot(7), square.mpc, square.q0, 0.2)
+    assert not res.log["reference_delay_s"].any() and not res.log["pos_ref_shift"].any()

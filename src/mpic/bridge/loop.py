@@ -139,7 +139,10 @@ def run(robot: Robot, mpc, q0, duration: float, *, max_fallback_s: float = 0.5,
           "events": np.zeros(steps, np.int64),
           "fallback": np.zeros(steps, bool), "limited": np.zeros(steps, bool),
           "step_ms": np.full(steps, np.nan), "loop_ms": np.full(steps, np.nan),
-          "q_d_servo": np.full((steps * N, n), np.nan)}
+          "q_d_servo": np.full((steps * N, n), np.nan),
+          # what the MPC tracked: its references' clock behind t [s] and the position
+          # reference's shift with a moved contact plane [m] (InteractionMPC; 0 otherwise)
+          "reference_delay_s": np.zeros(steps), "pos_ref_shift": np.zeros((steps, 3))}
     result = BridgeResult(log=lg)
     max_fallbacks = max(1, int(round(max_fallback_s / dt)))
     fallbacks = 0
@@ -165,7 +168,11 @@ def run(robot: Robot, mpc, q0, duration: float, *, max_fallback_s: float = 0.5,
         for k in range(steps):
             if k > 0:
                 sample = robot.read()
+            lg["reference_delay_s"][k] = getattr(mpc, "reference_delay_s", 0.0)
             cmd = mpc.step(sample.t, sample.q, sample.F_ext, dq=sample.dq, q_d=stream.position)
+            shift = getattr(getattr(mpc, "ocp", None), "position_shift_m", None)
+            if shift is not None:
+                lg["pos_ref_shift"][k] = shift
             if joint_command(cmd) is not None:
                 stream.set_target(cmd.q_d, cmd.dq_d)
             else:  # a torque-level command: no joint reference, the stream rests at q

@@ -153,13 +153,17 @@ def build(name: str, overrides=(), dry_run: bool = False) -> Task:
 
 
 def tracking_error(task: Task, log: dict) -> dict:
-    """Tool-point tracking error of a bridge log: rms and max |p(q) - p_ref(t)| [m] over the
-    steps that ran (FK of the measured q with the task's chain)."""
+    """Tool-point tracking error of a bridge log: rms and max |p(q) - p_ref| [m] over the
+    steps that ran (FK of the measured q with the task's chain), against the reference the MPC
+    tracked: the task's at ``t - reference_delay_s`` (a guarded approach makes the task wait)
+    plus ``pos_ref_shift`` (the shift with a moved contact plane), where the log has them."""
     t = log["t"]
     ok = np.isfinite(t)
     if not ok.any():
         return {"rms_m": float("nan"), "max_m": float("nan"), "steps": 0}
     p = np.array([forward_kinematics(task.chain, q).position for q in log["q"][ok]])
-    e = np.linalg.norm(p - task.position_ref(t[ok]), axis=1)
+    delay = np.asarray(log.get("reference_delay_s", np.zeros(t.shape)), dtype=float)[ok]
+    shift = np.asarray(log.get("pos_ref_shift", np.zeros((t.shape[0], 3))), dtype=float)[ok]
+    e = np.linalg.norm(p - (task.position_ref(t[ok] - delay) + shift), axis=1)
     return {"rms_m": float(np.sqrt(np.mean(e**2))), "max_m": float(e.max()),
             "steps": int(ok.sum())}
