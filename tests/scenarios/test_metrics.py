@@ -121,6 +121,22 @@ def test_settling_time_counts_the_last_exit_from_the_band():
     assert force_metrics(_force_log(F, -2.0, t), wide)["settling_time_after_contact_s"] == 0.0
 
 
+def test_a_constant_force_task_is_judged_against_its_own_setpoint():
+    """The setpoint of a constant-force task is the task's final value (the log's F_setpoint),
+    not the last row of a reference a guarded approach delayed: a force that followed a
+    delayed ramp only to -1.5 N of a -2 N task has not settled (without F_setpoint: the
+    logged reference's last row, as before)."""
+    t = np.arange(0.0, 3.0, 0.01)
+    r = -1.5 * np.clip((t - 2.0) / 0.5, 0.0, 1.0)  # a delayed ramp, -1.5 N at the run's end
+    F = r.copy()
+    log = _force_log(F, r, t)
+    assert force_metrics(log, FOAM)["settling_time_after_contact_s"] is not None
+    log["F_setpoint"] = np.array([0.0, 0.0, -2.0, 0.0, 0.0, 0.0])
+    m = force_metrics(log, FOAM)
+    assert m["settling_time_after_contact_s"] is None and m["steady_state_error_N"] > 0.2
+    assert any("never settled" in note for note in m["notes"])
+
+
 def test_never_in_contact_gives_none_and_a_note():
     t = np.arange(0.0, 2.0, 0.01)
     m = force_metrics(_force_log(np.zeros_like(t) - 0.05, -2.0, t), FOAM)

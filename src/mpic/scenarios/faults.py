@@ -1148,6 +1148,8 @@ def _normal(cfg) -> np.ndarray:
 
 def evaluate(case: Case, run: _Run, base: _Run, anchor_s: float) -> CaseResult:
     """The criteria and metrics of ``run`` (of ``case``) against the fault-free ``base``."""
+    from mpic.scenarios.metrics import setpoint
+
     cfg, log, rec = run.cfg, run.log, run.record
     notes = list(rec.get("notes", []))
     n = np.asarray(log.get("contact_normal", _normal(cfg)), dtype=float)
@@ -1182,7 +1184,7 @@ def evaluate(case: Case, run: _Run, base: _Run, anchor_s: float) -> CaseResult:
         "P": criterion_P(log, base.log, point, n) if case.faults or case.overrides
         else _na("P", "the fault-free run itself"),
         "R": (criterion_R(log, base.log, t_end if recovers else None,
-                          float(log["F_ref"][-1, int(log["contact_axis"])]),
+                          float(setpoint(log)[int(log["contact_axis"])]),
                           chalk=cfg.reference.kind == "lissajous")
               if case.faults or case.overrides else _na("R", "the fault-free run itself")),
         "S": criterion_S(log, windows),
@@ -1196,7 +1198,7 @@ def evaluate(case: Case, run: _Run, base: _Run, anchor_s: float) -> CaseResult:
         axis = int(log["contact_axis"])
         shift = sum(f.magnitude_N * (n[axis] if f.direction == "normal" else 0.0)
                     for f in offsets)
-        ref = float(log["F_ref"][-1, axis])
+        ref = float(setpoint(log)[axis])
         chalk = cfg.reference.kind == "lissajous"
         r = criterion_R(log, base.log, windows[0][0], ref + shift, chalk=chalk,
                         base_setpoint=ref)

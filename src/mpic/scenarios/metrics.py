@@ -58,6 +58,7 @@ __all__ = [
     "plane_basis",
     "force_along",
     "axis_of",
+    "setpoint",
 ]
 
 #: Log entry -> expected shape ("K" = number of MPC steps, "M" = number of 1 kHz samples,
@@ -71,6 +72,7 @@ LOG_KEYS: dict[str, tuple] = {
     "F_ref": ("K", 6),
     "F_min": (6,),
     "F_max": (6,),
+    "F_setpoint": (6,),
     "tool_pos": ("K", 3),
     "pos_ref": ("K", 3),
     "solve_ms": ("K",),
@@ -280,6 +282,8 @@ def make_log(t, contact_axis: int, n_joints: int = 7, **entries) -> dict:
             log[k] = np.full(6, -np.inf)
         elif k == "F_max":
             log[k] = np.full(6, np.inf)
+        elif k == "F_setpoint":  # the task's final value: by default the reference's
+            log[k] = np.asarray(log["F_ref"], dtype=float)[-1].copy()
         elif k == "contact_normal":
             log[k] = np.eye(3)[int(contact_axis) if int(contact_axis) in (0, 1, 2) else 0]
         elif k == "t_1k":
@@ -299,6 +303,14 @@ def make_log(t, contact_axis: int, n_joints: int = 7, **entries) -> dict:
             log[k] = np.zeros(want, dtype=_LOG_DTYPES.get(k, float))
     check_log(log)
     return log
+
+
+def setpoint(log) -> np.ndarray:
+    """The task's final wrench (6,) [N, N*m]: the log's ``F_setpoint`` (the task's reference
+    at the end of the run, on the run's clock), else the logged reference's last row."""
+    if "F_setpoint" in log:
+        return np.asarray(log["F_setpoint"], dtype=float)
+    return np.asarray(log["F_ref"], dtype=float)[-1]
 
 
 def _num(x) -> float | None:
@@ -354,9 +366,9 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
       half a period earlier, so against ``r(t)`` a force that tracks its reference exactly
       showed a half-period lag (force-sine: 0.05 N rms of 5 N sin(pi t)).
 
-    For a constant-force task (``reference.kind == "force"``) ``r`` is the setpoint, the logged
-    reference's final value, not the ramp towards it the MPC may be given: settling and
-    overshoot are those of the setpoint.
+    For a constant-force task (``reference.kind == "force"``) ``r`` is the setpoint, the task's
+    final value (:func:`setpoint`), not the ramp towards it the MPC may be given: settling and
+    overshoot are those of the setpoint, also when a guarded approach delayed the reference.
 
     Parameters
     ----------
@@ -379,9 +391,10 @@ def force_metrics(log, cfg: ScenarioConfig) -> dict:
     R_all = np.asarray(log["F_ref"], dtype=float)
     r = force_along(R_all, n)
     if cfg.reference.kind == "force":
-        # a constant-force task is judged against its setpoint (the reference's final value),
+        # a constant-force task is judged against its setpoint (the task's final value, on
+        # the run's clock: a reference a guarded approach delayed may not have reached it),
         # not the ramp towards it the MPC may be given
-        r = np.full_like(r, r[-1])
+        r = np.full_like(r, float(force_along(setpoint(log)[None, :], n)[0]))
     F_min = np.asarray(log["F_min"], dtype=float)
     F_max = np.asarray(log["F_max"], dtype=float)
     notes: list[str] = []

@@ -758,6 +758,7 @@ def simulate(cfg: ScenarioConfig, progress: Callable[[float, float], None] | Non
                 "approach made the task wait): the metrics judge what it tracked; the task "
                 "is that late", " and ".join(late), delay[-1])
     log["F_ref"] = task.force_ref(t_ref)
+    log["F_setpoint"] = task.force_ref(log["t"][-1:])[0]  # the task's own final value
     log["F_ref_period"] = period_mean(task.force_ref, t_ref, N, cfg.physics_dt)
     # ... and the position reference moved with a moved contact plane
     log["pos_ref"] = task.position_ref(t_ref) + shift
