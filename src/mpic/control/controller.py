@@ -437,7 +437,6 @@ class InteractionMPC:
         self._u_zero = np.zeros(n)
         self._prev_t = 0.0
         self._contact_at_touch: ContactModel | None = None
-        self._ref_delay = 0.0  # the references' clock behind t [s] (reference_delay_s)
         #: The modelled surface's point [m] (geometric contact; None without one): a plane
         #: moved away from it moves the position reference with it (:meth:`_set_plane`).
         self._point_modelled = (None if contact.kind is not ContactKind.GEOMETRIC
@@ -601,8 +600,7 @@ class InteractionMPC:
         self._ref_delay = 0.0  # the references' clock back in step with t
         if self._contact_at_touch is not None:  # back to the modelled plane
             self.contact = self._contact_at_touch
-            self.ocp.set_plane_point(self.contact.point)
-            self._follow_plane(self.contact.point)
+            self._set_plane(self.contact.plane)
         #: The contact model before a touch moved its plane (:meth:`_judge_touch`);
         #: None while the plane is the modelled one.
         self._contact_at_touch = None

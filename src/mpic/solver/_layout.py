@@ -64,7 +64,7 @@ O = {name: i for i, name in enumerate(OPT_FLOATS)}
 # Integer options (int64 array), in this order.
 OPT_INTS: tuple[str, ...] = (
     "max_grad_iter", "max_mult_iter", "shift_control", "line_search_type", "convergence_check",
-    "step_method", "newton_relinearize", "newton_max_backtrack", "newton_reuse_model",
+    "newton_relinearize", "newton_max_backtrack", "newton_reuse_model",
 )
 IO = {name: i for i, name in enumerate(OPT_INTS)}
 # After the options: the path inequalities in use (Problem.nh_active), whether the inputs are
