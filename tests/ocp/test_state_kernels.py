@@ -98,3 +98,56 @@ def test_initial_state_keeps_its_checks_and_defaults():
     assert np.array_equal(x, ocp.initial_state(q, q, np.zeros(6), np.eye(3), kin.T))
     assert np.array_equal(x, _initial_state_numpy(q, q, np.zeros(6), kin.T, np.eye(3),
                                                   np.empty(0)))
+
+
+def test_update_writes_the_rows_numpy_would():
+    """K̄ into the constant data and each reference into its grid columns -- a reference's
+    values, the position shifted, the orientation error per row (a callable rotation) or one
+    for all (a constant one), the current value for an absent one -- as NumPy assignments
+    of the same values; a current value of the wrong shape is refused."""
+    from mpic.robot.rotations import orientation_error_kernel
+
+    rng = np.random.default_rng(9)
+    times = np.linspace(0.0, 5.0, 41)
+    pos = 0.4 + 0.05 * rng.normal(size=(41, 3))
+
+    def rotations(t):
+        return Rotation.from_rotvec(np.outer(t, [0.1, -0.2, 0.3])).as_matrix()
+
+    full = References(q=Constant(rng.normal(size=7)), F=Sampled(times, rng.normal(size=(41, 6))),
+                      pose=PoseReference(Sampled(times, pos), rotations))
+    const_rot = References(pose=PoseReference(Sampled(times, pos),
+                                              Rotation.random(random_state=3).as_matrix()))
+    for refs in (full, const_rot, References()):
+        ocp = _ocp(refs)
+        lay = ocp.layout
+        shift = rng.normal(size=3) * 1e-3
+        for shifted in (False, True):
+            ocp.shift_position_reference(shift if shifted else np.zeros(3))
+            K = rng.normal(size=(6, 6))
+            R_anchor = Rotation.random(random_state=5).as_matrix()
+            q_now, F_now, p_now = rng.normal(size=7), rng.normal(size=6), rng.normal(size=6)
+            t_k = 1.234
+            P = ocp.update(t_k, K, R_anchor, q_now, F_now, p_now)
+            t = t_k + ocp.tau
+            want = np.zeros_like(P)
+            want[:, lay.g_q_ref] = q_now if refs.q is None else refs.q(t)
+            want[:, lay.g_f_ref] = F_now if refs.F is None else refs.F(t)
+            if refs.pose is None:
+                want[:, lay.g_p_ref] = p_now
+            else:
+                p = lay.g_p_ref.start
+                want[:, p:p + 3] = refs.pose.position(t)
+                if shifted:
+                    want[:, p:p + 3] += shift
+                e3 = np.empty(3)
+                for i, R in enumerate(refs.pose.rotations(t)):
+                    orientation_error_kernel(e3, np.ascontiguousarray(R), R_anchor)
+                    want[i, p + 3:p + 6] = e3
+            cols = np.r_[lay.g_q_ref, lay.g_f_ref, lay.g_p_ref]
+            assert np.array_equal(P[:, cols], want[:, cols]), (refs, shifted)
+            assert np.array_equal(ocp.constants[lay.c_kbar], K.reshape(-1))
+    with pytest.raises(ValueError, match="q_now"):
+        ocp.update(0.0, K, R_anchor, np.zeros(6), F_now, p_now)
+    with pytest.raises(ValueError, match="K_bar"):
+        ocp.update(0.0, np.zeros((3, 3)), R_anchor, q_now, F_now, p_now)

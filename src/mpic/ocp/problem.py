@@ -33,7 +33,7 @@ from mpic.ocp.constraints import (
     row_data,
 )
 from mpic.ocp.references import Function, References
-from mpic.ocp.state_kernels import initial_state_kernel, lead_kernel
+from mpic.ocp.state_kernels import grid_rows_kernel, initial_state_kernel, lead_kernel
 from mpic.ocp.terms import (
     W_MAX,
     InputPenalty,
@@ -191,6 +191,15 @@ def _check_references(refs: References, n: int, t: np.ndarray) -> None:
                 i = int(bad[0])
                 raise ValueError(f"{name}: expected rotation matrices (orthonormal, det +1), "
                                  f"got {R[i].tolist()!r} at t = {t[i]:.6g} s")
+
+
+def _row_source(name: str, value, dim: int) -> np.ndarray:
+    """``value`` (dim,) as the (1, dim) C-contiguous float64 row :meth:`InteractionOCP.update`
+    copies into every grid row (shape only: the per-step path)."""
+    row = np.ascontiguousarray(value, dtype=np.float64)
+    if row.shape != (dim,):
+        raise ValueError(f"{name}: expected shape ({dim},), got {row.shape}")
+    return row.reshape(1, dim)
 
 
 def _diag_weight(name: str, value, dim: int) -> np.ndarray:
@@ -511,12 +520,13 @@ class InteractionOCP:
         self.int_constants = CI
         #: The grid rows (n_hor, np): the references on the horizon (:meth:`update`).
         self.params = np.zeros((n_hor, lay.np))
-        self._pref = np.empty((n_hor, 6))
+        self._rot_err = np.empty((n_hor, 3))  # update's orientation errors (scratch)
         self._t = np.empty(n_hor)  # update's grid times and reference values (scratch)
         self._qref = np.empty((n_hor, n))
         self._fref = np.empty((n_hor, 6))
         self._pos_ref = np.empty((n_hor, 3))
         self._e3 = np.empty(3)
+        self._e3_row = self._e3.reshape(1, 3)  # a view: one orientation error for every row
         self._R, self._Ra = np.empty((3, 3)), np.empty((3, 3))  # initial state's scratch
         self._no_dq = np.empty(0)
         self._f_out = np.empty(lay.nx)  # lead_wrench's dynamics and scratch rows
@@ -566,38 +576,43 @@ class InteractionOCP:
         (the same anchor as the initial state's). Absent references take the current value
         (q_now, F_now, p_now) so a stray weight pulls nowhere."""
         P = self.params
-        self._kbar[:] = np.asarray(K_bar, dtype=float).reshape(-1)
+        K = np.ascontiguousarray(K_bar, dtype=np.float64)
+        if K.shape != (6, 6):  # (inline, shape only: the controller's per-step path)
+            raise ValueError(f"K_bar: expected shape (6, 6), got {K.shape}")
         t = self._t
         np.add(t_k, self.tau, out=t)
         refs = self.references
         if refs.q is None:
-            P[:, self._s_qref] = q_now
+            q_src = _row_source("q_now", q_now, self.chain.n)
         else:
             refs.q.write(self._qref, t)
-            P[:, self._s_qref] = self._qref
+            q_src = self._qref
         if refs.F is None:
-            P[:, self._s_fref] = F_now
+            F_src = _row_source("F_now", F_now, 6)
         else:
             refs.F.write(self._fref, t)
-            P[:, self._s_fref] = self._fref
+            F_src = self._fref
+        shift = self._shift_any  # the shift moves the position reference, not p_now
         if refs.pose is None:
-            P[:, self._s_pref] = p_now
+            p_row = _row_source("p_now", p_now, 6)
+            pos, rot, shift = p_row[:, :3], p_row[:, 3:], False
         else:
-            pref = self._pref
-            refs.pose.position.write(self._pos_ref, t)
-            pref[:, :3] = self._pos_ref
-            if self._shift_any:
-                pref[:, :3] += self.position_shift_m
+            pos = self._pos_ref
+            refs.pose.position.write(pos, t)
             Ra = np.ascontiguousarray(R_anchor, dtype=np.float64)
             if callable(refs.pose.rotation):
                 R = np.ascontiguousarray(refs.pose.rotations(t), dtype=np.float64)
+                rot = self._rot_err
                 for i in range(self.n_hor):
                     orientation_error_kernel(self._e3, R[i], Ra)
-                    pref[i, 3:] = self._e3
+                    rot[i] = self._e3
             else:  # a constant orientation: one error for the whole horizon
                 orientation_error_kernel(self._e3, self._R_const, Ra)
-                pref[:, 3:] = self._e3
-            P[:, self._s_pref] = pref
+                rot = self._e3_row
+        # K̄ into the constant data and the references into the grid rows: one compiled copy
+        grid_rows_kernel(P, self._kbar, K, q_src, self._s_qref.start, F_src,
+                         self._s_fref.start, pos, self.position_shift_m, shift, rot,
+                         self._s_pref.start)
         return P
 
     def set_plane_point(self, point) -> None:

@@ -1,9 +1,10 @@
 """The OCP's per-step writes, compiled (output first, scratch passed in, no allocation): the
-initial state ``x_k`` and the force lead's update of its wrench.
+initial state ``x_k``, the force lead's update of its wrench, and the step's data (K̄ and the
+references' grid rows).
 
 Each does the arithmetic of the NumPy code it replaced in :class:`~mpic.ocp.InteractionOCP`
-(copies, one orientation error, ``F += lag * Ḟ``), so the results are the same bits
-(``tests/ocp/test_state_kernels.py``).
+(copies, one orientation error, ``F += lag * Ḟ``, the reference shift's one addition), so the
+results are the same bits (``tests/ocp/test_state_kernels.py``).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from numba import njit
 
 from mpic.robot.rotations import orientation_error_kernel
 
-__all__ = ["initial_state_kernel", "lead_kernel"]
+__all__ = ["grid_rows_kernel", "initial_state_kernel", "lead_kernel"]
 
 
 @njit(cache=True)
@@ -54,3 +55,27 @@ def lead_kernel(x, f, start, lag) -> bool:
     for i in range(start, start + 6):
         x[i] += lag * f[i]
     return True
+
+
+@njit(cache=True)
+def grid_rows_kernel(P, kbar, K_bar, q_src, q0, F_src, f0, pos, shift, has_shift, rot, p0) -> None:
+    """The step's data: ``kbar`` (36,) = ``K_bar`` (6, 6) row by row, and the grid rows ``P``
+    (m, np): columns ``q0:q0+n`` from ``q_src``, ``f0:f0+6`` from ``F_src``, ``p0:p0+3``
+    from ``pos`` (plus ``shift`` (3,) when ``has_shift``) and ``p0+3:p0+6`` from ``rot``.
+    Each source is (m, dim), or (1, dim) for the same row on the whole grid."""
+    for r in range(6):
+        for c in range(6):
+            kbar[6 * r + c] = K_bar[r, c]
+    for i in range(P.shape[0]):
+        iq = i if q_src.shape[0] > 1 else 0
+        for j in range(q_src.shape[1]):
+            P[i, q0 + j] = q_src[iq, j]
+        iF = i if F_src.shape[0] > 1 else 0
+        for j in range(6):
+            P[i, f0 + j] = F_src[iF, j]
+        ip = i if pos.shape[0] > 1 else 0
+        for j in range(3):
+            P[i, p0 + j] = pos[ip, j] + shift[j] if has_shift else pos[ip, j]
+        ir = i if rot.shape[0] > 1 else 0
+        for j in range(3):
+            P[i, p0 + 3 + j] = rot[ir, j]
