@@ -136,3 +136,98 @@ def test_the_brake_kernels_cache_is_keyed_on_the_damping_source():
 
     names = [m.__name__ for m in reached_modules(brake_along_normal_kernel.py_func)]
     assert "mpic.robot.pseudo_inverse" in names
+
+
+def test_all_finite_is_numpy_isfinite_all():
+    from mpic.control.step_kernels import all_finite_kernel
+
+    rng = np.random.default_rng(6)
+    for _ in range(200):
+        a = rng.normal(size=int(rng.integers(0, 9)))
+        if a.size and rng.random() < 0.5:
+            a[rng.integers(a.size)] = rng.choice([np.nan, np.inf, -np.inf])
+        assert all_finite_kernel(a) == bool(np.isfinite(a).all())
+
+
+def test_blend_rows_is_the_numpy_expression():
+    from mpic.control.step_kernels import blend_rows_kernel
+
+    rng = np.random.default_rng(7)
+    out = np.empty(7)
+    for _ in range(500):
+        u = rng.normal(size=(30, 7))
+        i, w = int(rng.integers(0, 29)), float(rng.random())
+        blend_rows_kernel(out, u, i, w)
+        assert np.array_equal(out, (1.0 - w) * u[i] + w * u[i + 1])
+
+
+@pytest.mark.parametrize("with_normal", [True, False])
+def test_supervise_step_is_the_supervisors_step_with_the_controllers_arguments(with_normal):
+    """One compiled call gives what :meth:`ContactSupervisor.step` gives with the arguments the
+    controller computed in NumPy before (the compliance along the normal, and once there is a
+    limit to brake for the held command's depth and the deceleration along the normal), in
+    sentence, limit and state, over a random approach, press, bounce and loss."""
+    from mpic.control.step_kernels import along_normal_kernel, supervise_step_kernel
+    from mpic.control.supervisor import ContactSupervisor
+    from mpic.robot.kinematics import KinematicsData
+    from mpic.robot.pseudo_inverse import damped_pinv
+
+    chain = panda()
+    rng = np.random.default_rng(8)
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785])
+    kin, kin_ref, kin_cmd = KinematicsData(chain), KinematicsData(chain), KinematicsData(chain)
+    kin.update(q0)
+    n = np.array([0.0, 0.0, 1.0]) if with_normal else None
+    point = kin.position.copy() + np.array([0.0, 0.0, -0.003])
+    args = {"contact_force_N": 0.3, "contact_travel_m": 0.002, "loss_speed_m_s": 0.005}
+    a, b = ContactSupervisor(n, point, **args), ContactSupervisor(n, point, **args)
+    normal = np.empty(0) if n is None else n
+    kp = np.full(7, 600.0)
+    ddq_max = chain.ddq_max if chain.ddq_max is not None else np.full(7, 10.0)
+    A, y, Jn, sc = np.empty((6, 6)), np.empty(6), np.empty(7), np.empty(7)
+    seen = set()
+    q = q0.copy()
+    for it in range(1500):
+        # the tool along the normal (a random walk into the surface) and a little off it
+        dz = rng.normal(0.0002, 0.0008)
+        q = q + damped_pinv(kin.J, np.array([0.0, 0.0, -dz, 0.0, 0.0, 0.0]))
+        q = q + rng.normal(0.0, 1e-5, 7)
+        q_cmd = q + rng.normal(0.0, 1e-3, 7)
+        kin.update(q)
+        d = 0.0 if n is None else float((point - kin.position) @ n)
+        gone = (it // 150) % 3 == 2  # the surface gives way: no force however deep
+        pressing = max(0.0, 800.0 * d + rng.normal(0.0, 0.2)) * (rng.random() < 0.9) * (not gone)
+        dt, k_model, force = 0.01 * rng.choice([1.0, 2.0]), rng.choice([500.0, np.inf]), 10.0
+        surface = None if rng.random() < 0.7 else 0.0005
+        if n is None:
+            why, cap = a.step(kin.tool_pos, pressing, dt, 0.0, 0.0, 0.0, None)
+        else:
+            compliance = float((n @ kin.J[:3]) @ ((n @ kin.J[:3]) / kp))
+            extra = ()
+            if a.touched or pressing >= a.contact_force_N:
+                kin_ref.update(q_cmd)
+                extra = (a.depth(kin_ref.tool_pos),
+                         brake_along_normal_kernel(kin.J, n, ddq_max, A, y), 0.01)
+                seen.add("braked")
+            why, cap = a.step(kin.tool_pos, pressing, dt, compliance, k_model, force, surface,
+                              *extra)
+            assert compliance == along_normal_kernel(n, kin.J, kp, Jn, sc)
+        res = supervise_step_kernel(
+            *b.kernel_state, kin.tool_pos, pressing, dt, normal, kin.J, kp, Jn, sc,
+            k_model if n is not None else 0.0, force, np.nan if surface is None else surface,
+            ddq_max, A, y, kin_cmd.buffer, kin_cmd.chain_row, kin_cmd._o_tool,
+            kin_cmd._o_base, kin_cmd.q, kin_cmd.tool_pos, q_cmd, 0.01)
+        why_b, cap_b = b.verdict(*res)
+        assert why == why_b and (cap is None) == (cap_b is None)
+        if cap is not None:
+            assert np.array_equal(cap.A, cap_b.A) and np.array_equal(cap.b, cap_b.b)
+        for sa, sb in zip(a.kernel_state, b.kernel_state, strict=True):
+            assert np.array_equal(sa, sb, equal_nan=True)
+        seen.add("capped" if cap is not None else "free")
+        seen.add("lost" if why else "kept")
+        if why is not None and rng.random() < 0.3:
+            a.reset(), b.reset()
+            q = q0.copy()
+    assert {"free", "kept"} <= seen
+    if with_normal:
+        assert {"capped", "lost", "braked"} <= seen

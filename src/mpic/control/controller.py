@@ -17,6 +17,7 @@ a clamp is reported in :attr:`Command.clamped`, never silent.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -37,10 +38,13 @@ from mpic.control.step_kernels import (
     REF_OK,
     REF_POSE,
     REF_Q,
+    all_finite_kernel,
     along_normal_kernel,
-    brake_along_normal_kernel,
+    blend_rows_kernel,
     capped_stiffness_kernel,
+    limit_probe_kernel,
     reference_check_kernel,
+    supervise_step_kernel,
 )
 from mpic.control.supervisor import ContactSupervisor, noise_std
 from mpic.control.workspace import (
@@ -109,6 +113,10 @@ def threshold_levels(epsilon_N: float) -> tuple[np.ndarray, np.ndarray]:
     eps = np.array([e, e, e, e / 5.0, e / 5.0, e / 5.0])
     return eps, 0.4 * eps
 
+
+
+#: No half-spaces (a limit that is off this step), for :meth:`InteractionMPC._limit`'s probe.
+_NO_SET = HalfSpaces.of_unit_rows(np.empty((0, 3)), np.empty(0))
 
 
 @dataclass(frozen=True)
@@ -426,8 +434,11 @@ class InteractionMPC:
         self._ref_F3, self._ref_pressing = np.empty((N, 3)), np.empty(N)
         self._x_k = np.empty(lay.nx)  # the initial state, written every step
         self._limited = np.empty(n)  # _limit's re-limited command after a projection
+        self._viol = np.empty(3)  # _limit's violations of its three sets at the command [m]
         self._no_dq = np.empty(0)
-        self._brake_A, self._brake_y = np.empty((6, 6)), np.empty(6)  # _brake_along_normal's
+        self._brake_A, self._brake_y = np.empty((6, 6)), np.empty(6)  # _supervise's scratch
+        self._ddq_max_or_none = (np.empty(0) if chain.ddq_max is None  # for _supervise
+                                 else np.ascontiguousarray(chain.ddq_max, dtype=np.float64))
         self._inv_kd = 1.0 / self.ocp.kd
         self._dtau = self.ocp.horizon / (self.ocp.n_hor - 1)
         self._bad_bits = int(Status.NONFINITE | Status.INFEASIBLE)
@@ -641,26 +652,32 @@ class InteractionMPC:
         if self.force_lag_s > 0.0:  # the force lead's kernel, on the throw-away state
             self.ocp.advance_wrench(x, self._u_zero, self.force_lag_s, 0.0)
         self.solver.step(x, P, 0.0)
+        # the solution's checks and the next period's input (_solve), on its own arrays
+        all_finite_kernel(self.solver.workspace.xnext[self._sq_d].copy())
+        self._input_at(self.solver.workspace.u.copy(), self.dt)
         self.solver.reset()
         # the per-step kernels too (each loads from numba's cache at its first call: ~30 ms in
         # all), on scratch copies; reset() forgets the guard's and the supervisor's samples
         n = self.chain.n
         self.guard.check(0.0, q, np.zeros(6), None)
         self.guard.reset()
-        self.supervisor.step(self._kin.tool_pos, 0.0, 0.0, 0.0, 0.0, 0.0, None)
+        self.q_d = q  # (reset() sets the real one; step() refuses to run before it)
+        self._supervise(0.0, 0.0)
+        self.q_d = None
         _ = self.supervisor.surface_found_m  # (its kernel: read at the first confirmed touch)
         self.supervisor.reset()
         self._workspace.violation(self._kin.tool_pos)
         if self._normal is not None:
             self.supervisor.no_deeper_than(0.0).violation(self._kin.tool_pos)
-            # the held command's depth (_force_depth_args, from the first touch on: a 4-12 ms
-            # load of its kernel at step 46-58 of chalk and the force tasks, bench's step max)
+            # the held command's depth (_slow_reference_clock's, on guarded steps)
             self.supervisor.depth(self._kin_cmd.tool_pos)
             self._along_normal(self.ocp.kp)
-            if self.chain.ddq_max is not None:
-                self._brake_along_normal()
         out = np.empty(n)
         rate_limit_kernel(out, q, q, self._rate)
+        kc = self._kin_cmd  # _limit's probe (it leaves kc at q: each user recomputes it)
+        limit_probe_kernel(out, q, q, self._rate, _NO_SET.A, _NO_SET.b, self._workspace.A,
+                           self._workspace.b, _NO_SET.A, _NO_SET.b, kc.buffer, kc.chain_row,
+                           kc._o_tool, kc._o_base, kc.q, kc.tool_pos, self._viol)
         # the rate limit after a projection (from a touch on: a 4.5 ms load at force-foam's
         # touch 10 mm before the modelled surface)
         scale_step_kernel(self._limited, q, q, self._rate)
@@ -774,11 +791,11 @@ class InteractionMPC:
         q_d_next = dq_d = None
         overridden = False  # the command is not the plan's (hold, retract, fallback)
         kin = self._kin
-        if np.isfinite(q).all():
+        verdict = self.guard.check(t, q, F, dq)
+        if verdict.accepted or np.isfinite(q).all():  # (an accepted q is finite)
             # KinematicsData.update without re-validating q (shape and finiteness checked)
             kin.q[:] = q
             kin.recompute()
-        verdict = self.guard.check(t, q, F, dq)
         # a stale sample's time does not advance: the controller's own clock of steps does
         t_eff = float(t) if (self._t_last is None or t > self._t_last) else self._t_last + self.dt
         self._t_last = t_eff
@@ -805,9 +822,8 @@ class InteractionMPC:
             if self.estimator is not None:  # [estimation] the environment from this sample
                 self._use_estimate(self.estimator.update(t, kin.tool_pos, F))
             # observe, lost and the force-depth limit in one compiled call
-            lost, force_cap = sup.step(kin.tool_pos, pressing,
-                                       t - t_prev if t_prev is not None else 0.0,
-                                       *self._force_depth_args(pressing))
+            lost, force_cap = self._supervise(pressing,
+                                              t - t_prev if t_prev is not None else 0.0)
             if not self._touch_judged:
                 events |= self._judge_touch(t)
             if self._q_hold is not None and sup.in_contact:
@@ -921,28 +937,30 @@ class InteractionMPC:
             self._below_since = None
         return self._backing_off
 
-    def _force_depth_args(self, pressing: float) -> tuple:
-        """The supervisor's force-depth limit's arguments beyond the sample
-        (:meth:`ContactSupervisor.step`): the PD loop's compliance along the normal at the
-        measured q [m/N], the model's normal stiffness [N/m], ``trip_ratio`` of the force limit
-        [N], an identified surface's depth [m] (or None), and -- when there will be a limit
-        (touched, or ``pressing`` [N] a contact) -- the depth of the command held now [m],
-        the deceleration along the normal the command stream has [m/s²]
-        (:meth:`_brake_along_normal`) and the period [s] (:func:`braking_depth`)."""
-        if self._normal is None:
-            return 0.0, 0.0, 0.0, None
-        compliance = self._along_normal(self.ocp.kp)  # the PD loop's [m/N]
-        k_model = float(self.contact.stiffness[2])
+    def _supervise(self, pressing: float, dt: float):
+        """:meth:`ContactSupervisor.step` on the accepted sample (the tool at the measured q,
+        ``pressing`` [N], ``dt`` [s] since the previous accepted sample) in one compiled call
+        (:func:`~mpic.control.step_kernels.supervise_step_kernel`), with the force-depth
+        limit's arguments: the PD loop's compliance along the normal at the measured q [m/N],
+        the model's normal stiffness [N/m], ``trip_ratio`` of the force limit [N], an
+        identified surface's depth [m] (or none) and -- when there will be a limit (touched, or
+        ``pressing`` a contact) and the chain has acceleration limits -- the depth of the
+        command held now [m], the largest deceleration along the normal that joint
+        accelerations within ``chain.ddq_max`` give at the measured q
+        (:func:`~mpic.control.step_kernels.brake_along_normal_kernel`) [m/s²] and the period
+        [s] (:func:`~mpic.control.supervisor.braking_depth`). Returns ``(lost,
+        depth_limit)``."""
+        sup, kin, kc = self.supervisor, self._kin, self._kin_cmd
         est = self.estimate  # [estimation] an identified surface replaces the modelled one
-        surface = est.d0 if est is not None and est.identified else None
-        args = (compliance, k_model, self.safety.trip_ratio * self.force_limit_N, surface)
-        sup = self.supervisor
-        if self.chain.ddq_max is None or not (sup.touched or pressing >= sup.contact_force_N):
-            return args
-        kin = self._kin_cmd
-        kin.q[:] = self.q_d
-        kin.recompute()
-        return args + (sup.depth(kin.tool_pos), self._brake_along_normal(), self.dt)
+        surface = est.d0 if est is not None and est.identified else math.nan
+        k_model = float(self.contact.stiffness[2]) if self._normal is not None else 0.0
+        code, beyond, speed, d_max = supervise_step_kernel(
+            *sup.kernel_state, kin.tool_pos, pressing, dt, self._normal_or_none, kin.J,
+            self.ocp.kp, self._Jn, self._Jn_scaled, k_model,
+            self.safety.trip_ratio * self.force_limit_N, surface, self._ddq_max_or_none,
+            self._brake_A, self._brake_y, kc.buffer, kc.chain_row, kc._o_tool, kc._o_base,
+            kc.q, kc.tool_pos, self.q_d, self.dt)
+        return sup.verdict(code, beyond, speed, d_max)
 
     @property
     def reference_delay_s(self) -> float:
@@ -971,13 +989,6 @@ class InteractionMPC:
         asked, sent = depths[1] - depths[0], depths[2] - depths[0]
         if asked > 0.0:
             self._ref_delay += self.dt * (1.0 - min(max(sent / asked, 0.0), 1.0))
-
-    def _brake_along_normal(self) -> float:
-        """The largest deceleration along the contact normal [m/s²] that joint accelerations
-        within ``chain.ddq_max`` give at the measured q, the orientation kept:
-        ``min_i ddq_max_i / |(J⁺ n)_i|`` (J⁺ the damped right pseudo-inverse)."""
-        return brake_along_normal_kernel(self._kin.J, self._normal_or_none, self.chain.ddq_max,
-                                         self._brake_A, self._brake_y)
 
     def _along_normal(self, gains: np.ndarray) -> float:
         """``n^T J diag(1/gains) J^T n`` at the measured q: with K_P the PD loop's compliance
@@ -1040,7 +1051,7 @@ class InteractionMPC:
             status = _STATUS[bits] = Status(bits)
         cost = solver.last_cost
         q_d_sol = solver.workspace.xnext[self._sq_d].copy()
-        if bits & self._bad_bits or not np.isfinite(q_d_sol).all():
+        if bits & self._bad_bits or not all_finite_kernel(q_d_sol):
             solver.reset()
             return (f"solver failed (status {status!r})", events | SafetyEvent.SOLVER_FAILED,
                     None, None, status, cost, solve_time, kzz)
@@ -1084,7 +1095,9 @@ class InteractionMPC:
     def _input_at(self, u: np.ndarray, s: float) -> np.ndarray:
         """The piecewise-linear input trajectory ``u`` (n_hor, n) at horizon time ``s`` [s]."""
         i, w = self._at_dt if s == self.dt else self._grid_weight(s)
-        return (1.0 - w) * u[i] + w * u[i + 1]
+        out = np.empty(u.shape[1])
+        blend_rows_kernel(out, u, i, w)
+        return out
 
     def _fallback_command(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """The previous solution's (q_d, q̇_d) at t + dt if it still covers it; else hold:
@@ -1115,34 +1128,43 @@ class InteractionMPC:
         events = _NO_EVENTS
         n = self.chain.n
         out = np.empty(n)
-        over = rate_limit_kernel(out, self.q_d, q_d_next, self._rate)
-        if over:
-            reasons.append(f"rate limit on joints {joints_of(over, n)}")
-            events |= SafetyEvent.RATE_LIMIT
         guard = None
         if self.supervisor.uncertainty_m > 0:  # the guarded approach's cap on the command
             # the PD loop's time constant along the normal: compliance / mobility [s]
             guard = self.supervisor.guard(self._along_normal(self.ocp.kp)
                                           / self._along_normal(self.ocp.kd))
+        cands = ((guard or _NO_SET, SafetyEvent.GUARDED_APPROACH,
+                  "guarded approach: the command's advance along the normal capped"),
+                 (self._workspace, SafetyEvent.WORKSPACE_LIMIT, "workspace box"),
+                 (self._force_cap or _NO_SET, SafetyEvent.FORCE_LIMIT,
+                  "command depth capped at the force limit's equilibrium"))
         kin = self._kin_cmd
-        at_out = False  # kin holds the tool point of ``out``
+        viol = self._viol
+        # the rate limit, the tool point of its command and each set's violation there
+        over, at_out = limit_probe_kernel(
+            out, self.q_d, q_d_next, self._rate, cands[0][0].A, cands[0][0].b,
+            cands[1][0].A, cands[1][0].b, cands[2][0].A, cands[2][0].b, kin.buffer,
+            kin.chain_row, kin._o_tool, kin._o_base, kin.q, kin.tool_pos, viol)
+        if over:
+            reasons.append(f"rate limit on joints {joints_of(over, n)}")
+            events |= SafetyEvent.RATE_LIMIT
+        probed = at_out  # viol holds the violations at out (until a projection moves it)
         projected = []  # the sets a projection moved the command into
-        for sets, event, what in (
-                (guard, SafetyEvent.GUARDED_APPROACH,
-                 "guarded approach: the command's advance along the normal capped"),
-                (self._workspace, SafetyEvent.WORKSPACE_LIMIT, "workspace box"),
-                (self._force_cap, SafetyEvent.FORCE_LIMIT,
-                 "command depth capped at the force limit's equilibrium")):
-            if sets is None or len(sets) == 0:
+        for k, (sets, event, what) in enumerate(cands):
+            if len(sets) == 0:
                 continue
-            if not at_out:  # out is finite and of shape (n,): no re-validation
-                kin.q[:] = out
-                kin.recompute()
-                at_out = True
-            if sets.violation(kin.tool_pos) <= TOL_M:  # inside: project_command's first test
+            if probed:
+                v = viol[k]
+            else:
+                if not at_out:  # out is finite and of shape (n,): no re-validation
+                    kin.q[:] = out
+                    kin.recompute()
+                    at_out = True
+                v = sets.violation(kin.tool_pos)
+            if v <= TOL_M:  # inside: project_command's first test
                 continue
             out, changed = project_command(kin, self.chain, self.q_d, out, sets)
-            at_out = False
+            at_out = probed = False
             if changed:
                 reasons.append(what)
                 events |= event

@@ -17,13 +17,20 @@ import math
 import numpy as np
 from numba import njit
 
+from mpic.control.limits import rate_limit_kernel
+from mpic.control.supervisor import _depth, supervise_kernel, wants_braking
+from mpic.control.workspace import violation_kernel
+
 # the module, not its DAMPING: numba freezes the value into the cached brake kernel, and a module
 # global is what keys that cache on pseudo_inverse.py's source (mpic._numba_cache), so an edit
 # of the damping recompiles the kernel instead of loading the old value
 from mpic.robot import pseudo_inverse
+from mpic.robot.kinematics import fk_jacobian_flat_kernel
 
-__all__ = ["along_normal_kernel", "brake_along_normal_kernel", "capped_stiffness_kernel",
-           "reference_check_kernel", "REF_OK", "REF_Q", "REF_POSE", "REF_F"]
+__all__ = ["all_finite_kernel", "along_normal_kernel", "blend_rows_kernel",
+           "brake_along_normal_kernel", "capped_stiffness_kernel", "limit_probe_kernel",
+           "reference_check_kernel", "supervise_step_kernel",
+           "REF_OK", "REF_Q", "REF_POSE", "REF_F"]
 
 #: :func:`reference_check_kernel`'s codes: fine, or which reference is not finite.
 REF_OK, REF_Q, REF_POSE, REF_F = 0, 1, 2, 3
@@ -55,6 +62,25 @@ def capped_stiffness_kernel(out, J, R6, R6T, inv_kd, dtau, k, Jt, scaled):
         for c in range(6):
             scaled[r, c] = R6[r, c] * k[c]
     np.dot(scaled, R6T, out)
+
+
+@njit(cache=True)
+def all_finite_kernel(a) -> bool:
+    """``np.isfinite(a).all()`` for a 1-D float64 array (the controller's own buffers)."""
+    for i in range(a.shape[0]):  # noqa: SIM110 (a plain loop: numba compiles it to a scan)
+        if not math.isfinite(a[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def blend_rows_kernel(out, u, i, w) -> None:
+    """``out = (1 - w) * u[i] + w * u[i + 1]`` (NumPy's expression, the same operations in
+    the same order): the piecewise-linear input ``u`` (m, n) at weight ``w`` between rows
+    ``i`` and ``i + 1``; ``out`` (n,)."""
+    a = 1.0 - w
+    for j in range(out.shape[0]):
+        out[j] = a * u[i, j] + w * u[i + 1, j]
 
 
 @njit(cache=True)
@@ -162,3 +188,68 @@ def brake_along_normal_kernel(J, normal, ddq_max, A, y) -> float:
         if v < best or math.isnan(v):
             best = v
     return best
+
+
+@njit(cache=True)
+def supervise_step_kernel(f, s, c, p_tool, pressing, dt, normal, J, kp, Jn, scaled, k_model,
+                          force_N, surface, ddq_max, A, y, kin_buf, chain_row, o_tool, o_base,
+                          kin_q, kin_tool, q_cmd, period):
+    """An accepted sample's supervision in one call (:meth:`ContactSupervisor.step` on the
+    supervisor's :attr:`~ContactSupervisor.kernel_state` ``f, s, c``, with the arguments the
+    controller derives): the PD loop's compliance along ``normal`` (3,) at the measured
+    Jacobian ``J`` (6, n) with the gains ``kp`` (n,) [m/N] (:func:`along_normal_kernel`,
+    scratch ``Jn``, ``scaled``); the model's normal stiffness ``k_model`` [N/m]; the limit
+    ``force_N`` [N]; an identified surface's depth ``surface`` [m] (NaN: none); and -- when the
+    limit will be one to brake for (:func:`~mpic.control.supervisor.wants_braking`) and the
+    chain has acceleration limits ``ddq_max`` (n,) [rad/s²] (empty: none) -- the depth of the
+    held command ``q_cmd`` (n,) [rad] (its forward kinematics into the workspace ``kin_buf``,
+    ``kin_q``, ``kin_tool`` of a :class:`~mpic.robot.kinematics.KinematicsData` on the chain
+    row ``chain_row``, offsets ``o_tool``, ``o_base``), the deceleration along the normal
+    (:func:`brake_along_normal_kernel`, scratch ``A`` (6, 6), ``y`` (6,)) and the period
+    ``period`` [s]. ``normal`` empty: no normal (no limit). Returns
+    :func:`~mpic.control.supervisor.supervise_kernel`'s ``(code, beyond, speed, d_max)``."""
+    if normal.shape[0] != 3:
+        return supervise_kernel(f, s, c, p_tool, pressing, dt, 0.0, 0.0, 0.0, math.nan,
+                                math.nan, math.inf, 0.0)
+    n = J.shape[1]
+    compliance = along_normal_kernel(normal, J, kp, Jn, scaled)
+    from_m, brake, per = math.nan, math.inf, 0.0
+    if ddq_max.shape[0] == n and wants_braking(f, c, pressing):
+        for i in range(n):
+            kin_q[i] = q_cmd[i]
+        fk_jacobian_flat_kernel(kin_buf, 0, 16, chain_row, 0, o_tool, o_base, kin_q, n)
+        for i in range(3):
+            kin_tool[i] = kin_buf[4 * i + 3]
+        from_m = _depth(c, kin_tool)
+        brake = brake_along_normal_kernel(J, normal, ddq_max, A, y)
+        per = period
+    return supervise_kernel(f, s, c, p_tool, pressing, dt, compliance, k_model, force_N,
+                            surface, from_m, brake, per)
+
+
+@njit(cache=True)
+def limit_probe_kernel(out, q_d, q_next, rate, A0, b0, A1, b1, A2, b2, kin_buf, chain_row,
+                       o_tool, o_base, kin_q, kin_tool, viol):
+    """The command's first limits in one call: ``out`` = the rate-limited ``q_next``
+    (:func:`~mpic.control.limits.rate_limit_kernel` from ``q_d``, ``rate`` (n,) [rad]); then,
+    if any of the three sets of half-spaces ``(A_k, b_k)`` ((m_k, 3), (m_k,); m_k = 0: none)
+    has a row, the tool point of ``out`` (its forward kinematics into the workspace
+    ``kin_buf``, ``kin_q``, ``kin_tool`` of a :class:`~mpic.robot.kinematics.KinematicsData` on
+    ``chain_row``, offsets ``o_tool``, ``o_base``) and each set's violation there into
+    ``viol`` (3,) [m] (:func:`~mpic.control.workspace.violation_kernel`; -inf for no rows).
+    Returns ``(rate mask, whether the kinematics hold out)``."""
+    over = rate_limit_kernel(out, q_d, q_next, rate)
+    if A0.shape[0] + A1.shape[0] + A2.shape[0] == 0:
+        for k in range(3):
+            viol[k] = -math.inf
+        return over, False
+    n = out.shape[0]
+    for i in range(n):
+        kin_q[i] = out[i]
+    fk_jacobian_flat_kernel(kin_buf, 0, 16, chain_row, 0, o_tool, o_base, kin_q, n)
+    for i in range(3):
+        kin_tool[i] = kin_buf[4 * i + 3]
+    viol[0] = violation_kernel(A0, b0, kin_tool)
+    viol[1] = violation_kernel(A1, b1, kin_tool)
+    viol[2] = violation_kernel(A2, b2, kin_tool)
+    return over, True

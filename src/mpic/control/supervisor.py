@@ -37,7 +37,7 @@ from numba import njit
 from mpic._checks import number
 from mpic.control.workspace import HalfSpaces
 
-__all__ = ["ContactSupervisor", "braking_depth", "noise_std"]
+__all__ = ["ContactSupervisor", "braking_depth", "noise_std", "supervise_kernel", "wants_braking"]
 
 # The supervisor's state: its flags (one bool array): in measured contact, touched since the
 # reset, out of contact at an accepted sample since the reset, the touch confirmed as the
@@ -194,27 +194,7 @@ def depth_limit_kernel(f, s, c, p, pressing, compliance, k_model, force_N, surfa
 
 
 @njit(cache=True)
-def supervise_kernel(f, s, c, p, pressing, dt, compliance, k_model, force_N, surface):
-    """One accepted sample in one call: observe, lost, the force-depth limit. Returns
-    ``(lost_code, beyond_m, speed_m_s, d_max_m)``."""
-    observe_kernel(f, s, c, p, pressing)
-    code, beyond, speed = lost_kernel(f, s, c, p, dt)
-    d_max = depth_limit_kernel(f, s, c, p, pressing, compliance, k_model, force_N, surface)
-    return code, beyond, speed, d_max
-
-
-def noise_std(x) -> float:
-    """A robust estimate of the white noise's standard deviation in the samples ``x`` (m,)
-    (m >= 3), insensitive to a smooth trend and to a few steps: the median absolute second
-    difference over its value for unit white noise (``0.6745 * sqrt(6)``). A ramp (a force
-    building up) or an offset does not count as noise, a contact's onset only once."""
-    d2 = np.diff(np.asarray(x, dtype=float), n=2)
-    if d2.size == 0:
-        raise ValueError(f"x: expected at least 3 samples, got {np.asarray(x).size}")
-    return float(np.median(np.abs(d2)) / (0.6744897501960817 * math.sqrt(6.0)))
-
-
-def braking_depth(d_max: float, d_from: float, brake_m_s2: float, period_s: float) -> float:
+def braking_depth(d_max, d_from, brake_m_s2, period_s) -> float:
     """The deepest next command [m] from a command ``d_from`` [m] deep towards a depth limit
     ``d_max`` [m], such that the command stream can still stop at the limit.
 
@@ -228,11 +208,43 @@ def braking_depth(d_max: float, d_from: float, brake_m_s2: float, period_s: floa
     stream brakes harder along the normal than its weakest joint's bound (with ``a`` itself,
     half the gap, the 10x foam stays at 2.8 N, but a yielding lid is followed 16 mm deep
     instead of stopped within 4 mm; with 2 ``sqrt``: 3.0 N and 3.4 mm). At or beyond the
-    limit: the limit itself."""
+    limit: the limit itself. Floats [m, m, m/s², s] (compiled; callable from Python)."""
     gap = d_max - d_from
     if not (gap > 0.0 and math.isfinite(brake_m_s2) and period_s > 0.0):
         return d_max
     return min(d_max, d_from + 2.0 * period_s * math.sqrt(brake_m_s2 * gap))
+
+
+@njit(cache=True)
+def supervise_kernel(f, s, c, p, pressing, dt, compliance, k_model, force_N, surface, from_m,
+                     brake, period):
+    """One accepted sample in one call: observe, lost, the force-depth limit (with ``from_m``
+    finite also :func:`braking_depth`'s, ``brake`` [m/s²], ``period`` [s]; NaN: not).
+    Returns ``(lost_code, beyond_m, speed_m_s, d_max_m)`` (d_max NaN: no limit)."""
+    observe_kernel(f, s, c, p, pressing)
+    code, beyond, speed = lost_kernel(f, s, c, p, dt)
+    d_max = depth_limit_kernel(f, s, c, p, pressing, compliance, k_model, force_N, surface)
+    if not math.isnan(d_max) and not math.isnan(from_m):
+        d_max = braking_depth(d_max, from_m, brake, period)
+    return code, beyond, speed, d_max
+
+
+@njit(cache=True)
+def wants_braking(f, c, pressing) -> bool:
+    """Whether this sample's depth limit will be one to brake for: touched since the reset, or
+    ``pressing`` [N] a contact (the flags before the sample's :func:`observe_kernel`)."""
+    return f[_F_TOUCHED] or pressing >= c[_C_FORCE]
+
+
+def noise_std(x) -> float:
+    """A robust estimate of the white noise's standard deviation in the samples ``x`` (m,)
+    (m >= 3), insensitive to a smooth trend and to a few steps: the median absolute second
+    difference over its value for unit white noise (``0.6745 * sqrt(6)``). A ramp (a force
+    building up) or an offset does not count as noise, a contact's onset only once."""
+    d2 = np.diff(np.asarray(x, dtype=float), n=2)
+    if d2.size == 0:
+        raise ValueError(f"x: expected at least 3 samples, got {np.asarray(x).size}")
+    return float(np.median(np.abs(d2)) / (0.6744897501960817 * math.sqrt(6.0)))
 
 
 def _state_flag(index: int, doc: str):
@@ -434,13 +446,21 @@ class ContactSupervisor:
             self._f, self._s, self._c, p_tool, float(pressing), float(dt),
             float(compliance_m_per_N),
             float(k_model_N_per_m), float(force_N),
-            math.nan if surface_m is None else float(surface_m))
+            math.nan if surface_m is None else float(surface_m),
+            math.nan if from_m is None else float(from_m), float(brake_m_s2), float(period_s))
+        return self.verdict(code, beyond, speed, d_max)
+
+    def verdict(self, code: int, beyond: float, speed: float,
+                d_max: float) -> tuple[str | None, HalfSpaces | None]:
+        """:meth:`step`'s ``(lost, depth_limit)`` from :func:`supervise_kernel`'s results."""
         why = None if code == _KEPT else self._why(code, beyond, speed)
-        if math.isnan(d_max):
-            return why, None
-        if from_m is not None:
-            d_max = braking_depth(d_max, float(from_m), float(brake_m_s2), float(period_s))
-        return why, self.no_deeper_than(d_max)
+        return why, (None if math.isnan(d_max) else self.no_deeper_than(d_max))
+
+    @property
+    def kernel_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The arrays the compiled supervision reads and writes: flags, state, constants
+        (:func:`supervise_kernel`; a caller fusing it into its own compiled step)."""
+        return self._f, self._s, self._c
 
     def _why(self, code: int, beyond: float, speed: float) -> str | None:
         """The sentence of :func:`lost_kernel`'s ``code``."""
