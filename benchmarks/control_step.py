@@ -11,7 +11,11 @@ The problem is ``mpic bench``'s (:func:`mpic.scenarios.bench.run_bench`): the ch
 2. **controller replay**: a fresh controller steps through the recorded measurements
    (deterministic, so it reproduces the closed loop's commands bit for bit; no simulator
    between the steps); the whole ``InteractionMPC.step`` is timed, and the solver's inputs
-   (x_k, the per-step parameter fields, t) are captured.
+   (x_k, the per-step parameter fields, t) are captured. Then once more with an 8 MB array
+   read before each step (2b): the caches evicted as the simulation between the closed loop's
+   steps evicts them. The step's Python around the solve is what suffers (measured on main
+   at 07b89aa: step - solve 53 us warm, 167 us swept, 110-120 us in the closed loop; the
+   compiled solve 93 -> 98 us).
 3. **solver replay**: the cold-started solver steps through the captured inputs with
    ``Solver.step_raw`` (the compiled call alone, no wrapper).
 4. **breakdown**: each OCP kernel timed inside one compiled loop over a solved step's grid
@@ -85,7 +89,10 @@ def closed_loop(steps: int):
 # ---------------------------------------------------------------------------------------------
 # 2. controller replay (captures the solver's inputs)
 # ---------------------------------------------------------------------------------------------
-def replay_controller(mpc, q0, rec):
+def replay_controller(mpc, q0, rec, sweep=None, capture=True):
+    """Replay the recorded measurements through ``mpc`` (timed), then again capturing the
+    solver's inputs (``capture``). ``sweep``: an array read before every timed step (outside
+    the timing), evicting the caches as the plant's simulation between steps does."""
     steps = rec["t"].shape[0]
     solver = mpc.solver
     C = solver.problem.constants  # K̄ (and an estimated plane) change per step: captured too
@@ -111,13 +118,15 @@ def replay_controller(mpc, q0, rec):
 
     out = {"q_d": np.empty((steps, 7)), "wall_ms": np.empty(steps),
            "step_ms": np.empty(steps), "solve_ms": np.empty(steps)}
-    for capturing in (False, True):
+    for capturing in (False, True) if capture else (False,):
         mpc.reset(q0, rec["t"][0])
         if capturing:
             solver.step, solver.step_raw = step_capture, raw_capture
         try:
             for k in range(steps):
                 k_box[0] = k
+                if sweep is not None and not capturing:
+                    sweep.sum()
                 t = time.perf_counter()
                 cmd = mpc.step(rec["t"][k], rec["q"][k], rec["F"][k], dq=rec["dq"][k],
                                q_d=rec["q_d_held"][k])
@@ -213,6 +222,11 @@ def breakdown(mpc, P, inner: int = 300, repeats: int = 300) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
+def _overhead_us(timed: dict) -> float:
+    """The median of the step's time beyond its solve [us]."""
+    return float(np.median(timed["step_ms"] - timed["solve_ms"]) * 1e3)
+
+
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
     """max |a - b| relative to max |b| (the array's scale)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
@@ -245,6 +259,13 @@ def main(argv=None) -> int:
     print(f"   solve (compiled call)   {stats_ms(ctl['solve_ms'])}")
     print(f"   controller step         {stats_ms(ctl['step_ms'])}")
     print(f"   step() wall incl. call  {stats_ms(ctl['wall_ms'])}")
+    print(f"   step - solve (median)   {_overhead_us(ctl):6.1f} us")
+    cold, _ = replay_controller(mpc, q0, rec, sweep=np.ones(1 << 20), capture=False)
+    print("2b. controller replay, an 8 MB array read before each step (the caches evicted, as "
+          "the plant's simulation between steps evicts them):")
+    print(f"   solve (compiled call)   {stats_ms(cold['solve_ms'])}")
+    print(f"   controller step         {stats_ms(cold['step_ms'])}")
+    print(f"   step - solve (median)   {_overhead_us(cold):6.1f} us")
     sol, P = replay_solver(mpc, cap)
     print("3. solver replay (step_raw):")
     print(f"   compiled step           {stats_ms(sol['ms'])}")
