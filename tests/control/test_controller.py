@@ -425,18 +425,27 @@ def recorded(step):
             on[0] = False
     return wrapped
 
+import numpy as np
+
 class Probe:
+    def __init__(self, odd): self.odd = odd
     def controller_kw(self): return {}
     def attach(self, setup): setup.mpc.step = recorded(setup.mpc.step)
-    def sense(self, k, t, q, dq, F): return t, q, dq, F
+    def sense(self, k, t, q, dq, F):
+        if not self.odd:
+            return t, q, dq, F
+        q = q.copy()
+        q.setflags(write=False)  # read-only, a float32 time and velocity, a strided wrench
+        return np.float32(t), q, dq.astype(np.float32), np.repeat(F, 2)[::2]
     def act(self, k, plant): pass
 
 result = {}
-for case in sys.argv[1:]:  # NAME[@KEY=VALUE...]
+for case in sys.argv[1:]:  # [odd:]NAME[@KEY=VALUE...]
     added.clear(); accepted.clear()
-    name, *overrides = case.split("@")
+    odd = case.startswith("odd:")
+    name, *overrides = case.removeprefix("odd:").split("@")
     cfg = replace(apply_overrides(SCENARIOS[name](), overrides), duration=1.0)
-    log = simulate(cfg, faults=Probe())
+    log = simulate(cfg, faults=Probe(odd))
     touched = bool((log["F_true"][:, :3] ** 2).sum(axis=1).max() > 0.0)
     result[case] = {"added": added[:], "touched": touched,
                     "accepted": {k: sorted(v) for k, v in accepted.items()}}
@@ -450,14 +459,16 @@ def test_no_compiled_path_loads_after_the_warm_up():
     # supervisor's depth of the held command: a ~4-12 ms load of its kernel at step 46-58,
     # bench's step max) and a touch 10 mm early, declared or not (the command projected onto
     # the force cap, then rate-limited again: a 4.5 ms load at the touch) add no
-    # specialisation in the control loop
+    # specialisation in the control loop; neither do a float32 time and velocity, a read-only
+    # q or a strided wrench ("odd:": step() works on its own float64 copies)
     import json
     import subprocess
     import sys
 
     early = "force-foam@model.surface_offset_m=-0.01"
     out = subprocess.run([sys.executable, "-c", _LOADS_AFTER_WARM_UP, "chalk", "force-foam",
-                          early, early + "@safety.surface_uncertainty_m=0.01"],
+                          early, early + "@safety.surface_uncertainty_m=0.01",
+                          "odd:chalk"],
                          capture_output=True, text=True, check=True)
     result = json.loads(out.stdout.strip().splitlines()[-1])
     for name, r in result.items():

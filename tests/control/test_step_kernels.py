@@ -161,14 +161,17 @@ def test_blend_rows_is_the_numpy_expression():
         assert np.array_equal(out, (1.0 - w) * u[i] + w * u[i + 1])
 
 
-@pytest.mark.parametrize("with_normal", [True, False])
-def test_supervise_step_is_the_supervisors_step_with_the_controllers_arguments(with_normal):
+@pytest.mark.parametrize("with_normal, braking", [(True, True), (True, False), (False, True)])
+def test_supervise_step_is_the_supervisors_step_with_the_controllers_arguments(with_normal,
+                                                                               braking):
     """One compiled call gives what :meth:`ContactSupervisor.step` gives with the arguments the
     controller computed in NumPy before (the compliance along the normal, and once there is a
     limit to brake for the held command's depth and the deceleration along the normal), in
-    sentence, limit and state, over a random approach, press, bounce and loss."""
+    sentence, limit and state, over a random approach, press, bounce and loss; its depth limit
+    is the unbraked one through :func:`braking_depth` run as Python, and it leaves the held
+    command's kinematics in the workspace it was given (no acceleration limits: no braking)."""
     from mpic.control.step_kernels import along_normal_kernel, supervise_step_kernel
-    from mpic.control.supervisor import ContactSupervisor
+    from mpic.control.supervisor import ContactSupervisor, braking_depth_kernel, supervise_kernel
     from mpic.robot.kinematics import KinematicsData
     from mpic.robot.pseudo_inverse import damped_pinv
 
@@ -180,10 +183,10 @@ def test_supervise_step_is_the_supervisors_step_with_the_controllers_arguments(w
     n = np.array([0.0, 0.0, 1.0]) if with_normal else None
     point = kin.position.copy() + np.array([0.0, 0.0, -0.003])
     args = {"contact_force_N": 0.3, "contact_travel_m": 0.002, "loss_speed_m_s": 0.005}
-    a, b = ContactSupervisor(n, point, **args), ContactSupervisor(n, point, **args)
+    a, b, u = (ContactSupervisor(n, point, **args) for _ in range(3))  # u: never braked
     normal = np.empty(0) if n is None else n
     kp = np.full(7, 600.0)
-    ddq_max = chain.ddq_max if chain.ddq_max is not None else np.full(7, 10.0)
+    ddq_max = np.full(7, 10.0) if braking else np.empty(0)
     A, y, Jn, sc = np.empty((6, 6)), np.empty(6), np.empty(7), np.empty(7)
     seen = set()
     q = q0.copy()
@@ -199,35 +202,90 @@ def test_supervise_step_is_the_supervisors_step_with_the_controllers_arguments(w
         pressing = max(0.0, 800.0 * d + rng.normal(0.0, 0.2)) * (rng.random() < 0.9) * (not gone)
         dt, k_model, force = 0.01 * rng.choice([1.0, 2.0]), rng.choice([500.0, np.inf]), 10.0
         surface = None if rng.random() < 0.7 else 0.0005
+        surf = np.nan if surface is None else surface
+        extra = ()
         if n is None:
+            compliance = 0.0
             why, cap = a.step(kin.tool_pos, pressing, dt, 0.0, 0.0, 0.0, None)
         else:
             compliance = float((n @ kin.J[:3]) @ ((n @ kin.J[:3]) / kp))
-            extra = ()
-            if a.touched or pressing >= a.contact_force_N:
+            assert compliance == along_normal_kernel(n, kin.J, kp, Jn, sc)
+            if braking and (a.touched or pressing >= a.contact_force_N):
                 kin_ref.update(q_cmd)
                 extra = (a.depth(kin_ref.tool_pos),
                          brake_along_normal_kernel(kin.J, n, ddq_max, A, y), 0.01)
                 seen.add("braked")
             why, cap = a.step(kin.tool_pos, pressing, dt, compliance, k_model, force, surface,
                               *extra)
-            assert compliance == along_normal_kernel(n, kin.J, kp, Jn, sc)
+        k_m = k_model if n is not None else 0.0
+        f_N = force if n is not None else 0.0
+        raw = supervise_kernel(*u.kernel_state, kin.tool_pos, pressing, dt, compliance, k_m,
+                               f_N, surf, np.nan, np.inf, 0.0)
         res = supervise_step_kernel(
-            *b.kernel_state, kin.tool_pos, pressing, dt, normal, kin.J, kp, Jn, sc,
-            k_model if n is not None else 0.0, force, np.nan if surface is None else surface,
-            ddq_max, A, y, kin_cmd.buffer, kin_cmd.chain_row, kin_cmd._o_tool,
-            kin_cmd._o_base, kin_cmd.q, kin_cmd.tool_pos, q_cmd, 0.01)
+            *b.kernel_state, kin.tool_pos, pressing, dt, normal, kin.J, kp, Jn, sc, k_m, f_N,
+            surf, ddq_max, A, y, *kin_cmd.fk_workspace, q_cmd, 0.01)
+        want = raw[3]
+        if extra and not np.isnan(want):
+            want = braking_depth_kernel.py_func(want, *extra)
+            assert np.array_equal(kin_cmd.buffer, kin_ref.buffer)
+            assert np.array_equal(kin_cmd.q, q_cmd) and np.array_equal(kin_cmd.tool_pos,
+                                                                      kin_ref.tool_pos)
+        assert res[:3] == raw[:3] and (res[3] == want or np.isnan(res[3]) and np.isnan(want))
         why_b, cap_b = b.verdict(*res)
         assert why == why_b and (cap is None) == (cap_b is None)
         if cap is not None:
             assert np.array_equal(cap.A, cap_b.A) and np.array_equal(cap.b, cap_b.b)
-        for sa, sb in zip(a.kernel_state, b.kernel_state, strict=True):
-            assert np.array_equal(sa, sb, equal_nan=True)
+        for sa, sb, su in zip(a.kernel_state, b.kernel_state, u.kernel_state, strict=True):
+            assert np.array_equal(sa, sb, equal_nan=True) and np.array_equal(sa, su,
+                                                                              equal_nan=True)
         seen.add("capped" if cap is not None else "free")
         seen.add("lost" if why else "kept")
         if why is not None and rng.random() < 0.3:
-            a.reset(), b.reset()
+            a.reset(), b.reset(), u.reset()
             q = q0.copy()
     assert {"free", "kept"} <= seen
     if with_normal:
-        assert {"capped", "lost", "braked"} <= seen
+        assert {"capped", "lost"} <= seen
+        assert ("braked" in seen) == braking
+
+
+def test_limit_probe_is_the_rate_limit_the_kinematics_and_each_sets_violation():
+    from mpic.control.limits import rate_limit_kernel
+    from mpic.control.step_kernels import limit_probe_kernel
+    from mpic.control.workspace import HalfSpaces
+    from mpic.robot.kinematics import KinematicsData
+
+    chain = panda()
+    rng = np.random.default_rng(10)
+    kin, ref = KinematicsData(chain), KinematicsData(chain)
+    rate = np.full(7, 0.02)
+    viol = np.empty(3)
+    kinds = set()
+    for _ in range(300):
+        q_d = rng.uniform(chain.q_min + 0.1, chain.q_max - 0.1)
+        q_next = q_d + rng.normal(0.0, 0.02, 7)
+        sets = []
+        for _ in range(3):
+            m = int(rng.integers(0, 4))
+            A = rng.normal(size=(m, 3))
+            sets.append(HalfSpaces(A, rng.normal(0.3, 0.3, m)) if m
+                        else HalfSpaces.of_unit_rows(np.empty((0, 3)), np.empty(0)))
+        before = kin.buffer.copy()
+        out, want = np.empty(7), np.empty(7)
+        over, at_out = limit_probe_kernel(out, q_d, q_next, rate, sets[0].A, sets[0].b,
+                                          sets[1].A, sets[1].b, sets[2].A, sets[2].b,
+                                          *kin.fk_workspace, viol)
+        assert over == rate_limit_kernel(want, q_d, q_next, rate) and np.array_equal(out, want)
+        rows = sum(len(s) for s in sets)
+        assert at_out == (rows > 0)
+        if not at_out:
+            assert np.array_equal(kin.buffer, before) and np.all(viol == -np.inf)
+            kinds.add("none")
+            continue
+        ref.update(out)
+        assert np.array_equal(kin.buffer, ref.buffer) and np.array_equal(kin.q, out)
+        assert np.array_equal(kin.tool_pos, ref.tool_pos)
+        for k in range(3):
+            assert viol[k] == sets[k].violation(ref.tool_pos)
+        kinds.add("over" if over else "within")
+    assert kinds == {"none", "over", "within"}

@@ -114,7 +114,8 @@ def test_update_writes_the_rows_numpy_would():
     def rotations(t):
         return Rotation.from_rotvec(np.outer(t, [0.1, -0.2, 0.3])).as_matrix()
 
-    full = References(q=Constant(rng.normal(size=7)), F=Sampled(times, rng.normal(size=(41, 6))),
+    full = References(q=Sampled(times, rng.normal(size=(41, 7))),
+                      F=Sampled(times, rng.normal(size=(41, 6))),
                       pose=PoseReference(Sampled(times, pos), rotations))
     const_rot = References(pose=PoseReference(Sampled(times, pos),
                                               Rotation.random(random_state=3).as_matrix()))

@@ -676,8 +676,8 @@ class InteractionMPC:
         rate_limit_kernel(out, q, q, self._rate)
         kc = self._kin_cmd  # _limit's probe (it leaves kc at q: each user recomputes it)
         limit_probe_kernel(out, q, q, self._rate, _NO_SET.A, _NO_SET.b, self._workspace.A,
-                           self._workspace.b, _NO_SET.A, _NO_SET.b, kc.buffer, kc.chain_row,
-                           kc._o_tool, kc._o_base, kc.q, kc.tool_pos, self._viol)
+                           self._workspace.b, _NO_SET.A, _NO_SET.b, *kc.fk_workspace,
+                           self._viol)
         # the rate limit after a projection (from a touch on: a 4.5 ms load at force-foam's
         # touch 10 mm before the modelled surface)
         scale_step_kernel(self._limited, q, q, self._rate)
@@ -766,21 +766,25 @@ class InteractionMPC:
         if self.q_d is None:
             raise RuntimeError("InteractionMPC.step: call reset(q0) first")
         n = self.chain.n
-        q = np.asarray(q, dtype=float)
-        F = np.asarray(F_ext, dtype=float)
+        # own float64 copies, contiguous and writable: the compiled checks and kernels then see
+        # one array type whatever the caller passes (a float32, read-only or strided array would
+        # compile a new specialisation inside the control loop), and the time a float
+        t = float(t)
+        q = np.array(q, dtype=np.float64)
+        F = np.array(F_ext, dtype=np.float64)
         if q.shape != (n,):
             raise ValueError(f"q: expected shape ({n},), got {q.shape}")
         if F.shape != (6,):
             raise ValueError(f"F_ext: expected shape (6,), got {F.shape}")
         if dq is not None:
-            dq = np.asarray(dq, dtype=float)
+            dq = np.array(dq, dtype=np.float64)
             if dq.shape != (n,):
                 raise ValueError(f"dq: expected shape ({n},), got {dq.shape}")
         if q_d is not None:
-            q_d = np.asarray(q_d, dtype=float)
+            q_d = np.array(q_d, dtype=np.float64)
             if q_d.shape != (n,) or not np.isfinite(q_d).all():
                 raise ValueError(f"q_d: expected a finite array of shape ({n},), got {q_d!r}")
-            self.q_d = q_d.copy()
+            self.q_d = q_d
         use_dq = dq is not None and self.ocp.layout.lag
         fallback = None
         events = _NO_EVENTS
@@ -952,14 +956,14 @@ class InteractionMPC:
         depth_limit)``."""
         sup, kin, kc = self.supervisor, self._kin, self._kin_cmd
         est = self.estimate  # [estimation] an identified surface replaces the modelled one
-        surface = est.d0 if est is not None and est.identified else math.nan
+        surface = float(est.d0) if est is not None and est.identified else math.nan
         k_model = float(self.contact.stiffness[2]) if self._normal is not None else 0.0
         code, beyond, speed, d_max = supervise_step_kernel(
-            *sup.kernel_state, kin.tool_pos, pressing, dt, self._normal_or_none, kin.J,
+            *sup.kernel_state, kin.tool_pos, float(pressing), float(dt), self._normal_or_none,
+            kin.J,
             self.ocp.kp, self._Jn, self._Jn_scaled, k_model,
             self.safety.trip_ratio * self.force_limit_N, surface, self._ddq_max_or_none,
-            self._brake_A, self._brake_y, kc.buffer, kc.chain_row, kc._o_tool, kc._o_base,
-            kc.q, kc.tool_pos, self.q_d, self.dt)
+            self._brake_A, self._brake_y, *kc.fk_workspace, self.q_d, self.dt)
         return sup.verdict(code, beyond, speed, d_max)
 
     @property
@@ -1143,8 +1147,7 @@ class InteractionMPC:
         # the rate limit, the tool point of its command and each set's violation there
         over, at_out = limit_probe_kernel(
             out, self.q_d, q_d_next, self._rate, cands[0][0].A, cands[0][0].b,
-            cands[1][0].A, cands[1][0].b, cands[2][0].A, cands[2][0].b, kin.buffer,
-            kin.chain_row, kin._o_tool, kin._o_base, kin.q, kin.tool_pos, viol)
+            cands[1][0].A, cands[1][0].b, cands[2][0].A, cands[2][0].b, *kin.fk_workspace, viol)
         if over:
             reasons.append(f"rate limit on joints {joints_of(over, n)}")
             events |= SafetyEvent.RATE_LIMIT

@@ -1,13 +1,18 @@
 """The controller's per-step arithmetic around the solve, compiled (scratch passed in, no
 allocation): K̄'s grid cap, the checks of the references written into the parameters, the
-PD loop's compliance along the contact normal and the stream's deceleration along it.
+PD loop's compliance along the contact normal and the stream's deceleration along it, the
+solution's finiteness and the next period's input, and two fused calls: an accepted sample's
+supervision (:func:`supervise_step_kernel`) and the command's first limits
+(:func:`limit_probe_kernel`).
 
 Each kernel but :func:`brake_along_normal_kernel` gives the same bits as the NumPy expressions
 it replaces (the same BLAS calls for the products: ``np.dot`` on contiguous operands, as
 NumPy's ``@`` makes them), which ``tests/control/test_step_kernels.py`` checks against those
-expressions. :func:`brake_along_normal_kernel` solves its 6 x 6 system by Cholesky in place
-(LAPACK's pivoted LU through ``np.linalg.solve`` allocates and differs in the last bits); the
-tests check it against NumPy's solve to 1e-12 relative.
+expressions (the fused ones against the calls they fuse: the supervisor's step, the rate
+limit, :class:`~mpic.robot.kinematics.KinematicsData` and ``HalfSpaces.violation``).
+:func:`brake_along_normal_kernel` solves its 6 x 6 system by Cholesky in place (LAPACK's
+pivoted LU through ``np.linalg.solve`` allocates and differs in the last bits); the tests check
+it against NumPy's solve to 1e-12 relative.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from mpic.control.limits import rate_limit_kernel
-from mpic.control.supervisor import _depth, supervise_kernel, wants_braking
+from mpic.control.supervisor import depth_kernel, supervise_kernel, wants_braking
 from mpic.control.workspace import violation_kernel
 
 # the module, not its DAMPING: numba freezes the value into the cached brake kernel, and a module
@@ -220,7 +225,7 @@ def supervise_step_kernel(f, s, c, p_tool, pressing, dt, normal, J, kp, Jn, scal
         fk_jacobian_flat_kernel(kin_buf, 0, 16, chain_row, 0, o_tool, o_base, kin_q, n)
         for i in range(3):
             kin_tool[i] = kin_buf[4 * i + 3]
-        from_m = _depth(c, kin_tool)
+        from_m = depth_kernel(c, kin_tool)
         brake = brake_along_normal_kernel(J, normal, ddq_max, A, y)
         per = period
     return supervise_kernel(f, s, c, p_tool, pressing, dt, compliance, k_model, force_N,

@@ -37,7 +37,7 @@ from numba import njit
 from mpic._checks import number
 from mpic.control.workspace import HalfSpaces
 
-__all__ = ["ContactSupervisor", "braking_depth", "noise_std", "supervise_kernel", "wants_braking"]
+__all__ = ["ContactSupervisor", "braking_depth", "noise_std"]
 
 # The supervisor's state: its flags (one bool array): in measured contact, touched since the
 # reset, out of contact at an accepted sample since the reset, the touch confirmed as the
@@ -59,8 +59,9 @@ _KEPT, _SEARCHED, _BEYOND, _ADVANCING = range(4)
 
 
 @njit(cache=True)
-def _depth(c, p) -> float:
-    """``(point - p)·n`` (or ``-p·n`` without a point) [m], NumPy's dot bit for bit."""
+def depth_kernel(c, p) -> float:
+    """``(point - p)·n`` (or ``-p·n`` without a point) [m], NumPy's dot bit for bit, with the
+    supervisor's constants ``c`` (its normal and point) and a tool point ``p`` (3,) [m]."""
     n = c[_C_N:_C_N + 3]
     if c[_C_HAS_P] == 0.0:
         return -np.dot(p, n)
@@ -101,13 +102,13 @@ def observe_kernel(f, s, c, p, pressing) -> None:
     if f[_F_CONTACT] and not was:  # a new contact: the last one's stiffness forgotten
         s[_S_K_CONTACT] = math.nan
     if c[_C_HAS_N] != 0.0:
-        s[_S_DEPTH_LAST] = _depth(c, p)
+        s[_S_DEPTH_LAST] = depth_kernel(c, p)
         if not f[_F_CONTACT]:
             f[_F_FREE] = True
             if not f[_F_FOUND]:
                 s[_S_D_TOUCH] = math.nan  # a touch's rise comes within one contact
         else:
-            d = _depth(c, p)
+            d = depth_kernel(c, p)
             s[_S_D_REF] = d
             f[_F_TOUCHED] = True
             if math.isnan(s[_S_D_FIRST]):
@@ -134,7 +135,7 @@ def lost_kernel(f, s, c, p, dt):
     """:meth:`ContactSupervisor.lost` as ``(code, beyond_m, speed_m_s)`` (code ``_KEPT``: not
     lost; the others name the rule that fired, Python builds the sentence)."""
     has_n = c[_C_HAS_N] != 0.0
-    d = _depth(c, p) if has_n else math.nan
+    d = depth_kernel(c, p) if has_n else math.nan
     d_prev = s[_S_D_PREV]
     s[_S_D_PREV] = d
     d_ref = s[_S_D_REF]
@@ -175,7 +176,7 @@ def depth_limit_kernel(f, s, c, p, pressing, compliance, k_model, force_N, surfa
     if math.isnan(d0):
         return math.nan
     if in_contact:
-        pen = _depth(c, p) - d0
+        pen = depth_kernel(c, p) - d0
         k = math.inf
         if pen > 1e-7:  # max(k_model, pressing / pen)
             k = pressing / pen
@@ -193,8 +194,7 @@ def depth_limit_kernel(f, s, c, p, pressing, compliance, k_model, force_N, surfa
     return d_max if math.isfinite(d_max) else math.nan
 
 
-@njit(cache=True)
-def braking_depth(d_max, d_from, brake_m_s2, period_s) -> float:
+def braking_depth(d_max: float, d_from: float, brake_m_s2: float, period_s: float) -> float:
     """The deepest next command [m] from a command ``d_from`` [m] deep towards a depth limit
     ``d_max`` [m], such that the command stream can still stop at the limit.
 
@@ -208,7 +208,13 @@ def braking_depth(d_max, d_from, brake_m_s2, period_s) -> float:
     stream brakes harder along the normal than its weakest joint's bound (with ``a`` itself,
     half the gap, the 10x foam stays at 2.8 N, but a yielding lid is followed 16 mm deep
     instead of stopped within 4 mm; with 2 ``sqrt``: 3.0 N and 3.4 mm). At or beyond the
-    limit: the limit itself. Floats [m, m, m/s², s] (compiled; callable from Python)."""
+    limit: the limit itself."""
+    return braking_depth_kernel(float(d_max), float(d_from), float(brake_m_s2), float(period_s))
+
+
+@njit(cache=True)
+def braking_depth_kernel(d_max, d_from, brake_m_s2, period_s) -> float:
+    """:func:`braking_depth` on floats, compiled (the supervision's kernels call it)."""
     gap = d_max - d_from
     if not (gap > 0.0 and math.isfinite(brake_m_s2) and period_s > 0.0):
         return d_max
@@ -225,7 +231,7 @@ def supervise_kernel(f, s, c, p, pressing, dt, compliance, k_model, force_N, sur
     code, beyond, speed = lost_kernel(f, s, c, p, dt)
     d_max = depth_limit_kernel(f, s, c, p, pressing, compliance, k_model, force_N, surface)
     if not math.isnan(d_max) and not math.isnan(from_m):
-        d_max = braking_depth(d_max, from_m, brake, period)
+        d_max = braking_depth_kernel(d_max, from_m, brake, period)
     return code, beyond, speed, d_max
 
 
@@ -421,7 +427,7 @@ class ContactSupervisor:
         the world origin's plane when there is none; only differences matter then)."""
         if self.normal is None:
             raise ValueError("depth: the supervisor has no contact normal")
-        return float(_depth(self._c, _vec3(p)))
+        return float(depth_kernel(self._c, _vec3(p)))
 
     def observe(self, p_tool: np.ndarray, pressing: float) -> None:
         """Update the contact state with an accepted measurement: the tool position (3,) [m]

@@ -62,7 +62,8 @@ def grid_rows_kernel(P, kbar, K_bar, q_src, q0, F_src, f0, pos, shift, has_shift
     """The step's data: ``kbar`` (36,) = ``K_bar`` (6, 6) row by row, and the grid rows ``P``
     (m, np): columns ``q0:q0+n`` from ``q_src``, ``f0:f0+6`` from ``F_src``, ``p0:p0+3``
     from ``pos`` (plus ``shift`` (3,) when ``has_shift``) and ``p0+3:p0+6`` from ``rot``.
-    Each source is (m, dim), or (1, dim) for the same row on the whole grid."""
+    Each source is (m, dim) with m = ``P.shape[0]``, or (1, dim) for the same row on the
+    whole grid (any other row count is read as per-row: the caller's shapes are checked)."""
     for r in range(6):
         for c in range(6):
             kbar[6 * r + c] = K_bar[r, c]

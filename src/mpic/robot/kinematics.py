@@ -546,6 +546,12 @@ class KinematicsData:
         self.T[:] = np.eye(4)
         self.J = self.buffer[16:].reshape(6, n)
         self.tool_pos = np.zeros(3)
+        #: The flat kernel's workspace for a compiled caller, ``(buffer, chain_row, o_tool,
+        #: o_base, q, tool_pos)``: :func:`fk_jacobian_flat_kernel`'s output row, chain row and
+        #: offsets (the pose at 0, the Jacobian at 16), the joint positions it reads and where
+        #: :meth:`recompute` puts the tool position. Fixed arrays, written in place.
+        self.fk_workspace = (self.buffer, self.chain_row, self._o_tool, self._o_base, self.q,
+                             self.tool_pos)
         self.dJv = np.zeros((6, n))
         self.dJtw = np.zeros((n, n))
         self.grad = np.zeros(n)
