@@ -960,8 +960,7 @@ class InteractionMPC:
         k_model = float(self.contact.stiffness[2]) if self._normal is not None else 0.0
         code, beyond, speed, d_max = supervise_step_kernel(
             *sup.kernel_state, kin.tool_pos, float(pressing), float(dt), self._normal_or_none,
-            kin.J,
-            self.ocp.kp, self._Jn, self._Jn_scaled, k_model,
+            kin.J, self.ocp.kp, self._Jn, self._Jn_scaled, k_model,
             self.safety.trip_ratio * self.force_limit_N, surface, self._ddq_max_or_none,
             self._brake_A, self._brake_y, *kc.fk_workspace, self.q_d, self.dt)
         return sup.verdict(code, beyond, speed, d_max)
