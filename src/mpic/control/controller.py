@@ -661,9 +661,7 @@ class InteractionMPC:
         n = self.chain.n
         self.guard.check(0.0, q, np.zeros(6), None)
         self.guard.reset()
-        self.q_d = q  # (reset() sets the real one; step() refuses to run before it)
-        self._supervise(0.0, 0.0)
-        self.q_d = None
+        self._supervise(0.0, 0.0, q)
         _ = self.supervisor.surface_found_m  # (its kernel: read at the first confirmed touch)
         self.supervisor.reset()
         self._workspace.violation(self._kin.tool_pos)
@@ -782,7 +780,7 @@ class InteractionMPC:
                 raise ValueError(f"dq: expected shape ({n},), got {dq.shape}")
         if q_d is not None:
             q_d = np.array(q_d, dtype=np.float64)
-            if q_d.shape != (n,) or not np.isfinite(q_d).all():
+            if q_d.shape != (n,) or not all_finite_kernel(q_d):
                 raise ValueError(f"q_d: expected a finite array of shape ({n},), got {q_d!r}")
             self.q_d = q_d
         use_dq = dq is not None and self.ocp.layout.lag
@@ -801,7 +799,7 @@ class InteractionMPC:
             kin.q[:] = q
             kin.recompute()
         # a stale sample's time does not advance: the controller's own clock of steps does
-        t_eff = float(t) if (self._t_last is None or t > self._t_last) else self._t_last + self.dt
+        t_eff = t if (self._t_last is None or t > self._t_last) else self._t_last + self.dt
         self._t_last = t_eff
         if not verdict.accepted:
             fallback = verdict.reason
@@ -827,7 +825,8 @@ class InteractionMPC:
                 self._use_estimate(self.estimator.update(t, kin.tool_pos, F))
             # observe, lost and the force-depth limit in one compiled call
             lost, force_cap = self._supervise(pressing,
-                                              t - t_prev if t_prev is not None else 0.0)
+                                              t - t_prev if t_prev is not None else 0.0,
+                                              self.q_d)
             if not self._touch_judged:
                 events |= self._judge_touch(t)
             if self._q_hold is not None and sup.in_contact:
@@ -881,7 +880,7 @@ class InteractionMPC:
         if overridden or clamped:
             # the input-rate cost's last input is the command actually sent, not the plan's
             self.solver.set_last_input(dq_d)
-        return Command(t=float(t), q_d=q_d_next.copy(), dq_d=dq_d, fallback=fallback,
+        return Command(t=t, q_d=q_d_next.copy(), dq_d=dq_d, fallback=fallback,
                        clamped=clamped, events=events, status=status, cost=cost,
                        solve_time_s=solve_time, step_time_s=time.perf_counter() - t_start,
                        K_bar_zz=kzz)
@@ -941,9 +940,10 @@ class InteractionMPC:
             self._below_since = None
         return self._backing_off
 
-    def _supervise(self, pressing: float, dt: float):
+    def _supervise(self, pressing: float, dt: float, q_held: np.ndarray):
         """:meth:`ContactSupervisor.step` on the accepted sample (the tool at the measured q,
-        ``pressing`` [N], ``dt`` [s] since the previous accepted sample) in one compiled call
+        ``pressing`` [N], ``dt`` [s] since the previous accepted sample; ``q_held`` (n,) [rad]
+        the command the robot holds, float64 and contiguous) in one compiled call
         (:func:`~mpic.control.step_kernels.supervise_step_kernel`), with the force-depth
         limit's arguments: the PD loop's compliance along the normal at the measured q [m/N],
         the model's normal stiffness [N/m], ``trip_ratio`` of the force limit [N], an
@@ -962,7 +962,7 @@ class InteractionMPC:
             *sup.kernel_state, kin.tool_pos, float(pressing), float(dt), self._normal_or_none,
             kin.J, self.ocp.kp, self._Jn, self._Jn_scaled, k_model,
             self.safety.trip_ratio * self.force_limit_N, surface, self._ddq_max_or_none,
-            self._brake_A, self._brake_y, *kc.fk_workspace, self.q_d, self.dt)
+            self._brake_A, self._brake_y, *kc.fk_workspace, q_held, self.dt)
         return sup.verdict(code, beyond, speed, d_max)
 
     @property
